@@ -79,6 +79,7 @@ class PeriodicOrbit:
     active_states: tuple[str, ...] = ()
     state_names: tuple[str, ...] = ()
     message: str = ""
+    engine: str = "numpy"  # which path computed it: "compiled", "numpy" or "smooth"
 
     @property
     def period(self) -> float | None:
@@ -107,6 +108,7 @@ class PeriodicOrbit:
             "converged": self.converged,
             "method": self.method,
             "message": self.message,
+            "engine": self.engine,
             "forcing_period": self.forcing_period,
             "period": self.period,
             "periods": self.periods,
@@ -128,6 +130,9 @@ class PeriodicOrbit:
             "transitions": [{"t": tr.t, "from": tr.source, "to": tr.target,
                              "guard": tr.guard} for tr in self.transitions],
         }
+
+
+ENGINES = ("auto", "compiled", "numpy")
 
 
 def forcing_period(model: HybridModel) -> float:
@@ -225,7 +230,7 @@ class _Shooter:
 def steady_state(model: HybridModel, *, n_max: int = 8, tol: float = 1e-10,
                  guess: PeriodicOrbit | tuple[np.ndarray, str | int] | None = None,
                  warmup_periods: int = 2, max_periods: int = 400, max_newton: int = 12,
-                 options: SimOptions | None = None) -> PeriodicOrbit:
+                 options: SimOptions | None = None, engine: str = "auto") -> PeriodicOrbit:
     """Periodic steady state of a harmonically forced model.
 
     Parameters
@@ -243,19 +248,32 @@ def steady_state(model: HybridModel, *, n_max: int = 8, tol: float = 1e-10,
         Bound on plain integration when Newton does not converge.
     max_newton : int
         Bound on Newton iterations per attempt.
+    engine : {"auto", "compiled", "numpy"}
+        ``"compiled"``: the numba kernel (an error if the model is outside what
+        it covers); ``"numpy"``: the reference implementation; ``"auto"``: the
+        kernel where it applies, else numpy. ``orbit.engine`` says which ran.
 
     Returns
     -------
     PeriodicOrbit
         ``converged`` is False (with ``message``) when no orbit is found.
     """
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, not '{engine}'")
     with single_threaded_blas():
         if model.smooth:
             from .smooth_periodic import smooth_steady_state
 
-            return smooth_steady_state(model, n_max=n_max, tol=tol, guess=guess,
-                                       warmup_periods=warmup_periods, max_periods=max_periods,
-                                       max_newton=max_newton)
+            if engine == "compiled":
+                raise SimulationError("the compiled kernel needs linear modes: this model has "
+                                      "non-linear (smoothed) modes")
+            orbit = smooth_steady_state(model, n_max=n_max, tol=tol, guess=guess,
+                                        warmup_periods=warmup_periods, max_periods=max_periods,
+                                        max_newton=max_newton)
+            orbit.engine = "smooth"
+            return orbit
+        if engine == "compiled":
+            raise SimulationError("the compiled kernel is not available yet")
         return _steady_state(model, n_max, tol, guess, warmup_periods, max_periods,
                              max_newton, options or SimOptions())
 

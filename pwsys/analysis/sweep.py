@@ -40,6 +40,7 @@ class SweepPoint:
     message: str = ""
     x0: list[float] | None = None  # a point of the orbit (at the forcing phase t0) ...
     mode0: str | None = None  # ... and its mode: the orbit can be found again at once
+    engine: str = ""  # the path that computed it ("compiled", "numpy", "smooth")
 
     @classmethod
     def from_orbit(cls, value: float, orbit: PeriodicOrbit) -> SweepPoint:
@@ -52,7 +53,7 @@ class SweepPoint:
                    outputs={k: v.as_dict() for k, v in orbit.outputs.items()},
                    message=orbit.message,
                    x0=[float(v) for v in orbit.x0] if orbit.converged else None,
-                   mode0=orbit.mode0 if orbit.converged else None)
+                   mode0=orbit.mode0 if orbit.converged else None, engine=orbit.engine)
 
     @classmethod
     def failed(cls, value: float, message: str) -> SweepPoint:
@@ -71,7 +72,8 @@ class SweepPoint:
                 "transitions_per_period": self.transitions_per_period,
                 "entries_per_period": self.entries_per_period,
                 "mode_fraction": self.mode_fraction, "outputs": self.outputs,
-                "message": self.message, "x0": self.x0, "mode0": self.mode0}
+                "message": self.message, "x0": self.x0, "mode0": self.mode0,
+                "engine": self.engine}
 
 
 @dataclass
@@ -112,7 +114,7 @@ def _compiled(text: str, file: str) -> Any:
 def run_chunk(text: str, file: str, parameter: str, values: Sequence[float],
               fixed: Mapping[str, float | str], n_max: int, tol: float,
               progress: Callable[[int], None] | None = None,
-              method: str | None = None) -> list[SweepPoint]:
+              method: str | None = None, engine: str = "auto") -> list[SweepPoint]:
     """Steady states for consecutive values, each continuing from the last.
 
     A top-level function so that process pools and Dask workers can run it.
@@ -130,7 +132,7 @@ def run_chunk(text: str, file: str, parameter: str, values: Sequence[float],
             if method:
                 hm.solver["method"] = method
             orbit = steady_state(hm, n_max=n_max, tol=tol, guess=guess,
-                                 options=SimOptions(max_events=200_000))
+                                 options=SimOptions(max_events=200_000), engine=engine)
         except PwsysError as exc:
             out.append(SweepPoint.failed(v, str(exc)))
             guess = None
@@ -156,7 +158,7 @@ def sweep(text: str, file: str, parameter: str, values: Sequence[float], *,
           n_max: int = 8, tol: float = 1e-10,
           progress: Callable[[int, int], None] | None = None,
           checkpoint: Checkpoint | None = None, curve: int = 0,
-          method: str | None = None) -> SweepResult:
+          method: str | None = None, engine: str = "auto") -> SweepResult:
     """Steady-state sweep of ``parameter`` over ``values`` for the model in ``text``.
 
     Values are cut into chunks of ``chunk`` consecutive values; within a
@@ -188,6 +190,8 @@ def sweep(text: str, file: str, parameter: str, values: Sequence[float], *,
         Index of this sweep in a family (the checkpoint key).
     method : str, optional
         ``solve_ivp`` method for non-linear (smoothed) modes.
+    engine : {"auto", "compiled", "numpy"}
+        Passed to :func:`steady_state`; each point records the path that ran.
 
     Returns
     -------
@@ -231,10 +235,10 @@ def sweep(text: str, file: str, parameter: str, values: Sequence[float], *,
             base = done
             tick = (lambda i, b=base: progress(b + i, total)) if progress else None
             finish(k, run_chunk(text, file, parameter, parts[k].tolist(), fixed, n_max, tol,
-                                progress=tick, method=method))
+                                progress=tick, method=method, engine=engine))
     else:
         _run_parallel(text, file, parameter, parts, todo, fixed, n_max, tol, workers,
-                      executor, finish, method)
+                      executor, finish, method, engine)
     out = SweepResult(model.name, parameter, fixed)
     for k in range(len(parts)):
         out.points.extend(results[k])
@@ -245,7 +249,7 @@ def _run_parallel(text: str, file: str, parameter: str, parts: list[np.ndarray],
                   todo: list[int], fixed: dict[str, float | str], n_max: int, tol: float,
                   workers: int, executor: cf.Executor | None,
                   finish: Callable[[int, list[SweepPoint]], None],
-                  method: str | None = None) -> None:
+                  method: str | None = None, engine: str = "auto") -> None:
     """Run chunks on an executor; a dead worker pool is restarted once, then reported."""
     attempts = 0
     while todo:
@@ -254,7 +258,7 @@ def _run_parallel(text: str, file: str, parameter: str, parts: list[np.ndarray],
         if ex is None:
             own = ex = cf.ProcessPoolExecutor(max_workers=workers, initializer=_single_thread)
         futures = {ex.submit(_chunk_task, text, file, parameter, parts[k].tolist(), fixed,
-                             n_max, tol, None, method): k for k in todo}
+                             n_max, tol, None, method, engine): k for k in todo}
         broken = False
         try:
             for fut in cf.as_completed(futures):
