@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.compiled import CompiledModelKernel, KernelRun, kernel_support
 from ..core.engine import SimOptions, simulate
 from ..core.model import HybridModel
 from ..core.threads import single_threaded_blas
@@ -143,8 +144,16 @@ def forcing_period(model: HybridModel) -> float:
     SimulationError
         If the model has no harmonic input, or incommensurate frequencies.
     """
-    om = np.abs(model.generator.omegas)
+    return period_of(model.generator.omegas)
+
+
+def period_of(omegas: np.ndarray) -> float:
+    """Common period of harmonic inputs of angular frequencies ``omegas`` (see
+    :func:`forcing_period`)."""
+    om = np.abs(np.asarray(omegas, dtype=float))
     om = om[om > 0]
+    if om.size == 1 or (om.size and np.all(om == om[0])):
+        return 2 * np.pi / float(om[0])
     if om.size == 0:
         raise SimulationError("the model has no harmonic input: a forced periodic steady "
                               "state needs one")
@@ -162,16 +171,27 @@ def forcing_period(model: HybridModel) -> float:
 
 class _Shooter:
     def __init__(self, model: HybridModel, t0: float, T: float, tol: float,
-                 options: SimOptions):
+                 options: SimOptions, kernel: CompiledModelKernel | None = None):
         self.model = model
         self.t0 = t0
         self.T = T
         self.tol = tol
         self.options = options
         self.cyclic = model.cyclic
+        self.kernel = kernel
+        self.maps = 0
+        self.fallbacks = 0  # kernel runs handed to the numpy engine
 
-    def map(self, x: np.ndarray, mode: int, n: int, sensitivity: bool) -> Trajectory:
+    def map(self, x: np.ndarray, mode: int, n: int, sensitivity: bool
+            ) -> Trajectory | KernelRun:
         t_end = self.t0 + n * self.T
+        self.maps += 1
+        if self.kernel is not None:
+            run = self.kernel.run(self.t0, t_end, x, mode, sensitivity=sensitivity,
+                                  max_iterations=self.options.max_iterations)
+            if run is not None:
+                return run
+            self.fallbacks += 1  # an event loop, Zeno, divergence: the reference engine says
         run = simulate(self.model, t_end, t0=self.t0, x0=x, mode=mode,
                        t_out=np.array([t_end]), options=self.options,
                        sensitivity=sensitivity)
@@ -179,17 +199,22 @@ class _Shooter:
             raise SimulationError(run.message)
         return run
 
-    def active(self, run: Trajectory) -> np.ndarray:
+    def active(self, run: Trajectory | KernelRun) -> np.ndarray:
         """States in the periodicity condition: not cyclic, changed by some visited mode."""
-        visited = {seg.mode for seg in run.segments}
+        kernel_run = isinstance(run, KernelRun)
+        visited = run.visited_modes() if kernel_run else {seg.mode for seg in run.segments}
         moving = np.zeros(self.model.n, dtype=bool)
         for m in visited:
             moving |= np.any(self.model.modes[m].M[: self.model.n] != 0, axis=1)
-        for tr in run.transitions:  # states that only resets change count too
-            moving |= tr.state_after != tr.state_before
+        # States that only resets change count too.
+        if kernel_run:
+            moving |= run.reset_moves()
+        else:
+            for tr in run.transitions:
+                moving |= tr.state_after != tr.state_before
         return moving & ~self.cyclic
 
-    def residual(self, x: np.ndarray, run: Trajectory, act: np.ndarray) -> float:
+    def residual(self, x: np.ndarray, run: Trajectory | KernelRun, act: np.ndarray) -> float:
         r = run.final_state[act] - x[act]
         return float(np.linalg.norm(r) / (1.0 + np.linalg.norm(x[act])))
 
@@ -272,19 +297,34 @@ def steady_state(model: HybridModel, *, n_max: int = 8, tol: float = 1e-10,
                                         max_newton=max_newton)
             orbit.engine = "smooth"
             return orbit
-        if engine == "compiled":
-            raise SimulationError("the compiled kernel is not available yet")
         return _steady_state(model, n_max, tol, guess, warmup_periods, max_periods,
-                             max_newton, options or SimOptions())
+                             max_newton, options or SimOptions(), _kernel_for(model, engine))
+
+
+def _kernel_for(model: HybridModel, engine: str) -> CompiledModelKernel | None:
+    """The compiled kernel for ``engine``, or None for the numpy path."""
+    if engine == "numpy":
+        return None
+    reason = kernel_support(model)
+    if reason is None:
+        try:
+            return CompiledModelKernel(model)
+        except ImportError as exc:  # numba missing or broken on this platform
+            reason = f"numba is not usable here ({exc})"
+    if engine == "compiled":
+        raise SimulationError(f"the compiled kernel does not cover this model: {reason} "
+                              "(use engine 'auto' or 'numpy')")
+    return None
 
 
 def _steady_state(model: HybridModel, n_max: int, tol: float,
                   guess: PeriodicOrbit | tuple[np.ndarray, str | int] | None,
                   warmup_periods: int, max_periods: int, max_newton: int,
-                  options: SimOptions) -> PeriodicOrbit:
+                  options: SimOptions, kernel: CompiledModelKernel | None = None
+                  ) -> PeriodicOrbit:
     T = forcing_period(model)
     t0 = model.t0
-    sh = _Shooter(model, t0, T, tol, options)
+    sh = _Shooter(model, t0, T, tol, options, kernel)
     if isinstance(guess, PeriodicOrbit):
         x, m = guess.x0.copy(), model.mode_index(guess.mode0)
         warm = 0
@@ -354,7 +394,12 @@ def _orbit(model: HybridModel, sh: _Shooter, x: np.ndarray, m: int, n: int | Non
                 n, run = d, short
                 break
     span = (n or 1) * sh.T
-    stats = segment_stats(model, run.segments, sh.t0, sh.t0 + span)
+    if isinstance(run, KernelRun):
+        table = sh.kernel.stats(run, sh.t0, sh.t0 + span)
+        names = list(model.state_names) + list(model.output_names)
+        stats = {name: OutputStats(*map(float, table[:, i])) for i, name in enumerate(names)}
+    else:
+        stats = segment_stats(model, run.segments, sh.t0, sh.t0 + span)
     fractions = mode_fractions(model, run.segments, sh.t0, sh.t0 + span)
     act = sh.active(run)
     converged = method != "none"
@@ -372,5 +417,13 @@ def _orbit(model: HybridModel, sh: _Shooter, x: np.ndarray, m: int, n: int | Non
         iterations=iterations, periods_integrated=integrated,
         transitions=list(run.transitions), outputs=stats, mode_fraction=fractions,
         active_states=tuple(np.array(model.state_names)[act]),
-        state_names=model.state_names)
+        state_names=model.state_names, engine=_engine_name(sh))
     return orbit
+
+
+def _engine_name(sh: _Shooter) -> str:
+    if sh.kernel is None:
+        return "numpy"
+    if sh.fallbacks == 0:
+        return "compiled"
+    return f"compiled ({sh.fallbacks} of {sh.maps} period maps by numpy)"

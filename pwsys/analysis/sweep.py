@@ -114,12 +114,22 @@ def _compiled(text: str, file: str) -> Any:
 def run_chunk(text: str, file: str, parameter: str, values: Sequence[float],
               fixed: Mapping[str, float | str], n_max: int, tol: float,
               progress: Callable[[int], None] | None = None,
-              method: str | None = None, engine: str = "auto") -> list[SweepPoint]:
+              method: str | None = None, engine: str = "auto",
+              batch: Any = None) -> list[SweepPoint]:
     """Steady states for consecutive values, each continuing from the last.
 
     A top-level function so that process pools and Dask workers can run it.
+    ``batch`` is the chunk's part of the compiled path's arrays when the
+    caller made them for the whole sweep.
     """
     model = _compiled(text, file)
+    if engine != "numpy" and not method:
+        from .compiled_sweep import compiled_chunk
+
+        fast = compiled_chunk(model, parameter, values, fixed, n_max, tol, progress, SweepPoint,
+                              batch)
+        if fast is not None:
+            return fast
     out: list[SweepPoint] = []
     guess: Any = None
     for i, v in enumerate(values):
@@ -231,11 +241,17 @@ def sweep(text: str, file: str, parameter: str, values: Sequence[float], *,
 
     todo = [k for k in range(len(parts)) if k not in results]
     if executor is None and workers <= 1:
+        batch = None
+        if engine != "numpy" and not method and todo:
+            from .compiled_sweep import Batch
+
+            batch = Batch(model, parameter, vals, fixed)  # all points' arrays in one pass
         for k in todo:
             base = done
             tick = (lambda i, b=base: progress(b + i, total)) if progress else None
+            part = None if batch is None else batch.part(k * chunk, k * chunk + len(parts[k]))
             finish(k, run_chunk(text, file, parameter, parts[k].tolist(), fixed, n_max, tol,
-                                progress=tick, method=method, engine=engine))
+                                progress=tick, method=method, engine=engine, batch=part))
     else:
         _run_parallel(text, file, parameter, parts, todo, fixed, n_max, tol, workers,
                       executor, finish, method, engine)

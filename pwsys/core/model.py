@@ -78,6 +78,10 @@ class TransitionRule:
     reset: np.ndarray | None  # (N, N) or None for identity
     condition: Callable[[np.ndarray], bool] | None = None
     condition_text: str | None = None
+    # The condition as affine comparisons (all must hold): rows @ z >= 0 (> 0 where
+    # strict). None when there is no condition or it is not of that form.
+    condition_rows: np.ndarray | None = None
+    condition_strict: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -93,6 +97,8 @@ class Mode:
     terminal: bool = False
     rhs: Callable[[np.ndarray], np.ndarray] | None = None  # non-linear flow x' = rhs(z)
     jac: Callable[[np.ndarray], np.ndarray] | None = None  # d rhs / d x (n x n)
+    # Non-affine outputs that are quadratic forms: (output index, Q) with y = z^T Q z.
+    output_quads: tuple[tuple[int, np.ndarray], ...] = ()
 
     @property
     def nonlinear(self) -> bool:

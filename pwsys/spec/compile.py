@@ -10,7 +10,7 @@ sweep never touches sympy.
 from __future__ import annotations
 
 import difflib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -18,6 +18,7 @@ import networkx as nx
 import numpy as np
 import sympy as sp
 
+from ..core.arrays import ModelArrays, Structure
 from ..core.model import (
     EITHER,
     FALLING,
@@ -90,6 +91,54 @@ class _Rows:
             row[j] = fn(p)
         return row
 
+    def evaluate_batch(self, P: np.ndarray, N: int) -> np.ndarray:
+        """Rows for many parameter sets: ``P`` is (n_params, K); returns (K, N)."""
+        out = np.zeros((P.shape[1], N))
+        for j, fn in self.entries:
+            out[:, j] = fn(P)
+        return out
+
+
+@dataclass
+class _Quad:
+    """A quadratic form ``z^T Q z`` on the augmented state (``Q`` symmetric)."""
+
+    entries: list[tuple[int, int, Callable[[Any], Any]]]
+
+    def evaluate(self, p: np.ndarray, N: int) -> np.ndarray:
+        Q = np.zeros((N, N))
+        for i, j, fn in self.entries:
+            c = fn(p)
+            if i == j:
+                Q[i, i] += c
+            else:
+                Q[i, j] += c / 2
+                Q[j, i] += c / 2
+        return Q
+
+    def evaluate_batch(self, P: np.ndarray, N: int) -> np.ndarray:
+        """Forms for many parameter sets: ``P`` is (n_params, K); returns (K, N, N)."""
+        Q = np.zeros((P.shape[1], N, N))
+        for i, j, fn in self.entries:
+            c = fn(P)
+            if i == j:
+                Q[:, i, i] += c
+            else:
+                Q[:, i, j] += c / 2
+                Q[:, j, i] += c / 2
+        return Q
+
+
+@dataclass
+class _Condition:
+    """A condition that is a conjunction of affine comparisons ``row @ z >= 0`` (``> 0``)."""
+
+    parts: list[tuple[_Rows, bool]]  # (form, strict)
+
+    def evaluate(self, p: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
+        rows = np.array([r.evaluate(p, N) for r, _ in self.parts]).reshape(-1, N)
+        return rows, np.array([st for _, st in self.parts], dtype=bool)
+
 
 @dataclass
 class _ModeData:
@@ -101,6 +150,7 @@ class _ModeData:
     outputs: list[_Rows | Callable[[Any], Any]]
     rhs: list[Callable[[Any], Any]] | None = None  # non-linear parts (non-linear modes)
     jac: list[tuple[int, int, Callable[[Any], Any]]] = field(default_factory=list)
+    quads: dict[int, _Quad] = field(default_factory=dict)  # outputs that are quadratic forms
 
 
 @dataclass
@@ -125,6 +175,7 @@ class CompiledModel:
     _modes: list[_ModeData] = field(repr=False, default_factory=list)
     _initial_state: list[Callable[[Any], Any]] = field(repr=False, default_factory=list)
     _initial_mode: int = 0
+    _param_fns: dict[str, Callable[[Any], Any]] = field(repr=False, default_factory=dict)
 
     @property
     def name(self) -> str:
@@ -188,6 +239,121 @@ class CompiledModel:
             vec[self.parameter_names.index(name)] = v
         return {k: values[k] for k in self.parameter_names}
 
+    def parameter_table(self, overrides: Sequence[Mapping[str, float | str]]
+                        ) -> tuple[np.ndarray, list[str | None]]:
+        """Parameter values of many override sets at once (a sweep's points).
+
+        Returns
+        -------
+        P : ndarray, shape (n_params, K)
+            Values; a column whose set is invalid holds NaN.
+        errors : list of str or None
+            Why each set is invalid (the message :meth:`parameters` would raise), or None.
+        """
+        K = len(overrides)
+        names = self.parameter_names
+        keys = set(overrides[0]) if K else set()
+        numeric_only = all(set(o) == keys and all(isinstance(v, int | float) for v in o.values())
+                           for o in overrides)
+        P = np.full((len(names), K), np.nan)
+        errors: list[str | None] = [None] * K
+        if K == 0:
+            return P, errors
+        if not numeric_only:
+            for k, o in enumerate(overrides):  # expressions: one at a time
+                try:
+                    vals = self.parameters(o)
+                    P[:, k] = [vals[n] for n in names]
+                except ParameterError as exc:
+                    errors[k] = str(exc)
+            return P, errors
+        self.parameters(overrides[0])  # names and structure checked once, with clear errors
+        env = {symbol(n): i for i, n in enumerate(names)}
+        for name in self._param_order:  # numbers break no dependency: the order still holds
+            i = names.index(name)
+            if name in keys:
+                P[i] = [float(o[name]) for o in overrides]
+                continue
+            fn = self._param_fns.get(name)
+            if fn is None:
+                fn = self._param_fns[name] = numeric(self._param_exprs[name], env)
+            with np.errstate(all="ignore"):
+                P[i] = np.broadcast_to(np.asarray(fn(P), dtype=float), K)
+        for i, name in enumerate(names):
+            spec = self.spec.parameters[name]
+            v = P[i]
+            checks = [(~np.isfinite(v), "is not finite")]
+            if spec.positive:
+                checks.append((~(v > 0), "must be > 0"))
+            if spec.min is not None:
+                checks.append((v < spec.min, f"is below its minimum {spec.min:g}"))
+            if spec.max is not None:
+                checks.append((v > spec.max, f"is above its maximum {spec.max:g}"))
+            for bad, what in checks:
+                for k in np.flatnonzero(bad):
+                    if errors[k] is None:
+                        errors[k] = f"parameter {name} = {v[k]:g} {what}"
+        P[:, [k for k in range(K) if errors[k] is not None]] = np.nan
+        return P, errors
+
+    def arrays(self, P: np.ndarray, structure: Structure) -> ModelArrays:
+        """The kernel's arrays for parameter columns ``P`` (from :meth:`parameter_table`).
+
+        ``structure`` is :func:`~pwsys.core.arrays.structure_of` of one
+        instantiated model. Only for models the compiled kernel covers
+        (linear modes; affine conditions; affine or quadratic outputs).
+        """
+        K = P.shape[1]
+        st = structure
+        n, N = st.n, st.N
+        nm = st.n_modes
+        gm = max(1, int(st.n_guards.max()))
+        n_sig = n + len(st.output_names)
+        with np.errstate(all="ignore"):
+            om = np.zeros((K, len(self._omegas)))
+            for j, fn in enumerate(self._omegas):
+                om[:, j] = fn(P)
+            M = np.zeros((K, nm, N, N))
+            G = np.zeros((K, nm, gm, N))
+            rows = np.zeros((K, nm, n_sig, N))
+            quads = np.zeros((K, nm, n_sig, N, N))
+            resets, conds = [], []
+            for mi, md in enumerate(self._modes):
+                for i, r in enumerate(md.flow):
+                    M[:, mi, i] = r.evaluate_batch(P, N)
+                for j in range(om.shape[1]):
+                    s_, c_ = n + 1 + 2 * j, n + 2 + 2 * j
+                    M[:, mi, s_, c_] = om[:, j]
+                    M[:, mi, c_, s_] = -om[:, j]
+                for j, (r, _) in enumerate(md.guards):
+                    G[:, mi, j] = r.evaluate_batch(P, N)
+                rows[:, mi, :n] = np.eye(n, N)
+                for k, o in enumerate(md.outputs):
+                    if isinstance(o, _Rows):
+                        rows[:, mi, n + k] = o.evaluate_batch(P, N)
+                    elif k in md.quads:
+                        quads[:, mi, n + k] = md.quads[k].evaluate_batch(P, N)
+                    else:
+                        raise ValueError(f"output {st.output_names[k]} is neither affine nor "
+                                         "quadratic: the compiled kernel does not cover it")
+                for r in md.rules:
+                    R = np.broadcast_to(np.eye(N), (K, N, N)).copy()
+                    for i, rr in (r["reset"] or {}).items():
+                        R[:, i] = rr.evaluate_batch(P, N)
+                    resets.append(R)
+                    form = r.get("condition_form")
+                    if form is not None:
+                        conds.extend(f.evaluate_batch(P, N) for f, _ in form.parts)
+                    elif r["condition"] is not None:
+                        raise ValueError(f"the condition of {r['name']} is not affine: the "
+                                         "compiled kernel does not cover it")
+            x0 = np.zeros((K, n))
+            for i, fn in enumerate(self._initial_state):
+                x0[:, i] = fn(P)
+        return ModelArrays(
+            st, M, G, np.stack(resets, axis=1) if resets else np.zeros((K, 0, N, N)),
+            np.stack(conds, axis=1) if conds else np.zeros((K, 0, N)), rows, quads, om, x0)
+
     def instantiate(self, overrides: Mapping[str, float | str] | None = None) -> HybridModel:
         """The numeric model for one set of parameter values."""
         values = self.parameters(overrides)
@@ -212,26 +378,30 @@ class CompiledModel:
                         for i, rows in r["reset"].items():
                             reset[i] = rows.evaluate(p, N)
                     cond = r["condition"]
+                    form = r.get("condition_form")
+                    c_rows, c_strict = form.evaluate(p, N) if form is not None else (None, None)
                     rules.append(TransitionRule(
                         name=r["name"], source=r["source"], target=r["target"],
                         guard=r["guard"], direction=r["direction"], priority=r["priority"],
                         reset=reset, condition=_bind(cond, p, N) if cond else None,
-                        condition_text=r["condition_text"]))
+                        condition_text=r["condition_text"], condition_rows=c_rows,
+                        condition_strict=c_strict))
                 out_rows = np.full((len(self.output_names), N), np.nan)
                 funcs = []
                 for k, o in enumerate(md.outputs):
                     if isinstance(o, _Rows):
                         out_rows[k] = o.evaluate(p, N)
                     else:
-                        out_rows[k] = 0.0
+                        out_rows[k] = np.nan  # not a row: metrics must not treat it as one
                         funcs.append((k, _bind(o, p, N)))
+                quads = tuple((k, q.evaluate(p, N)) for k, q in md.quads.items())
                 rhs = jac = None
                 if md.rhs is not None:
                     rhs, jac = _nonlinear_flow(M[:n], [_bind(fn, p, N) for fn in md.rhs],
                                                [(i, j, _bind(fn, p, N)) for i, j, fn in md.jac])
                     M = np.zeros_like(M)  # the exact engine must never step this mode
                 modes.append(Mode(md.name, M, guards, tuple(rules), out_rows, tuple(funcs),
-                                  md.terminal, rhs, jac))
+                                  md.terminal, rhs, jac, quads))
             inputs = np.array([r.evaluate(p, N) for r in self._inputs]).reshape(-1, N)
             x0 = np.array([fn(p) for fn in self._initial_state], dtype=float)
         for md in modes:
@@ -516,6 +686,46 @@ class _Compiler:
                 entries.append((j, numeric(c, self.penv)))
         return _Rows(entries)
 
+    def quadratic(self, ez: Any, zsyms: list[sp.Symbol]) -> _Quad | None:
+        """``ez`` (inputs substituted) as a form ``z^T Q z`` if it is a polynomial of degree <= 2.
+
+        Lower-degree terms are made homogeneous with the constant state ``_one``
+        (``z[n] = 1``), so every such output is one symmetric matrix.
+        """
+        one = next(v for v in zsyms if v.name == "_one")
+        try:
+            poly = sp.Poly(sp.expand(ez), *zsyms)
+        except (sp.PolynomialError, sp.GeneratorsNeeded, ValueError):
+            return None
+        if poly.total_degree() > 2:
+            return None
+        k_one = zsyms.index(one)
+        entries = []
+        for exps, coeff in poly.terms():
+            if coeff.free_symbols - set(self.penv):
+                return None  # a coefficient depends on something other than parameters
+            idx = [j for j, e in enumerate(exps) for _ in range(e)]
+            idx += [k_one] * (2 - len(idx))
+            entries.append((min(idx), max(idx), numeric(coeff, self.penv)))
+        return _Quad(entries)
+
+    def affine_condition(self, c: Any, zsyms: list[sp.Symbol],
+                         input_subst: dict[sp.Symbol, Any]) -> _Condition | None:
+        """A condition as affine comparisons joined by ``and``, or None if it is not one."""
+        parts = []
+        for rel in (c.args if isinstance(c, sp.And) else (c,)):
+            if isinstance(rel, (sp.GreaterThan, sp.StrictGreaterThan)):
+                diff = rel.lhs - rel.rhs
+            elif isinstance(rel, (sp.LessThan, sp.StrictLessThan)):
+                diff = rel.rhs - rel.lhs
+            else:
+                return None
+            rows = self.affine(diff, "", None, zsyms, input_subst, require_linear=False)
+            if rows is None:
+                return None
+            parts.append((rows, isinstance(rel, (sp.StrictGreaterThan, sp.StrictLessThan))))
+        return _Condition(parts)
+
     @staticmethod
     def _nonlinear_term(e: Any, vars_: set[sp.Symbol]) -> Any | None:
         if not (e.free_symbols & vars_):
@@ -639,6 +849,7 @@ class _Compiler:
             self.check_priorities(rules)
             rules.sort(key=lambda r: (r["priority"], r["index"]))
             outs: list[_Rows | Callable[[Any], Any]] = []
+            quads: dict[int, _Quad] = {}
             for oname in output_names:
                 shared = None if oname in mode.outputs else mname
                 src = mode.outputs.get(oname) or s.outputs.get(oname)
@@ -659,11 +870,15 @@ class _Compiler:
                     except ExpressionError as exc:
                         self.err.add(src.line, f"output {oname}: {exc}", shared)
                         outs.append(_Rows([]))
+                        continue
+                    q = self.quadratic(ez, zsyms)
+                    if q is not None:
+                        quads[len(outs) - 1] = q
                 else:
                     outs.append(rows)
             modes.append(_ModeData(mname, mode.terminal or mode.nonlinear, flow_rows, guards,
                                    rules, outs, rhs_funcs if mode.nonlinear else None,
-                                   jac_entries))
+                                   jac_entries, quads))
         # initial state
         init_fns = []
         for st, src in s.initial_state.items():
@@ -718,7 +933,7 @@ class _Compiler:
             guards.append((rows, str(tr.guard.raw)))
             guard_keys.append(key)
             idx = len(guards) - 1
-        cond_fn, cond_text = None, None
+        cond_fn, cond_text, cond_form = None, None, None
         if tr.condition is not None:
             c = expr(tr.condition, f"{what}, condition", boolean=True)
             if c is None:
@@ -739,6 +954,7 @@ class _Compiler:
                 self.err.add(tr.condition.line, f"{what}, condition: {exc}")
                 return None
             cond_text = str(tr.condition.raw)
+            cond_form = self.affine_condition(c, zsyms, input_subst)
         reset = None
         if tr.reset:
             reset = {}
@@ -760,6 +976,7 @@ class _Compiler:
                 "priority": tr.priority if tr.priority is not None else 0,
                 "explicit_priority": tr.priority is not None, "index": tr.index,
                 "reset": reset, "condition": cond_fn, "condition_text": cond_text,
+                "condition_form": cond_form,
                 "line": tr.priority_line or tr.line}
 
     def check_priorities(self, rules: list[dict[str, Any]]) -> None:
