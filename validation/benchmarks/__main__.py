@@ -1,0 +1,7 @@
+"""``python -m validation.benchmarks [--quick] [--json PATH]``: see :mod:`.runner`."""
+
+import sys
+
+from .runner import main
+
+sys.exit(main())
