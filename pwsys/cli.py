@@ -25,6 +25,7 @@ from .spec import load
 EXIT_OK, EXIT_BAD_INPUT, EXIT_STOPPED = 0, 2, 3
 MAX_SAMPLES = 5e7
 SOLVERS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+ENGINES = ("auto", "compiled", "numpy")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -84,6 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--json", metavar="FILE", help="write the orbit as JSON ('-' for stdout)")
     st.add_argument("--method", choices=SOLVERS,
                     help="solve_ivp method for non-linear (smoothed) modes")
+    _engine_flag(st)
     _rerun_flags(st)
 
     sw = sub.add_parser("sweep", help="steady-state frequency-response sweep")
@@ -102,6 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--n-max", type=int, default=8)
     sw.add_argument("--tol", type=_positive, default=1e-10)
     sw.add_argument("--workers", type=int, default=1, help="local processes (default 1)")
+    _engine_flag(sw)
     sw.add_argument("--scheduler", metavar="ADDRESS",
                     help="run on a Dask distributed scheduler (e.g. tcp://host:8786)")
     sw.add_argument("--json", metavar="FILE", help="results as JSON ('-' for stdout)")
@@ -134,7 +137,30 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run only this case (repeatable)")
     v.add_argument("--suite", default=".", metavar="DIR",
                    help="the repository root holding validation/ (default: current directory)")
+    bn = sub.add_parser("bench", help="run the benchmark suite (from a source checkout)")
+    bn.add_argument("--quick", action="store_true", help="a smoke run in well under a minute")
+    bn.add_argument("--json", metavar="PATH",
+                    help="results as JSON (default validation-report/bench.json; '-' for "
+                         "stdout)")
+    bn.add_argument("--suite", metavar="DIR",
+                    help="the repository root holding validation/ (default: the current "
+                         "directory, else the checkout this pwsys was imported from)")
     return p
+
+
+def _engine_flag(p: argparse.ArgumentParser) -> None:
+    # Checked in the command, not by argparse choices: a bad name is one line, exit 2.
+    p.add_argument("--engine", default="auto", metavar="{auto,compiled,numpy}",
+                   help="steady-state engine: the numba kernel, the numpy reference, or "
+                        "auto (the kernel where it applies; default)")
+
+
+def _bad_engine(args: argparse.Namespace) -> bool:
+    if args.engine in ENGINES:
+        return False
+    print(f"pwsys: --engine must be one of {', '.join(ENGINES)}, not '{args.engine}'",
+          file=sys.stderr)
+    return True
 
 
 def _rerun_flags(p: argparse.ArgumentParser) -> None:
@@ -161,7 +187,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``pwsys`` command; returns the exit code."""
     args = build_parser().parse_args(argv)
     commands = {"check": _check, "simulate": _simulate, "steady": _steady, "sweep": _sweep,
-                "boundaries": _boundaries, "validate": _validate, "replay": _replay}
+                "boundaries": _boundaries, "validate": _validate, "replay": _replay,
+                "bench": _bench}
     try:
         return commands[args.command](args)
     except ModelError as exc:
@@ -311,11 +338,13 @@ def _steady(args: argparse.Namespace) -> int:
     if problem:
         print(problem, file=sys.stderr)
         return EXIT_BAD_INPUT
+    if _bad_engine(args):
+        return EXIT_BAD_INPUT
     model = load(args.model)
     hybrid = model.instantiate(dict(args.param_values))
     if args.method:
         hybrid.solver["method"] = args.method
-    orbit = steady_state(hybrid, n_max=args.n_max, tol=args.tol)
+    orbit = steady_state(hybrid, n_max=args.n_max, tol=args.tol, engine=args.engine)
     if args.rerun or args.spawn:
         from .outputs.rerun_sink import record_orbit
 
@@ -337,6 +366,7 @@ def _steady(args: argparse.Namespace) -> int:
                   f"rms {st.rms: .6g}", file=out)
     else:
         print(f"{model.name}: not periodic: {orbit.message}", file=out)
+    print(f"  engine: {orbit.engine}", file=out)
     if args.json:
         with _open(args.json) as fh:
             _write(orbit.as_dict(), fh)
@@ -368,6 +398,8 @@ def _sweep(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     if args.num < 1 or args.workers < 1:
         print("pwsys: --num and --workers must be at least 1", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if _bad_engine(args):
         return EXIT_BAD_INPUT
     model = load(args.model)
     text = open(args.model, encoding="utf-8").read()
@@ -411,6 +443,7 @@ def _sweep(args: argparse.Namespace) -> int:
             results.append(sweep(text, args.model, args.param, values, fixed=fixed,
                                  workers=args.workers, executor=executor, n_max=args.n_max,
                                  tol=args.tol, checkpoint=ckpt, curve=k, method=args.method,
+                                 engine=args.engine,
                                  progress=lambda d, t, o=offset: bar.update(o + d)))
     except KeyboardInterrupt:
         ckpt.close()
@@ -434,6 +467,7 @@ def _sweep(args: argparse.Namespace) -> int:
     failed = sum(not p.converged for r in results for p in r.points)
     print(f"{model.name}: {len(values) * len(family)} steady states of {args.param} in "
           f"[{args.range[0]:g}, {args.range[1]:g}], {failed} not periodic", file=out)
+    print(f"  engine: {_engines_used(results)}", file=out)
     if args.json:
         doc = {"model": model.name, "parameter": args.param,
                "vary": args.vary[0] if args.vary else None,
@@ -462,6 +496,18 @@ def _sweep(args: argparse.Namespace) -> int:
     for p in errors[:5]:
         print(f"pwsys: {args.param}={p.value:g} failed: {p.message}", file=sys.stderr)
     return EXIT_OK
+
+
+def _engines_used(results) -> str:
+    """The engines the points ran on: 'numpy', or 'compiled (190), numpy (10)'."""
+    counts: dict[str, int] = {}
+    for r in results:
+        for p in r.points:
+            key = p.engine or "none (failed)"
+            counts[key] = counts.get(key, 0) + 1
+    if len(counts) == 1:
+        return next(iter(counts))
+    return ", ".join(f"{k} ({v})" for k, v in sorted(counts.items()))
 
 
 def _default_output(model) -> str:
@@ -555,3 +601,32 @@ def _validate(args: argparse.Namespace) -> int:
     finally:
         sys.path.pop(0)
     return int(suite.run(args.out, args.cases))
+
+
+def _bench_root(suite: str | None) -> str | None:
+    """The source checkout holding ``validation/benchmarks``: --suite, cwd, or the package's."""
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    for root in ([suite] if suite else [os.getcwd(), here]):
+        if os.path.isfile(os.path.join(root, "validation", "benchmarks", "runner.py")):
+            return os.path.abspath(root)
+    return None
+
+
+def _bench(args: argparse.Namespace) -> int:
+    """Run ``validation/benchmarks`` of a source checkout; exit 1 if its accuracy check fails."""
+    import importlib
+
+    root = _bench_root(args.suite)
+    if root is None:
+        where = f"under '{os.path.abspath(args.suite)}'" if args.suite else \
+            "in the current directory or next to the installed package"
+        print(f"pwsys: no benchmark suite (validation/benchmarks) {where}; run from a source "
+              "checkout, or give --suite DIR", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    argv = (["--quick"] if args.quick else []) + (["--json", args.json] if args.json else [])
+    sys.path.insert(0, root)
+    try:
+        runner = importlib.import_module("validation.benchmarks.runner")
+    finally:
+        sys.path.pop(0)
+    return int(runner.main(argv))

@@ -49,7 +49,7 @@ class Settings:
     full_rk45: bool = False  # also run the whole RK45 steady state at 7 Hz once
     pwsys_smooth: bool = True  # time pwsys's own smooth path (driveline_smooth.yaml, LSODA)
     compile_timing: bool = True  # cold / warm start of the compiled path (subprocesses)
-    deadline: float = 240.0  # optional scaling cells are skipped after this many seconds
+    deadline: float = 200.0  # scaling cells are skipped once the run is this many seconds old
 
 
 FULL = Settings()
