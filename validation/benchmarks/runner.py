@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from . import coldstart, machine, report, work
+from . import coldstart, machine, readme, report, work
 from .timing import progress
 
 DEFAULT_JSON = "validation-report/bench.json"
@@ -36,6 +36,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--full-rk45", action="store_true",
                    help="run the whole RK45 steady state of the smoothed model at 7 Hz once "
                         "instead of estimating it from timed periods (about a minute)")
+    p.add_argument("--readme", metavar="README.md",
+                   help="also put the tables into this file, between the markers "
+                        f"'{readme.BEGIN}' and '{readme.END}'")
     return p
 
 
@@ -87,6 +90,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not os.access(parent, os.W_OK) or Path(args.json).is_dir():
             print(f"bench: cannot write '{args.json}'", file=sys.stderr)
             return 2
+    if args.readme:
+        try:
+            readme.check(args.readme)
+        except (OSError, ValueError) as exc:
+            print(f"bench: --readme: {exc}", file=sys.stderr)
+            return 2
     base = work.QUICK if args.quick else work.FULL
     settings = work.Settings(**{**base.__dict__, "full_rk45": args.full_rk45})
     command = "python -m validation.benchmarks" + (" --quick" if args.quick else "") + (
@@ -105,4 +114,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         tmp.replace(args.json)
         sys.stdout.write(text)
         progress(f"results written to {args.json}")
+    if args.readme:
+        try:
+            readme.update(args.readme, text)
+        except (OSError, ValueError) as exc:
+            print(f"bench: --readme: {exc}", file=sys.stderr)
+            return 2
+        progress(f"tables written to {args.readme}")
     return 0 if rep["passed"] else 1
