@@ -155,6 +155,17 @@ def _engine_flag(p: argparse.ArgumentParser) -> None:
                         "auto (the kernel where it applies; default)")
 
 
+def _compile_notice(engine: str) -> None:
+    """Say so before the first compiled run on this machine makes the user wait."""
+    if engine == "numpy":
+        return
+    from .core.compiled import cache_is_warm
+
+    if not cache_is_warm():
+        print("pwsys: compiling the numba kernel for this machine (first run only, about a "
+              "minute; --engine numpy skips it)", file=sys.stderr, flush=True)
+
+
 def _bad_engine(args: argparse.Namespace) -> bool:
     if args.engine in ENGINES:
         return False
@@ -344,6 +355,8 @@ def _steady(args: argparse.Namespace) -> int:
     hybrid = model.instantiate(dict(args.param_values))
     if args.method:
         hybrid.solver["method"] = args.method
+    if not hybrid.smooth:
+        _compile_notice(args.engine)
     orbit = steady_state(hybrid, n_max=args.n_max, tol=args.tol, engine=args.engine)
     if args.rerun or args.spawn:
         from .outputs.rerun_sink import record_orbit
@@ -435,6 +448,8 @@ def _sweep(args: argparse.Namespace) -> int:
     header = sweep_header(text, args.param, values.tolist(), family, args.n_max, args.tol,
                           CHUNK, args.method)
     ckpt = Checkpoint(ckpt_path, header, resume=args.resume)
+    if not args.method and not model.smooth:
+        _compile_notice(args.engine)
     bar = CountBar(len(values) * len(family), "sweep")
     results = []
     try:

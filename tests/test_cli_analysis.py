@@ -177,21 +177,33 @@ def test_sweep_resume_after_interrupt(capsys, tmp_path: Path, monkeypatch) -> No
     assert rc == 2 and "another sweep" in err
 
 
+@pytest.mark.parametrize("engine", ["numpy", "compiled"])
 def test_failed_point_is_recorded_and_the_sweep_goes_on(capsys, tmp_path: Path,
-                                                        monkeypatch) -> None:
+                                                        monkeypatch, engine: str) -> None:
+    import pwsys.analysis.compiled_sweep as fast_mod
     import pwsys.analysis.sweep as sweep_mod
 
-    real = sweep_mod.steady_state
+    if engine == "numpy":
+        real = sweep_mod.steady_state
 
-    def sometimes(hm, **kw):
-        if abs(hm.parameters["f"] - 9.0) < 1e-9:
-            raise FloatingPointError("synthetic failure")
-        return real(hm, **kw)
+        def sometimes(hm, **kw):
+            if abs(hm.parameters["f"] - 9.0) < 1e-9:
+                raise FloatingPointError("synthetic failure")
+            return real(hm, **kw)
 
-    monkeypatch.setattr(sweep_mod, "steady_state", sometimes)
+        monkeypatch.setattr(sweep_mod, "steady_state", sometimes)
+    else:
+        real_point = fast_mod._point_from_arrays
+
+        def sometimes(res, k, value, *rest):
+            if abs(value - 9.0) < 1e-9:
+                raise FloatingPointError("synthetic failure")
+            return real_point(res, k, value, *rest)
+
+        monkeypatch.setattr(fast_mod, "_point_from_arrays", sometimes)
     js = tmp_path / "f.json"
     rc, _, err = run(capsys, "sweep", DRIVELINE, "--param", "f", "--range", "5", "13",
-                     "--num", "5", "--json", str(js))
+                     "--num", "5", "--json", str(js), "--engine", engine)
     assert rc == 0 and "f=9 failed: FloatingPointError: synthetic failure" in err
     pts = json.loads(js.read_text())["curves"][0]["points"]
     assert [p["method"] for p in pts] == ["shooting", "shooting", "error", "shooting",

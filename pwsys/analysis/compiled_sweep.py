@@ -17,12 +17,14 @@ from typing import Any
 import numpy as np
 
 from ..core.arrays import structure_of
-from ..core.compiled import CompiledModelKernel, KernelRun, kernel_support
+from ..core.compiled import kernel_support
 from ..core.engine import SimOptions
 from ..errors import PwsysError
 from .periodic import period_of, steady_state
 
 WARMUP = 2  # periods from the initial state when there is no orbit to continue from
+MAX_NEWTON = 12  # as steady_state's default
+MAX_ITERATIONS = 32  # transitions at one instant (SimOptions.max_iterations)
 
 
 class Batch:
@@ -68,26 +70,112 @@ def compiled_chunk(model: Any, parameter: str, values: Sequence[float],
         return None
     errors, overrides, st, arrays, column = (batch.errors, batch.overrides, batch.structure,
                                              batch.arrays, batch.column)
-    out = []
+    K = len(values)
+    col = np.full(K, -1, dtype=np.int64)
+    periods = np.zeros(K)
+    for k, j in column.items():
+        try:
+            periods[k] = period_of(arrays.omegas[j])
+            col[k] = j
+        except PwsysError as exc:
+            errors[k] = str(exc)
+    res = _Results(K, st)
+    out: list = [None] * K
     guess: tuple[np.ndarray, int] | None = None
-    for k, v in enumerate(values):
+    k = 0
+    while k < K:
         if progress:
             progress(k)
-        if errors[k] is not None:
-            out.append(SweepPoint.failed(v, errors[k]))
-            guess = None
+        stop, code = _kernel_loop(k, col, periods, arrays, st, tol, guess, res)
+        restart = None
+        for i in range(k, stop):
+            try:
+                out[i] = _point_from_arrays(res, i, float(values[i]), st, periods[i])
+            except (PwsysError, ArithmeticError, ValueError) as exc:
+                out[i] = SweepPoint.failed(values[i], f"{type(exc).__name__}: {exc}"
+                                           if not isinstance(exc, PwsysError) else str(exc))
+                restart = i + 1  # continuation breaks here, as in the general path
+                break
+        if restart is not None:
+            k, guess = restart, None
             continue
-        try:
-            point, guess = _point(model, st, arrays.take(column[k]), overrides[k], float(v),
-                                  guess, n_max, tol, SweepPoint)
-        except PwsysError as exc:
-            point, guess = SweepPoint.failed(v, str(exc)), None
-        except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
-            point, guess = SweepPoint.failed(v, f"{type(exc).__name__}: {exc}"), None
-        out.append(point)
+        if stop > k:
+            guess = (res.x[stop - 1].copy(), int(res.mode[stop - 1]))
+        if stop >= K:
+            break
+        # Point `stop`: invalid, or the kernel could not finish it -> the general path.
+        if errors[stop] is not None:
+            out[stop], guess = SweepPoint.failed(values[stop], errors[stop]), None
+        else:
+            try:
+                out[stop], guess = _point(model, overrides[stop], float(values[stop]), guess,
+                                          n_max, tol, SweepPoint)
+            except PwsysError as exc:
+                out[stop], guess = SweepPoint.failed(values[stop], str(exc)), None
+            except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+                out[stop] = SweepPoint.failed(values[stop], f"{type(exc).__name__}: {exc}")
+                guess = None
+        k = stop + 1
     if progress:
-        progress(len(values))
+        progress(K)
     return out
+
+
+class _Results:
+    """Per-point outputs of the kernel's sweep loop."""
+
+    def __init__(self, K: int, st: Any):
+        n, nm = st.n, st.n_modes
+        n_sig = n + len(st.output_names)
+        self.x = np.zeros((K, n))
+        self.mode = np.zeros(K, dtype=np.int64)
+        self.stats = np.zeros((K, 4, n_sig))
+        self.mults = np.zeros((K, n), dtype=np.complex128)
+        self.n_mults = np.zeros(K, dtype=np.int64)
+        self.n_tr = np.zeros(K, dtype=np.int64)
+        self.entries = np.zeros((K, nm), dtype=np.int64)
+        self.share = np.zeros((K, nm))
+        self.iters = np.zeros(K)
+
+
+def _kernel_loop(start: int, col: np.ndarray, periods: np.ndarray, a: Any, st: Any,
+                 tol: float, guess: tuple[np.ndarray, int] | None, res: _Results
+                 ) -> tuple[int, int]:
+    from ..core import kernel
+
+    gx = np.zeros(st.n) if guess is None else np.asarray(guess[0], dtype=float)
+    gm = 0 if guess is None else int(guess[1])
+    stop, code = kernel.sweep_points(
+        start, col, periods, a.M, a.guards, a.signal_rows, a.signal_quads, a.resets,
+        a.cond_rows, a.omegas, a.x0, st.n_guards, st.rule_ptr, st.rule_guard,
+        st.rule_direction, st.rule_target, st.cond_ptr, st.cond_strict, st.want, st.kind,
+        st.cyclic, st.n, st.initial_mode, st.t0, tol, MAX_NEWTON, MAX_ITERATIONS, WARMUP,
+        guess is not None, gx, gm, res.x, res.mode, res.stats, res.mults, res.n_mults,
+        res.n_tr, res.entries, res.share, res.iters)
+    return int(stop), int(code)
+
+
+def _point_from_arrays(res: _Results, k: int, value: float, st: Any, T: float) -> Any:
+    """A sweep point from the kernel's results for point ``k`` (a period-1 orbit)."""
+    from .sweep import SweepPoint
+
+    table = res.stats[k].copy()
+    table[2] /= T
+    table[3] = np.sqrt(np.maximum(table[3] / T, 0.0))
+    names = list(st.state_names) + list(st.output_names)
+    outputs = {name: {"max": float(table[0, i]), "min": float(table[1, i]),
+                      "mean": float(table[2, i]), "rms": float(table[3, i])}
+               for i, name in enumerate(names)}
+    mults = res.mults[k, : res.n_mults[k]]
+    stable = bool(np.all(np.abs(mults) < 1.0)) if mults.size else True
+    return SweepPoint(
+        value=value, converged=True, method="shooting", periods=1, stable=stable,
+        transitions_per_period=float(res.n_tr[k]),
+        entries_per_period={name: float(res.entries[k, i])
+                            for i, name in enumerate(st.mode_names)},
+        mode_fraction={name: float(res.share[k, i]) for i, name in enumerate(st.mode_names)},
+        outputs=outputs, message="", x0=[float(v) for v in res.x[k]],
+        mode0=st.mode_names[int(res.mode[k])], engine="compiled")
 
 
 _STRUCTURES: dict[int, tuple[Any, Any]] = {}
@@ -104,59 +192,14 @@ def _structure(model: Any, overrides: dict) -> Any:
     return hit[1]
 
 
-def _point(model: Any, st: Any, arrays: Any, overrides: dict, value: float,
+def _point(model: Any, overrides: dict, value: float,
            guess: tuple[np.ndarray, int] | None, n_max: int, tol: float, SweepPoint: Any
            ) -> tuple[Any, tuple[np.ndarray, int] | None]:
-    ck = CompiledModelKernel(arrays)
-    T = period_of(arrays.omegas[0])
-    t0 = st.t0
-    if guess is None:
-        x, m = arrays.x0[0].copy(), st.initial_mode
-        warm = ck.run(t0, t0 + WARMUP * T, x, m)
-        if warm is not None:
-            x, m = warm.final_state, warm.final_mode
-            run, x, m, _, res = ck.shoot(t0, T, x, m, tol=tol)
-        else:
-            run = None
-    else:
-        run, x, m, _, res = ck.shoot(t0, T, guess[0], guess[1], tol=tol)
-    if run is None:
-        # The general path: the same first steps, then integration and period-n search.
-        hm = model.instantiate(overrides)
-        orbit = steady_state(hm, n_max=n_max, tol=tol, guess=guess,
-                             options=SimOptions(max_events=200_000), engine="compiled")
-        point = SweepPoint.from_orbit(value, orbit)
-        nxt = (orbit.x0.copy(), hm.mode_index(orbit.mode0)) if orbit.converged else None
-        return point, nxt
-    return _from_run(ck, st, run, x, m, value, T, t0, SweepPoint), (x.copy(), m)
-
-
-def _from_run(ck: CompiledModelKernel, st: Any, run: KernelRun, x: np.ndarray, m: int,
-              value: float, T: float, t0: float, SweepPoint: Any) -> Any:
-    """A sweep point from a converged period-1 orbit of the kernel."""
-    n = st.n
-    act = np.zeros(n, dtype=bool)
-    for mode in run.visited_modes():
-        act |= ck.moving[mode]
-    act |= run.reset_moves()
-    act &= ~st.cyclic
-    J = run.jacobian[np.ix_(act, act)]
-    mults = np.linalg.eigvals(J) if act.any() else np.zeros(0, dtype=complex)
-    stable = bool(np.all(np.abs(mults) < 1.0)) if mults.size else True
-    table = ck.stats(run, t0, t0 + T)
-    names = list(st.state_names) + list(st.output_names)
-    outputs = {name: {"max": float(table[0, i]), "min": float(table[1, i]),
-                      "mean": float(table[2, i]), "rms": float(table[3, i])}
-               for i, name in enumerate(names)}
-    lo = np.clip(run.seg_t[:, 0], t0, t0 + T)
-    hi = np.clip(run.seg_t[:, 1], t0, t0 + T)
-    share = np.bincount(run.seg_mode, weights=hi - lo, minlength=st.n_modes) / T
-    targets = st.rule_target[run.tr_rule]
-    entries = np.bincount(targets, minlength=st.n_modes)
-    return SweepPoint(
-        value=value, converged=True, method="shooting", periods=1, stable=stable,
-        transitions_per_period=float(len(run.tr_t)),
-        entries_per_period={name: float(entries[i]) for i, name in enumerate(st.mode_names)},
-        mode_fraction={name: float(share[i]) for i, name in enumerate(st.mode_names)},
-        outputs=outputs, message="", x0=[float(v) for v in x], mode0=st.mode_names[m],
-        engine="compiled")
+    """The general path for one point: ``steady_state`` with the compiled engine (its maps
+    still run in the kernel; integration fallback and period-n search in Python)."""
+    hm = model.instantiate(overrides)
+    orbit = steady_state(hm, n_max=n_max, tol=tol, guess=guess,
+                         options=SimOptions(max_events=200_000), engine="compiled")
+    point = SweepPoint.from_orbit(value, orbit)
+    nxt = (orbit.x0.copy(), hm.mode_index(orbit.mode0)) if orbit.converged else None
+    return point, nxt

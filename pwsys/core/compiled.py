@@ -9,8 +9,10 @@ without samples) and :meth:`CompiledModelKernel.stats` the exact orbit metrics.
 
 from __future__ import annotations
 
+import os
 import threading
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -41,6 +43,26 @@ def kernel_support(model: HybridModel) -> str | None:
                 return (f"output {model.output_names[k]} (mode {mode.name}) is neither affine "
                         "nor quadratic in the state")
     return None
+
+
+def cache_is_warm() -> bool:
+    """Whether the kernel's machine code for this machine is (very likely) on disk already.
+
+    Numba keeps it next to ``kernel.py`` (``__pycache__``) or under
+    ``NUMBA_CACHE_DIR``; an index older than the source is stale.
+    """
+    src = Path(__file__).with_name("kernel.py")
+    roots = [Path(os.environ["NUMBA_CACHE_DIR"])] if os.environ.get("NUMBA_CACHE_DIR") else []
+    roots.append(src.parent / "__pycache__")
+    mtime = src.stat().st_mtime
+    for root in roots:
+        if not root.is_dir():
+            continue
+        pattern = "kernel.shoot-*.nbi"
+        found = root.glob(pattern) if root.name == "__pycache__" else root.rglob(pattern)
+        if any(f.stat().st_mtime >= mtime for f in found):
+            return True
+    return False
 
 
 def _kernel():

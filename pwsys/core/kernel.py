@@ -1010,15 +1010,24 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
     # Polish: Newton on y' = 0 from each candidate's best sample, on a local Taylor series
     # (steps within one search step: LOCAL terms are exact to rounding there).
     for i in range(n_sig):
+        # A sampled candidate far below the best cannot hide the maximum: between samples
+        # (at most 0.19 h apart, h half a radian of the fastest mode) a band-limited signal
+        # rises by well under 1% of its range.
+        top = max(vals[i, 0, 0], max(vals[i, 0, 1], vals[i, 0, 2]))
+        bot = min(vals[i, 1, 0], min(vals[i, 1, 1], vals[i, 1, 2]))
+        margin = 0.05 * (top - bot)
         for side in range(2):
             sgn = 1.0 if side == 0 else -1.0
             best = -np.inf if side == 0 else np.inf
+            lead = top if side == 0 else bot
             for c in range(3):
                 if where[i, side, c, 0] < 0:
                     continue
                 y_c = vals[i, side, c]
                 if sgn * (y_c - best) > 0.0:
                     best = y_c
+                if sgn * (lead - y_c) > margin:
+                    continue
                 s = int(where[i, side, c, 0])
                 m = seg_mode[s]
                 t_c = where[i, side, c, 1]
@@ -1133,3 +1142,166 @@ def shoot(pm, moving, cyclic, t0, period, x, m, tol, max_newton, max_iterations,
             if not act[i] and not cyclic[i]:
                 x[i] = z_out[i]
     return NOT_CONVERGED
+
+
+SKIP = 3  # a point the caller handles itself (invalid parameters)
+THETA = 0.5
+BALANCED = 2.0
+
+
+@njit(cache=True)
+def _terms(x):
+    K, term = 1, 1.0
+    while K < TAYLOR and (term > 1e-18 or K < 8):
+        term *= x / K
+        K += 1
+    return K
+
+
+@njit(cache=True)
+def point_pack(M, G, n_guards, rows, quads, resets, cond_rows, omegas, n, rule_ptr,
+               rule_guard, rule_direction, rule_target, cond_ptr, cond_strict, want, kind):
+    """Everything the kernel needs for one parameter set, from its raw arrays.
+
+    The search step per mode: half a radian of the fastest eigenvalue (the
+    physical block's and the forcing's) and a balanced ``|M h|`` of at most
+    :data:`BALANCED`.
+    """
+    nm, N, _ = M.shape
+    L, beta, HM, HMM, QA, QB = setup(M, G, n_guards, rows, quads)
+    w = 0.0
+    for j in range(omegas.shape[0]):
+        w = max(w, abs(omegas[j]))
+    H = np.empty(nm)
+    xmax = 0.0
+    for i in range(nm):
+        rho = w
+        if n > 0:
+            ev = np.linalg.eigvals(M[i, :n, :n].astype(np.complex128))
+            for e in ev:
+                rho = max(rho, abs(e))
+        h = np.inf
+        if rho > 0:
+            h = THETA / rho
+        if beta[i] > 0:
+            h = min(h, BALANCED / beta[i])
+        if not np.isfinite(h):
+            h = 1.0  # no flow at all: any step is exact
+        H[i] = h
+        xmax = max(xmax, beta[i] * h)
+    T, PHI, NODES = prepare_all(M, H, _terms(xmax))
+    pm = (M, H, PHI, T, L, n_guards, rule_ptr, rule_guard, rule_direction, rule_target,
+          resets, cond_ptr, cond_rows, cond_strict, want, G, omegas, n)
+    sig = (kind, rows, HM, HMM, quads, QA, QB, NODES)
+    return pm, sig
+
+
+@njit(cache=True)
+def sweep_points(start, col, periods, M_all, G_all, rows_all, quads_all, resets_all,
+                 cond_all, omegas_all, x0_all, n_guards, rule_ptr, rule_guard, rule_direction,
+                 rule_target, cond_ptr, cond_strict, want, kind, cyclic, n, initial_mode, t0,
+                 tol, max_newton, max_iterations, warmup, have_guess, guess_x, guess_m,
+                 x_out, m_out, stats, mults, n_mults, n_tr, entries, share, iters):
+    """Steady states of consecutive sweep points from ``start``, each continuing from the last.
+
+    Stops at the first point it cannot finish (invalid parameters, no
+    convergence, a fallback): returns (index, status) with index ``len(col)``
+    when all are done. Per point: the orbit start ``x_out``/``m_out``, metrics
+    ``stats`` (max, min, integral, integral of the square), Floquet
+    multipliers, transitions and entries per mode, time share per mode.
+    """
+    K = col.shape[0]
+    nm = M_all.shape[1]
+    N = M_all.shape[2]
+    cap = 4096
+    z_out = np.empty(N)
+    J = np.empty((N, n))
+    seg_t = np.empty((cap + 1, 2))
+    seg_mode = np.empty(cap + 1, dtype=np.int64)
+    seg_z = np.empty((cap + 1, N))
+    tr_t = np.empty(cap)
+    tr_rule = np.empty(cap, dtype=np.int64)
+    tr_imm = np.empty(cap, dtype=np.bool_)
+    tr_zb = np.empty((cap, N))
+    tr_za = np.empty((cap, N))
+    counts = np.zeros(4, dtype=np.int64)
+    info = np.zeros(2)
+    x = guess_x.copy()
+    m = guess_m
+    for k in range(start, K):
+        c = col[k]
+        if c < 0:
+            return k, SKIP
+        pm, sig = point_pack(M_all[c], G_all[c], n_guards, rows_all[c], quads_all[c],
+                             resets_all[c], cond_all[c], omegas_all[c], n, rule_ptr,
+                             rule_guard, rule_direction, rule_target, cond_ptr, cond_strict,
+                             want, kind)
+        T = periods[k]
+        moving = np.zeros((nm, n), dtype=np.bool_)
+        for i in range(nm):
+            for a in range(n):
+                for b in range(N):
+                    if M_all[c, i, a, b] != 0.0:
+                        moving[i, a] = True
+        if not have_guess:
+            x[:] = x0_all[c]
+            m = initial_mode
+            st = run(pm, t0, t0 + warmup * T, x, m, False, max_iterations,
+                     1e-9 * max(1.0, warmup * T), z_out, J, seg_t, seg_mode, seg_z, tr_t,
+                     tr_rule, tr_imm, tr_zb, tr_za, counts)
+            if st != OK:
+                return k, st
+            x[:] = z_out[:n]
+            m = counts[0]
+        st = shoot(pm, moving, cyclic, t0, T, x, m, tol, max_newton, max_iterations, z_out,
+                   J, seg_t, seg_mode, seg_z, tr_t, tr_rule, tr_imm, tr_zb, tr_za, counts, info)
+        if st != OK:
+            return k, st
+        m = counts[3]
+        ns, nt = counts[1], counts[2]
+        x_out[k] = x
+        m_out[k] = m
+        iters[k] = info[0]
+        stats[k] = metrics(pm, sig, t0, t0 + T, seg_t, seg_mode, seg_z, ns)
+        act = np.zeros(n, dtype=np.bool_)
+        for s in range(ns):
+            for a in range(n):
+                if moving[seg_mode[s], a]:
+                    act[a] = True
+        for s in range(nt):
+            for a in range(n):
+                if tr_zb[s, a] != tr_za[s, a]:
+                    act[a] = True
+        na = 0
+        for a in range(n):
+            if cyclic[a]:
+                act[a] = False
+            if act[a]:
+                na += 1
+        idx = np.empty(na, dtype=np.int64)
+        q = 0
+        for a in range(n):
+            if act[a]:
+                idx[q] = a
+                q += 1
+        A = np.empty((na, na), dtype=np.complex128)
+        for a in range(na):
+            for b in range(na):
+                A[a, b] = J[idx[a], idx[b]]
+        n_mults[k] = na
+        if na:
+            ev = np.linalg.eigvals(A)
+            for a in range(na):
+                mults[k, a] = ev[a]
+        n_tr[k] = nt
+        for i in range(nm):
+            entries[k, i] = 0
+            share[k, i] = 0.0
+        for s in range(nt):
+            entries[k, rule_target[tr_rule[s]]] += 1
+        for s in range(ns):
+            lo = min(max(seg_t[s, 0], t0), t0 + T)
+            hi = min(max(seg_t[s, 1], t0), t0 + T)
+            share[k, seg_mode[s]] += (hi - lo) / T
+        have_guess = True
+    return K, OK

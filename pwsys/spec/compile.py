@@ -182,6 +182,11 @@ class CompiledModel:
         return self.spec.name
 
     @property
+    def smooth(self) -> bool:
+        """True if some mode is non-linear (integrated numerically, never compiled)."""
+        return any(md.rhs is not None for md in self._modes)
+
+    @property
     def file(self) -> str:
         return self.spec.file
 
