@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import SimulationError
 from . import events
-from .flow import ModeFlow
+from .flow import ModeFlow, mode_flow
 from .model import DIRECTION_NAMES, EITHER, HybridModel, Mode, TransitionRule
 from .smooth import simulate_smooth
 from .threads import single_threaded_blas
@@ -139,7 +139,7 @@ class _Run:
         f = self.flows.get(m)
         if f is None:
             h_max = self.options.h_max or max((self.t_end - t0) / 64.0, 1e-12)
-            f = self.flows[m] = ModeFlow(self.model.modes[m], h_max)
+            f = self.flows[m] = mode_flow(self.model.modes[m], h_max)
         return f
 
     # ---------------------------------------------------------------- samples

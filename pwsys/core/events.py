@@ -57,32 +57,16 @@ def entry_signs(flow: ModeFlow, z: np.ndarray, t: float) -> tuple[np.ndarray, np
     if n_g == 0:
         return np.zeros(0), np.zeros(0, dtype=bool)
     order = flow.M.shape[0]
-    G = flow.ladder[:n_g]
-    signs = np.zeros(n_g)
-    at_zero = np.zeros(n_g, dtype=bool)
-    v = z.copy()
-    Mabs = np.abs(flow.M)
-    vabs = np.abs(z)
-    d = []
-    scale = []
-    for _ in range(order + 1):
-        d.append(G @ v)
-        scale.append(np.abs(G) @ vabs)
-        v = flow.M @ v
-        vabs = Mabs @ vabs
-    d = np.array(d)
-    scale = np.array(scale)
+    # Row k: the k-th time derivative of every guard, with its rounding scale
+    # |G| |M|^k |z|; all orders at once (flow.entry_rows stacks G M^k).
+    d = (flow.entry_rows @ z).reshape(order + 1, n_g)
+    scale = (flow.entry_scales @ np.abs(z)).reshape(order + 1, n_g)
     tol = 64 * EPS * scale
     tol[0] += np.abs(d[1]) * 1e-13 * max(1.0, abs(t))
-    for i in range(n_g):
-        if abs(d[0, i]) > tol[0, i]:
-            signs[i] = np.sign(d[0, i])
-            continue
-        at_zero[i] = True
-        for k in range(1, order + 1):
-            if abs(d[k, i]) > tol[k, i]:
-                signs[i] = np.sign(d[k, i])
-                break
+    big = np.abs(d) > tol
+    at_zero = ~big[0]
+    first = np.argmax(big, axis=0)  # the first derivative clear of rounding (0: g itself)
+    signs = np.where(big.any(axis=0), np.sign(d[first, np.arange(n_g)]), 0.0)
     return signs, at_zero
 
 
@@ -129,6 +113,7 @@ def search(flow: ModeFlow, t_a: float, z_a: np.ndarray, t_end: float,
     cur = signs.copy()
     off = np.zeros(n_g) if offsets is None else offsets
     shift = np.concatenate([off, np.zeros(2 * n_g)])
+    ladder_t = flow.ladder.T
     vals_b = flow.ladder @ z_b - shift
     while t_b < t_end:
         if deadline is not None and time.monotonic() > deadline:
@@ -146,25 +131,28 @@ def search(flow: ModeFlow, t_a: float, z_a: np.ndarray, t_end: float,
         if not np.all(np.isfinite(Z[-1])):
             raise SimulationError(f"the state is not finite by t={taus[-1]:.12g}: the flow of "
                                   f"mode {flow.mode.name} diverges")
-        V = np.vstack([vals_b, Z @ flow.ladder.T - shift])  # (steps+1, 3 n_g)
-        g, g1, g2 = V[:, :n_g], V[:, n_g:2 * n_g], V[:, 2 * n_g:]
-        flags = _flag_steps(g, g1, g2, taus, cur)
-        for j in np.flatnonzero(flags.any(axis=1)):
-            z_j = z_b if j == 0 else Z[j - 1]
-            found = []
-            for i in np.flatnonzero(flags[j]):
-                s_start = cur[i] if j == 0 else _sign(g[j, i], cur[i])
-                hit = _first_crossing(flow, i, z_j, taus[j], taus[j + 1] - taus[j], s_start,
-                                      directions[i], off[i], Z[j])
-                if hit is not None:
-                    found.append(hit)
-            if found:
-                found.sort(key=lambda c: c.t)
-                tol = 1e-12 * max(1.0, abs(found[0].t))
-                return [c for c in found if c.t <= found[0].t + tol]
+        V = np.empty((steps + 1, 3 * n_g))
+        V[0] = vals_b
+        np.subtract(Z @ ladder_t, shift, out=V[1:])
+        flags = _flag_steps(V, n_g, taus, cur)
+        if flags is not None:
+            g = V[:, :n_g]
+            for j in np.flatnonzero(flags.any(axis=1)):
+                z_j = z_b if j == 0 else Z[j - 1]
+                found = []
+                for i in np.flatnonzero(flags[j]):
+                    s_start = cur[i] if j == 0 else _sign(g[j, i], cur[i])
+                    hit = _first_crossing(flow, i, z_j, taus[j], taus[j + 1] - taus[j],
+                                          s_start, directions[i], off[i], Z[j])
+                    if hit is not None:
+                        found.append(hit)
+                if found:
+                    found.sort(key=lambda c: c.t)
+                    tol = 1e-12 * max(1.0, abs(found[0].t))
+                    return [c for c in found if c.t <= found[0].t + tol]
         # No event in this block: advance, keeping the tracked signs.
-        for i in range(n_g):
-            cur[i] = _sign(g[-1, i], cur[i])
+        last = V[-1, :n_g]
+        cur = np.where(last != 0.0, np.sign(last), cur)
         t_b, z_b = taus[-1], Z[-1]
         done += steps
         vals_b = V[-1]
@@ -175,27 +163,37 @@ def _sign(value: float, fallback: float) -> float:
     return float(np.sign(value)) if value != 0.0 else fallback
 
 
-def _flag_steps(g: np.ndarray, g1: np.ndarray, g2: np.ndarray, taus: np.ndarray,
-                cur: np.ndarray) -> np.ndarray:
-    """Steps (rows) on which a guard (column) might cross: shape (steps, n_g)."""
-    sg = np.sign(g)
+def _flag_steps(V: np.ndarray, n_g: int, taus: np.ndarray, cur: np.ndarray
+                ) -> np.ndarray | None:
+    """Steps (rows) on which a guard (column) might cross: shape (steps, n_g), None if none.
+
+    ``V`` holds ``[g, g', g'']`` of every guard at the step ends, shape (steps+1, 3 n_g).
+    """
+    S = np.sign(V)
+    A = np.abs(V)
+    sg = S[:, :n_g]
     sg[0] = np.where(cur != 0, cur, sg[0])
     # Sign change of g (zeros carry the previous sign: a touch is not a crossing).
-    filled = sg.copy()
-    for k in range(1, len(filled)):
-        zero = filled[k] == 0
-        filled[k, zero] = filled[k - 1, zero]
+    if (sg[1:] == 0).any():
+        idx = np.where(sg != 0, np.arange(len(sg))[:, None], 0)
+        np.maximum.accumulate(idx, axis=0, out=idx)
+        filled = sg[idx, np.arange(n_g)]
+    else:
+        filled = sg
     cross = filled[:-1] * filled[1:] < 0
     h = np.diff(taus)[:, None]
+    ag, ag1, ag2 = A[:, :n_g], A[:, n_g:2 * n_g], A[:, 2 * n_g:]
+    s1, s2 = S[:, n_g:2 * n_g], S[:, 2 * n_g:]
     # Possible double crossing: g' changes sign and the slope bound cannot exclude zero.
-    turn = np.sign(g1[:-1]) * np.sign(g1[1:]) < 0
-    reach = (np.abs(g[:-1]) <= np.abs(g1[:-1]) * h * 1.01) & (np.abs(g[1:]) <= np.abs(g1[1:])
-                                                                 * h * 1.01)
-    inflect = np.sign(g2[:-1]) * np.sign(g2[1:]) < 0
-    reach1 = (np.abs(g1[:-1]) <= np.abs(g2[:-1]) * h * 1.01) & (np.abs(g1[1:]) <= np.abs(g2[1:])
-                                                                   * h * 1.01)
-    g_small = (np.abs(g[:-1]) <= (np.abs(g1[:-1]) + np.abs(g2[:-1]) * h) * h * 1.01)
-    return cross | (turn & (reach | inflect)) | (inflect & reach1 & g_small)
+    turn = s1[:-1] * s1[1:] < 0
+    inflect = s2[:-1] * s2[1:] < 0
+    if not (turn.any() or inflect.any()):
+        return cross if cross.any() else None
+    reach = (ag[:-1] <= ag1[:-1] * h * 1.01) & (ag[1:] <= ag1[1:] * h * 1.01)
+    reach1 = (ag1[:-1] <= ag2[:-1] * h * 1.01) & (ag1[1:] <= ag2[1:] * h * 1.01)
+    g_small = (ag[:-1] <= (ag1[:-1] + ag2[:-1] * h) * h * 1.01)
+    flags = cross | (turn & (reach | inflect)) | (inflect & reach1 & g_small)
+    return flags if flags.any() else None
 
 
 def _first_crossing(flow: ModeFlow, i: int, z: np.ndarray, t0: float, h: float,
@@ -206,23 +204,20 @@ def _first_crossing(flow: ModeFlow, i: int, z: np.ndarray, t0: float, h: float,
     ``z_end`` is the search's own state at the step end: reusing it keeps the
     end value identical to the one that flagged the step (a fresh ``expm``
     can round a value of 1e-16 to 0 and lose a crossing right at the end).
+
+    Inside the step the guard and the state come from the Taylor series of
+    the exact flow about the step start (:class:`~pwsys.core.flow.Series`),
+    ``g(tau) = sum_k (row M^k z / k!) tau^k``: every evaluation of the root
+    search is a polynomial, not a matrix exponential. A mode whose series
+    does not converge fast on a step falls back to ``expm``.
     """
     n_g = flow.n_guards
     rows = flow.ladder[[i, n_g + i, 2 * n_g + i]]
-    M = flow.M
-    memo: dict[float, np.ndarray] = {} if z_end is None else {h: z_end}
-
-    def state(tau: float) -> np.ndarray:
-        if tau == 0.0:
-            return z
-        s = memo.get(tau)
-        if s is None:
-            s = memo[tau] = scipy.linalg.expm(M * tau) @ z
-        return s
-
-    def f(tau: float, k: int) -> float:
-        v = float(rows[k] @ state(tau))
-        return v - offset if k == 0 else v
+    ser = flow.series
+    if ser is not None and h <= ser.tau_max * (1 + 1e-9):
+        f, state = _series_evaluators(flow, i, rows, z, h, offset, z_end)
+    else:
+        f, state = _expm_evaluators(flow.M, rows, z, h, offset, z_end)
 
     ends = [0.0, h]
     # Split at the zero of g'' and then at the zeros of g': g is monotone on each piece.
@@ -247,7 +242,7 @@ def _first_crossing(flow: ModeFlow, i: int, z: np.ndarray, t0: float, h: float,
             sb = cs
         if sb != 0 and cs != 0 and sb != cs:
             if np.sign(ga) == -sb:
-                root = _right_root(f, a, b, sb)
+                root = _right_root(f, a, b, sb, lambda tau: float(rows[0] @ state(tau)) - offset)
             else:
                 root = a
             direction = int(sb)
@@ -259,17 +254,79 @@ def _first_crossing(flow: ModeFlow, i: int, z: np.ndarray, t0: float, h: float,
     return None
 
 
-def _right_root(f, a: float, b: float, post_sign: float) -> float:
+def _expm_evaluators(M: np.ndarray, rows: np.ndarray, z: np.ndarray, h: float, offset: float,
+                     z_end: np.ndarray | None):
+    """Guard ``f(tau, k)`` (k-th derivative) and ``state(tau)`` by ``expm`` (the fallback)."""
+    memo: dict[float, np.ndarray] = {} if z_end is None else {h: z_end}
+
+    def state(tau: float) -> np.ndarray:
+        if tau == 0.0:
+            return z
+        s = memo.get(tau)
+        if s is None:
+            s = memo[tau] = scipy.linalg.expm(M * tau) @ z
+        return s
+
+    def f(tau: float, k: int) -> float:
+        v = float(rows[k] @ state(tau))
+        return v - offset if k == 0 else v
+
+    return f, state
+
+
+def _series_evaluators(flow: ModeFlow, i: int, rows: np.ndarray, z: np.ndarray, h: float,
+                       offset: float, z_end: np.ndarray | None):
+    """Guard ``f(tau, k)`` and ``state(tau)`` on one step from its Taylor series.
+
+    At ``tau = 0`` and at the step end (``z_end``) the values are the rows
+    times the search's own states, exactly as in the search itself.
+    """
+    ser = flow.series
+    a = flow.guard_series[i] @ z  # row M^k z / k!
+    k = ser._k
+    c0 = a.tolist()[::-1]
+    c1 = (a[1:] * k[1:]).tolist()[::-1]
+    c2 = (a[2:] * (k[2:] * (k[2:] - 1))).tolist()[::-1]
+    coeffs = (c0, c1, c2)
+    ends: dict[tuple[float, int], float] = {}
+    vecs: list[np.ndarray] = []
+
+    def state(tau: float) -> np.ndarray:
+        if tau == 0.0:
+            return z
+        if tau == h and z_end is not None:
+            return z_end
+        if not vecs:
+            vecs.append(ser.vectors(z))
+        return ser.powers(tau) @ vecs[0]
+
+    def f(tau: float, kk: int) -> float:
+        if tau == 0.0 or (tau == h and z_end is not None):
+            v = ends.get((tau, kk))
+            if v is None:
+                v = ends[(tau, kk)] = float(rows[kk] @ state(tau))
+        else:
+            v = 0.0
+            for c in coeffs[kk]:  # Horner
+                v = v * tau + c
+        return v - offset if kk == 0 else v
+
+    return f, state
+
+
+def _right_root(f, a: float, b: float, post_sign: float, g_state=None) -> float:
     """Root of ``f(., 0)`` in ``[a, b]`` on the post-crossing side.
 
     The state at an event must already be past the guard (``sign(g) ==
     post_sign`` or ``g == 0``): a root a hair before the crossing would make
-    the new mode see a guard pointing back and bounce at once.
+    the new mode see a guard pointing back and bounce at once. ``g_state``
+    evaluates the guard on the state that will be returned (default ``f``).
     """
+    check = g_state if g_state is not None else (lambda tau: f(tau, 0))
     root = brentq(f, a, b, args=(0,), xtol=XTOL, rtol=4 * EPS)
     step = XTOL
     for _ in range(60):
-        v = f(root, 0)
+        v = check(root)
         if v == 0.0 or np.sign(v) == post_sign or root >= b:
             return root
         root = min(b, root + step)

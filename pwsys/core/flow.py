@@ -10,10 +10,18 @@ any ``M`` (singular, defective, resonant). :class:`ModeFlow` caches, per mode,
   is one ``einsum`` instead of ``K`` Python-level products;
 * the guard rows with their first and second time derivatives
   (``G``, ``G M``, ``G M^2``), so guard values and slopes along a block are
-  one matrix product.
+  one matrix product;
+* a :class:`Series`: the Taylor coefficients ``M^k / k!`` of ``expm(M tau)``,
+  valid up to the search step, so that an event refinement within one step
+  evaluates polynomials instead of matrix exponentials.
+
+:func:`mode_flow` keeps the flows of a mode on the mode itself: a steady-state
+search simulates the same model many times, and the exponentials do not change.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import scipy.linalg
@@ -23,6 +31,75 @@ from .model import Mode
 BLOCK = 32
 SAMPLE_CHUNK = 128
 THETA = 0.5  # radians of the fastest mode per search step
+# Largest nu * tau (nu: norm of the balanced M) on which the Taylor series of
+# expm(M tau) is used; beyond it (a strongly non-normal M) callers use expm.
+SERIES_REACH = 4.0
+SERIES_TAIL = 2.0 ** -64  # bound on the neglected tail, relative to |z| (balanced norm)
+_FLOW_CACHE = "_pwsys_flows"  # attribute of a Mode holding its flows
+_FLOW_CACHE_SIZE = 8
+
+
+def balanced_norm(M: np.ndarray) -> float:
+    """Infinity norm of ``M`` after diagonal balancing (a bound on its spectral radius).
+
+    Diagonal scaling is exact in the sense that matters here: the entrywise
+    relative rounding of ``M^k`` does not depend on it, so the norm of the
+    balanced matrix, not of ``M`` with its mixed physical units, says how fast
+    the Taylor terms ``(M tau)^k / k!`` decay.
+    """
+    if M.size == 0 or not np.any(M):
+        return 0.0
+    B = scipy.linalg.matrix_balance(M, permute=False)[0]
+    return float(np.linalg.norm(B, np.inf))
+
+
+class Series:
+    """Taylor coefficients of ``expm(M tau)`` for ``|tau| <= tau_max``.
+
+    ``expm(M tau) = sum_k tau^k P[k]`` with ``P[k] = M^k / k!``, truncated
+    where the tail (bounded by ``(nu tau)^(K+1) / (K+1)!`` in the balanced
+    norm) is below :data:`SERIES_TAIL`. Build it only when
+    ``nu * tau_max <= SERIES_REACH`` (see :func:`Series.fits`).
+    """
+
+    def __init__(self, M: np.ndarray, tau_max: float, nu: float | None = None):
+        self.nu = balanced_norm(M) if nu is None else nu
+        self.tau_max = tau_max
+        x = self.nu * tau_max
+        K, term = 0, 1.0
+        while term * math.exp(x) > SERIES_TAIL and K < 200:
+            K += 1
+            term *= x / K
+        self.K = K
+        N = M.shape[0]
+        P = np.empty((K + 1, N, N))
+        P[0] = np.eye(N)
+        for k in range(1, K + 1):
+            P[k] = (P[k - 1] @ M) / k
+        self.P = P
+        self._k = np.arange(K + 1, dtype=float)
+
+    @staticmethod
+    def fits(nu: float, tau_max: float) -> bool:
+        """True if the series converges fast enough on ``[0, tau_max]``."""
+        return nu * tau_max <= SERIES_REACH
+
+    def powers(self, taus: np.ndarray) -> np.ndarray:
+        """``taus[:, None] ** k`` for ``k = 0..K``, shape (len(taus), K+1)."""
+        taus = np.asarray(taus, dtype=float)
+        out = np.empty(taus.shape + (self.K + 1,))
+        out[..., 0] = 1.0
+        for k in range(1, self.K + 1):
+            out[..., k] = out[..., k - 1] * taus
+        return out
+
+    def vectors(self, z: np.ndarray) -> np.ndarray:
+        """``P[k] @ z`` for every ``k``: shape (K+1, N), or (K+1, N, m) for ``z`` (N, m)."""
+        return self.P @ z
+
+    def matrices(self, taus: np.ndarray) -> np.ndarray:
+        """``expm(M tau)`` for every ``tau`` in ``taus``: shape (len(taus), N, N)."""
+        return np.tensordot(self.powers(taus), self.P, axes=(1, 0))
 
 
 class ModeFlow:
@@ -33,6 +110,7 @@ class ModeFlow:
         self.M = mode.M
         N = self.M.shape[0]
         rho = float(np.max(np.abs(np.linalg.eigvals(self.M)))) if N else 0.0
+        self.rho = rho
         self.h = min(h_max, THETA / rho) if rho > 0 else h_max
         phi = scipy.linalg.expm(self.M * self.h)
         powers = np.empty((BLOCK, N, N))
@@ -46,6 +124,34 @@ class ModeFlow:
         # Rows for g, g', g'' stacked: values along a block are one product.
         self.ladder = np.vstack([G, G @ self.M, G @ self.M @ self.M]) if len(G) else G
         self._dt_cache: dict[float, np.ndarray] = {}
+        self._series: Series | None | bool = False  # built on first use (False: not yet)
+        self._guard_series: np.ndarray | None = None
+        # G M^k and |G| |M|^k (k = 0..N): the entry derivatives of every guard and
+        # their rounding scales are two matrix products (entry_signs).
+        rows, scales = [G], [np.abs(G)]
+        A = np.abs(self.M)
+        for _ in range(N):
+            rows.append(rows[-1] @ self.M)
+            scales.append(scales[-1] @ A)
+        self.entry_rows = np.concatenate(rows)  # ((N+1) n_g, N)
+        self.entry_scales = np.concatenate(scales)
+
+    @property
+    def series(self) -> Series | None:
+        """Taylor data for event refinement within one search step (None: use expm)."""
+        if self._series is False:
+            nu = balanced_norm(self.M)
+            self._series = None
+            if self.n_guards and Series.fits(nu, self.h):
+                self._series = Series(self.M, self.h, nu)
+                G = self.ladder[: self.n_guards]
+                self._guard_series = np.einsum("gn,knm->gkm", G, self._series.P)
+        return self._series
+
+    @property
+    def guard_series(self) -> np.ndarray | None:
+        """``row_i M^k / k!`` of every guard: shape (n_guards, K+1, N), with :attr:`series`."""
+        return self._guard_series if self.series is not None else None
 
     def propagate(self, z: np.ndarray, tau: float) -> np.ndarray:
         """Exact state after time ``tau`` from ``z``."""
@@ -89,3 +195,25 @@ class ModeFlow:
             out[k] = G @ v
             v = self.M @ v
         return out
+
+
+def mode_flow(mode: Mode, h_max: float) -> ModeFlow:
+    """The :class:`ModeFlow` of ``mode`` for ``h_max``, cached on the mode.
+
+    A steady-state search runs the same model (same period, same modes) many
+    times; its flows are built once. The key includes the bytes of ``M`` and of
+    the guard rows, so a mode whose arrays were changed in place is not served
+    a stale flow. The cache is a plain attribute of the (frozen) Mode: it goes
+    when the mode goes (a new parameter set is a new model with new modes).
+    """
+    cache = mode.__dict__.get(_FLOW_CACHE)
+    if cache is None:
+        cache = {}
+        object.__setattr__(mode, _FLOW_CACHE, cache)
+    key = (float(h_max), mode.M.tobytes(), b"".join(g.row.tobytes() for g in mode.guards))
+    flow = cache.get(key)
+    if flow is None:
+        if len(cache) >= _FLOW_CACHE_SIZE:
+            cache.pop(next(iter(cache)))
+        flow = cache[key] = ModeFlow(mode, h_max)
+    return flow
