@@ -1,15 +1,26 @@
 """Exact metrics of a piece of trajectory: max, min, mean, rms, time per mode.
 
 Built on the trajectory's segments (``z(t) = expm(M (t - t0)) z0`` on each),
-so nothing depends on a sampling grid:
+so nothing depends on an output sampling grid. Each segment is cut into
+sub-intervals of at most half a radian of its mode's fastest eigenvalue
+(:data:`SUB_THETA`); on such a sub-interval every signal is an entire
+function whose Legendre coefficients decay like ``(rho delta / 4)^j / j!``
+(``2 rho`` for a quadratic output), so
 
-* mean and rms of affine outputs are exact integrals over each segment, by
-  Van Loan's block exponentials (``int e^{Ms} ds`` and
-  ``int e^{Ms} z0 z0^T e^{M^T s} ds``);
-* max and min are taken over a dense grid per segment including both ends
-  (left limits at events count: an output may jump there), then refined on
-  the exact flow with a bounded scalar search;
-* non-affine outputs are integrated with Simpson's rule on that grid.
+* the states at :data:`NODES` Gauss-Legendre nodes per sub-interval come from
+  the Taylor series of the exact flow (:class:`pwsys.core.flow.Series`), one
+  matrix product for all nodes;
+* mean and rms are Gauss-Legendre sums over the nodes: exact to rounding for
+  affine outputs (``y^2`` has exponents up to ``2 rho``) and for quadratic
+  ones (energy, power: up to ``4 rho``), which the former Simpson rule was not;
+* max and min: the best sub-intervals of each signal are polished on the
+  degree ``NODES-1`` interpolant of the node values (Newton on its
+  derivative), and the state at the polished instant is evaluated exactly
+  (affine signals) or, when the interpolant resolves the signal, the
+  interpolant's value is taken (non-affine); a signal the interpolant does
+  not resolve (a kink: ``abs``, ``min``) falls back to a bounded scalar
+  search on the exact flow. Both ends of each segment (left limits at
+  events: an output may jump there) are among the samples.
 """
 
 from __future__ import annotations
@@ -18,14 +29,24 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-from scipy.integrate import simpson
+from numpy.polynomial import legendre as leg
 from scipy.optimize import minimize_scalar
 
-from ..core.model import HybridModel
+from ..core.flow import SERIES_REACH, THETA, Series, balanced_norm
+from ..core.model import HybridModel, Mode
 from ..core.trajectory import Segment
 
-GRID = 64  # points per segment for the extremum search
-CANDIDATES = 3  # sampled extrema polished on the exact flow, per signal
+NODES = 16  # Gauss-Legendre nodes per sub-interval
+SUB_THETA = THETA  # radians of the fastest mode per sub-interval
+CANDIDATES = 4  # best sub-intervals polished, per signal and side
+NEWTON = 12  # Newton steps on the interpolant
+RESOLVED = 1e-12  # last Legendre coefficients below this (relative): the signal is smooth
+_POWER_CHUNK = 32
+_STATS_CACHE = "_pwsys_stats"
+
+_X, _W = leg.leggauss(NODES)
+# Legendre coefficients of the interpolant from node values (discrete orthogonality).
+_TO_LEG = ((2 * np.arange(NODES) + 1) / 2)[:, None] * (leg.legvander(_X, NODES - 1).T * _W)
 
 
 @dataclass(frozen=True)
@@ -42,12 +63,77 @@ class OutputStats:
 
 
 def _signals(model: HybridModel) -> tuple[list[str], list[np.ndarray]]:
-    """Names and per-mode rows (n_sig, N) of states and outputs."""
+    """Names and per-mode rows (n_sig, N) of states and outputs.
+
+    The row of an output computed by a function (not affine in the state) is
+    NaN, whatever placeholder the model holds for it.
+    """
     n, N = model.n, model.N
     eye = np.eye(n, N)
     names = list(model.state_names) + list(model.output_names)
-    rows = [np.vstack([eye, m.output_rows]) for m in model.modes]
+    rows = []
+    for m in model.modes:
+        H = np.vstack([eye, m.output_rows])
+        for k, _ in m.output_funcs:
+            H[n + k] = np.nan
+        rows.append(H)
     return names, rows
+
+
+class _ModeData:
+    """Per-mode data of the metrics: sub-interval bound and the Taylor series on it."""
+
+    def __init__(self, M: np.ndarray):
+        N = M.shape[0]
+        rho = float(np.max(np.abs(np.linalg.eigvals(M)))) if N else 0.0
+        nu = balanced_norm(M)
+        bound = np.inf
+        if rho > 0:
+            bound = SUB_THETA / rho
+        if nu > 0:
+            bound = min(bound, SERIES_REACH / nu)
+        self.delta_max = bound  # inf: M = 0, any length
+        self.series = Series(M, bound if np.isfinite(bound) else 1.0, nu)
+
+
+def _mode_data(mode: Mode) -> _ModeData:
+    """The :class:`_ModeData` of a mode, cached on it (keyed by the bytes of ``M``)."""
+    key = mode.M.tobytes()
+    cached = mode.__dict__.get(_STATS_CACHE)
+    if cached is None or cached[0] != key:
+        cached = (key, _ModeData(mode.M))
+        object.__setattr__(mode, _STATS_CACHE, cached)
+    return cached[1]
+
+
+def _chain(phi: np.ndarray, z: np.ndarray, count: int) -> np.ndarray:
+    """``phi^k z`` for ``k = 0..count``, shape (count+1, N); blocks of exact powers."""
+    out = np.empty((count + 1, z.shape[0]))
+    out[0] = z
+    if count <= 8:
+        for k in range(count):
+            out[k + 1] = phi @ out[k]
+        return out
+    B = min(_POWER_CHUNK, count)
+    pw = np.empty((B,) + phi.shape)
+    pw[0] = phi
+    for k in range(1, B):
+        pw[k] = phi @ pw[k - 1]
+    for start in range(0, count, B):
+        c = min(B, count - start)
+        out[start + 1:start + 1 + c] = pw[:c] @ out[start]
+    return out
+
+
+@dataclass
+class _Piece:
+    """One clipped segment cut into sub-intervals."""
+
+    mode: int
+    starts: np.ndarray  # (n_sub+1,) sub-interval ends in time
+    delta: float
+    z_starts: np.ndarray  # (n_sub+1, N) states at the sub-interval ends
+    z_nodes: np.ndarray  # (n_sub, NODES, N)
 
 
 def segment_stats(model: HybridModel, segments: list[Segment], t0: float, t1: float
@@ -55,125 +141,165 @@ def segment_stats(model: HybridModel, segments: list[Segment], t0: float, t1: fl
     """Max, min, mean and rms of every state and output over ``[t0, t1]``.
 
     ``segments`` must cover ``[t0, t1]`` (pieces outside are clipped).
+
+    Parameters
+    ----------
+    model : HybridModel
+        The model the segments belong to.
+    segments : list of Segment
+        Exact flow pieces (``Trajectory.segments``).
+    t0, t1 : float
+        The interval (e.g. one period of an orbit).
+
+    Returns
+    -------
+    dict of OutputStats
+        By state or output name.
     """
     names, rows = _signals(model)
     n_sig = len(names)
-    N = model.N
-    integral = np.zeros(n_sig)
-    integral_sq = np.zeros(n_sig)
-    cand_max: list[list[tuple[float, Segment, float, float]]] = [[] for _ in range(n_sig)]
-    cand_min: list[list[tuple[float, Segment, float, float]]] = [[] for _ in range(n_sig)]
+    n = model.n
+    pieces: list[_Piece] = []
     for seg in segments:
         a, b = max(seg.t0, t0), min(seg.t1, t1)
         if b <= a:
             continue
         mode = model.modes[seg.mode]
-        M = mode.M
-        za = scipy.linalg.expm(M * (a - seg.t0)) @ seg.z0 if a > seg.t0 else seg.z0
+        data = _mode_data(mode)
+        za = scipy.linalg.expm(mode.M * (a - seg.t0)) @ seg.z0 if a > seg.t0 else seg.z0
         tau = b - a
-        H = rows[seg.mode]
-        affine = np.all(np.isfinite(H), axis=1)
-        # Exact integrals of z and z z^T over the segment (Van Loan).
-        big = np.zeros((2 * N, 2 * N))
-        big[:N, :N] = M
-        big[:N, N:] = np.eye(N)
-        int_z = (scipy.linalg.expm(big * tau)[:N, N:]) @ za
-        vl = np.zeros((2 * N, 2 * N))
-        vl[:N, :N] = -M
-        vl[:N, N:] = np.outer(za, za)
-        vl[N:, N:] = M.T
-        F = scipy.linalg.expm(vl * tau)
-        gram = F[N:, N:].T @ F[:N, N:]
-        Hf = np.where(np.isfinite(H), H, 0.0)
-        integral[affine] += (Hf @ int_z)[affine]
-        integral_sq[affine] += np.einsum("ij,jk,ik->i", Hf, gram, Hf)[affine]
-        # Dense grid (both ends included) for extrema and non-affine integrals.
-        s = np.linspace(0.0, tau, GRID + 1)
-        step = scipy.linalg.expm(M * (tau / GRID))
-        Z = np.empty((GRID + 1, N))
-        Z[0] = za
-        for k in range(GRID):
-            Z[k + 1] = step @ Z[k]
-        Z[:, model.n:] = model.generator.states(a + s)
-        Y = np.hstack([Z[:, : model.n], mode.outputs(Z)])
-        if not np.all(affine):
-            for i in np.flatnonzero(~affine):
-                integral[i] += simpson(Y[:, i], x=s)
-                integral_sq[i] += simpson(Y[:, i] ** 2, x=s)
-        # Candidates: the best grid point and both segment ends (a peak just inside an
-        # end can lose to the end point itself by rounding); polished below.
-        for k_arr, store in ((np.argmax(Y, axis=0), cand_max), (np.argmin(Y, axis=0), cand_min)):
-            for i in range(n_sig):
-                for k in {int(k_arr[i]), 0, GRID}:
-                    store[i].append((float(Y[k, i]), seg, a + s[max(k - 1, 0)],
-                                     a + s[min(k + 1, GRID)]))
+        n_sub = max(1, int(np.ceil(tau / data.delta_max * (1 - 1e-12))))
+        delta = tau / n_sub
+        offsets = np.append(0.5 * delta * (_X + 1.0), delta)
+        E = data.series.matrices(offsets)  # expm(M s) at the nodes and at the sub-interval end
+        starts = a + delta * np.arange(n_sub + 1)
+        starts[-1] = b
+        Zs = _chain(E[-1], za, n_sub)
+        Zn = np.einsum("inm,jm->jin", E[:-1], Zs[:-1])
+        pieces.append(_Piece(seg.mode, starts, delta, Zs, Zn))
+    if not pieces:
+        nan = float("nan")
+        return {name: OutputStats(-np.inf, np.inf, nan, nan) for name in names}
+    # All signals at all points, one output evaluation per mode.
+    Yn_parts: list[np.ndarray] = [np.empty(0)] * len(pieces)
+    Ye_parts: list[np.ndarray] = [np.empty(0)] * len(pieces)
+    for m in sorted({p.mode for p in pieces}):
+        mine = [k for k, p in enumerate(pieces) if p.mode == m]
+        Zs_all, ts_all = [], []
+        for k in mine:
+            p = pieces[k]
+            tn = (p.starts[:-1, None] + 0.5 * p.delta * (_X + 1.0)).ravel()
+            Zs_all += [p.z_nodes.reshape(-1, model.N), p.z_starts]
+            ts_all += [tn, p.starts]
+        Z = np.vstack(Zs_all)
+        Z[:, n:] = model.generator.states(np.concatenate(ts_all))
+        Y = np.hstack([Z[:, :n], model.modes[m].outputs(Z)])
+        at = 0
+        for k in mine:
+            p = pieces[k]
+            n_sub = len(p.starts) - 1
+            Yn_parts[k] = Y[at:at + n_sub * NODES].reshape(n_sub, NODES, n_sig)
+            at += n_sub * NODES
+            Ye_parts[k] = Y[at:at + n_sub + 1]
+            at += n_sub + 1
+    integral = np.zeros(n_sig)
+    integral_sq = np.zeros(n_sig)
+    for p, Yn in zip(pieces, Yn_parts, strict=True):
+        integral += 0.5 * p.delta * np.einsum("i,jis->s", _W, Yn)
+        integral_sq += 0.5 * p.delta * np.einsum("i,jis->s", _W, Yn * Yn)
+    Yn = np.concatenate(Yn_parts)  # (S, NODES, n_sig) over all sub-intervals
+    left = np.concatenate([ye[:-1] for ye in Ye_parts])  # (S, n_sig) sub-interval starts
+    right = np.concatenate([ye[1:] for ye in Ye_parts])  # ... and ends (left limits)
+    owner = np.concatenate([np.full(len(ye) - 1, k) for k, ye in enumerate(Ye_parts)])
+    local = np.concatenate([np.arange(len(ye) - 1) for ye in Ye_parts])
     span = t1 - t0
+    hi = _extreme(model, rows, pieces, Yn, left, right, owner, local, +1)
+    lo = _extreme(model, rows, pieces, Yn, left, right, owner, local, -1)
     out = {}
     for i, name in enumerate(names):
-        tops = sorted(cand_max[i], key=lambda c: -c[0])[:CANDIDATES]
-        hi = max(_refine(model, c[1:], i, +1, c[0]) for c in tops) if tops else -np.inf
-        bots = sorted(cand_min[i], key=lambda c: c[0])[:CANDIDATES]
-        lo = min(_refine(model, c[1:], i, -1, c[0]) for c in bots) if bots else np.inf
         mean = integral[i] / span
         rms = float(np.sqrt(max(integral_sq[i] / span, 0.0)))
-        out[name] = OutputStats(float(hi), float(lo), float(mean), rms)
+        out[name] = OutputStats(float(hi[i]), float(lo[i]), float(mean), rms)
     return out
 
 
-def _refine(model: HybridModel, where: tuple[Segment, float, float] | None, i: int,
-            sign: int, value: float) -> float:
-    """Polish a sampled extremum on the exact flow of its segment.
-
-    For an affine signal ``y = h z`` the slope and curvature are exact too
-    (``h M z``, ``h M^2 z``): a few Newton steps on ``y' = 0`` from the best
-    grid point, each one matrix exponential. Other signals use a bounded
-    scalar search.
-    """
-    if where is None:
-        return value
-    seg, lo, hi = where
-    if hi <= lo:
-        return value
-    mode = model.modes[seg.mode]
-    n = model.n
-    M = mode.M
-
-    def state(t: float) -> np.ndarray:
-        z = scipy.linalg.expm(M * (t - seg.t0)) @ seg.z0
-        z[n:] = model.generator.state(t)
-        return z
-
-    def signal(t: float) -> float:
-        z = state(t)
-        y = z[i] if i < n else mode.outputs(z[None, :])[0, i - n]
-        return float(y)
-
-    h = np.zeros(model.N)
-    if i < n:
-        h[i] = 1.0
+def _extreme(model: HybridModel, rows: list[np.ndarray], pieces: list[_Piece], Yn: np.ndarray,
+             left: np.ndarray, right: np.ndarray, owner: np.ndarray, local: np.ndarray,
+             sign: int) -> np.ndarray:
+    """Max (``sign=+1``) or min (``-1``) of every signal: samples, then polished candidates."""
+    S, _, n_sig = Yn.shape
+    Ys = sign * Yn
+    sub_best = np.maximum(Ys.max(axis=1), np.maximum(sign * left, sign * right))
+    best = sub_best.max(axis=0)  # (n_sig,) the sampled extremum (ends included)
+    C = min(CANDIDATES, S)
+    if C < S:
+        cand = np.argpartition(-sub_best, C - 1, axis=0)[:C]  # (C, n_sig)
     else:
-        h = mode.output_rows[i - n]
-    if np.all(np.isfinite(h)):
-        hM = h @ M
-        hMM = hM @ M
-        t = 0.5 * (lo + hi)
-        best = value
-        for _ in range(8):
-            z = state(t)
-            best = max(best, float(h @ z)) if sign > 0 else min(best, float(h @ z))
-            d1, d2 = float(hM @ z), float(hMM @ z)
-            if d2 == 0.0 or d2 * sign > 0:  # not a maximum (minimum) here: keep the grid value
-                break
-            step = -d1 / d2
-            t_new = min(max(t + step, lo), hi)
-            if abs(t_new - t) <= 1e-15 * max(1.0, abs(t)):
-                break
-            t = t_new
-        return best
-    res = minimize_scalar(lambda t: -sign * signal(t), bounds=(lo, hi), method="bounded",
-                          options={"xatol": 1e-13 * max(1.0, abs(hi))})
-    best = -sign * res.fun
-    return max(value, best) if sign > 0 else min(value, best)
+        cand = np.broadcast_to(np.arange(S)[:, None], (S, n_sig))
+    j = cand.ravel()  # sub-interval of each candidate
+    sig = np.tile(np.arange(n_sig), C)
+    vals = Ys[j, :, sig]  # (n_c, NODES)
+    coef = _TO_LEG @ vals.T  # (NODES, n_c) Legendre coefficients of the interpolant
+    d1 = leg.legder(coef, 1, axis=0)
+    d2 = leg.legder(coef, 2, axis=0)
+    x = _X[np.argmax(vals, axis=1)]
+    active = np.ones(len(j), dtype=bool)
+    for _ in range(NEWTON):
+        g1 = leg.legval(x, d1, tensor=False)
+        g2 = leg.legval(x, d2, tensor=False)
+        active &= g2 < 0  # a maximum of sign*y: Newton only where the curvature agrees
+        if not active.any():
+            break
+        step = np.where(active, -g1 / np.where(active, g2, 1.0), 0.0)
+        x_new = np.clip(x + step, -1.0, 1.0)
+        moved = np.abs(x_new - x) > 1e-15
+        x = x_new
+        active &= moved
+    poly = leg.legval(x, coef, tensor=False)
+    scale = np.max(np.abs(coef), axis=0)
+    resolved = np.max(np.abs(coef[-2:]), axis=0) <= RESOLVED * scale
+    value = np.full(len(j), -np.inf)
+    # Exact values at the polished instants: affine signals through the exact state.
+    n = model.n
+    for k_piece in np.unique(owner[j]):
+        p = pieces[k_piece]
+        mode = model.modes[p.mode]
+        H = rows[p.mode]
+        sel = np.flatnonzero(owner[j] == k_piece)
+        jl = local[j[sel]]
+        s = 0.5 * p.delta * (x[sel] + 1.0)
+        ser = _mode_data(mode).series
+        Z = np.einsum("ck,knm,cm->cn", ser.powers(s), ser.P, p.z_starts[jl])
+        t = p.starts[jl] + s
+        Z[:, n:] = model.generator.states(t)
+        Hs = H[sig[sel]]
+        affine = np.all(np.isfinite(Hs), axis=1)
+        with np.errstate(invalid="ignore"):
+            exact = sign * np.einsum("cn,cn->c", np.where(np.isfinite(Hs), Hs, 0.0), Z)
+        value[sel] = np.where(affine, exact, np.where(resolved[sel], poly[sel], -np.inf))
+        for c in np.flatnonzero(~affine & ~resolved[sel]):
+            value[sel[c]] = _bounded_search(model, p, int(jl[c]), int(sig[sel[c]]), sign)
+    polished = np.full(n_sig, -np.inf)
+    np.maximum.at(polished, sig, value)
+    return sign * np.maximum(best, polished)
+
+
+def _bounded_search(model: HybridModel, p: _Piece, jl: int, i: int, sign: int) -> float:
+    """``sign * y_i`` maximised on one sub-interval by a bounded scalar search (non-smooth y)."""
+    mode = model.modes[p.mode]
+    ser = _mode_data(mode).series
+    V = ser.vectors(p.z_starts[jl])
+    n = model.n
+
+    def signal(s: float) -> float:
+        z = ser.powers(s) @ V
+        z[n:] = model.generator.state(p.starts[jl] + s)
+        y = z[i] if i < n else mode.outputs(z[None, :])[0, i - n]
+        return float(sign * y)
+
+    res = minimize_scalar(lambda s: -signal(s), bounds=(0.0, p.delta), method="bounded",
+                          options={"xatol": 1e-13 * max(1.0, abs(p.starts[jl + 1]))})
+    return -float(res.fun)
 
 
 def mode_fractions(model: HybridModel, segments: list[Segment], t0: float, t1: float
