@@ -3,9 +3,10 @@
 Built on the trajectory's segments (``z(t) = expm(M (t - t0)) z0`` on each),
 so nothing depends on an output sampling grid. Each segment is cut into
 sub-intervals of at most half a radian of its mode's fastest eigenvalue
-(:data:`SUB_THETA`); on such a sub-interval every signal is an entire
-function whose Legendre coefficients decay like ``(rho delta / 4)^j / j!``
-(``2 rho`` for a quadratic output), so
+(and within the reach of its Taylor series, ``ModeInfo.series_reach``); on
+such a sub-interval every signal is an entire function whose Legendre
+coefficients decay like ``(rho delta / 4)^j / j!`` (``2 rho`` for a quadratic
+output), so
 
 * the states at :data:`NODES` Gauss-Legendre nodes per sub-interval come from
   the Taylor series of the exact flow (:class:`pwsys.core.flow.Series`), one
@@ -32,21 +33,24 @@ import scipy.linalg
 from numpy.polynomial import legendre as leg
 from scipy.optimize import minimize_scalar
 
-from ..core.flow import SERIES_REACH, THETA, Series, balanced_norm
-from ..core.model import HybridModel, Mode
+from ..core.flow import mode_info
+from ..core.model import HybridModel
 from ..core.trajectory import Segment
 
 NODES = 16  # Gauss-Legendre nodes per sub-interval
-SUB_THETA = THETA  # radians of the fastest mode per sub-interval
 CANDIDATES = 4  # best sub-intervals polished, per signal and side
-NEWTON = 12  # Newton steps on the interpolant
+NEWTON = 8  # Newton steps on the interpolant (from the best of FINE grid points)
+FINE = 129
 RESOLVED = 1e-12  # last Legendre coefficients below this (relative): the signal is smooth
 _POWER_CHUNK = 32
-_STATS_CACHE = "_pwsys_stats"
 
 _X, _W = leg.leggauss(NODES)
 # Legendre coefficients of the interpolant from node values (discrete orthogonality).
 _TO_LEG = ((2 * np.arange(NODES) + 1) / 2)[:, None] * (leg.legvander(_X, NODES - 1).T * _W)
+_D1 = leg.legder(np.eye(NODES), 1, axis=0)  # coefficients of p' from those of p
+_D2 = leg.legder(np.eye(NODES), 2, axis=0)
+_FINE_X = np.linspace(-1.0, 1.0, FINE)
+_FINE = leg.legvander(_FINE_X, NODES - 1) @ _TO_LEG  # node values -> values on the fine grid
 
 
 @dataclass(frozen=True)
@@ -78,32 +82,6 @@ def _signals(model: HybridModel) -> tuple[list[str], list[np.ndarray]]:
             H[n + k] = np.nan
         rows.append(H)
     return names, rows
-
-
-class _ModeData:
-    """Per-mode data of the metrics: sub-interval bound and the Taylor series on it."""
-
-    def __init__(self, M: np.ndarray):
-        N = M.shape[0]
-        rho = float(np.max(np.abs(np.linalg.eigvals(M)))) if N else 0.0
-        nu = balanced_norm(M)
-        bound = np.inf
-        if rho > 0:
-            bound = SUB_THETA / rho
-        if nu > 0:
-            bound = min(bound, SERIES_REACH / nu)
-        self.delta_max = bound  # inf: M = 0, any length
-        self.series = Series(M, bound if np.isfinite(bound) else 1.0, nu)
-
-
-def _mode_data(mode: Mode) -> _ModeData:
-    """The :class:`_ModeData` of a mode, cached on it (keyed by the bytes of ``M``)."""
-    key = mode.M.tobytes()
-    cached = mode.__dict__.get(_STATS_CACHE)
-    if cached is None or cached[0] != key:
-        cached = (key, _ModeData(mode.M))
-        object.__setattr__(mode, _STATS_CACHE, cached)
-    return cached[1]
 
 
 def _chain(phi: np.ndarray, z: np.ndarray, count: int) -> np.ndarray:
@@ -165,13 +143,13 @@ def segment_stats(model: HybridModel, segments: list[Segment], t0: float, t1: fl
         if b <= a:
             continue
         mode = model.modes[seg.mode]
-        data = _mode_data(mode)
+        info = mode_info(mode)
         za = scipy.linalg.expm(mode.M * (a - seg.t0)) @ seg.z0 if a > seg.t0 else seg.z0
         tau = b - a
-        n_sub = max(1, int(np.ceil(tau / data.delta_max * (1 - 1e-12))))
+        n_sub = max(1, int(np.ceil(tau / info.series_reach * (1 - 1e-12))))
         delta = tau / n_sub
         offsets = np.append(0.5 * delta * (_X + 1.0), delta)
-        E = data.series.matrices(offsets)  # expm(M s) at the nodes and at the sub-interval end
+        E = info.series.matrices(offsets)  # expm(M s) at the nodes and at the sub-interval end
         starts = a + delta * np.arange(n_sub + 1)
         starts[-1] = b
         Zs = _chain(E[-1], za, n_sub)
@@ -213,8 +191,7 @@ def segment_stats(model: HybridModel, segments: list[Segment], t0: float, t1: fl
     owner = np.concatenate([np.full(len(ye) - 1, k) for k, ye in enumerate(Ye_parts)])
     local = np.concatenate([np.arange(len(ye) - 1) for ye in Ye_parts])
     span = t1 - t0
-    hi = _extreme(model, rows, pieces, Yn, left, right, owner, local, +1)
-    lo = _extreme(model, rows, pieces, Yn, left, right, owner, local, -1)
+    hi, lo = _extremes(model, rows, pieces, Yn, left, right, owner, local)
     out = {}
     for i, name in enumerate(names):
         mean = integral[i] / span
@@ -223,71 +200,80 @@ def segment_stats(model: HybridModel, segments: list[Segment], t0: float, t1: fl
     return out
 
 
-def _extreme(model: HybridModel, rows: list[np.ndarray], pieces: list[_Piece], Yn: np.ndarray,
-             left: np.ndarray, right: np.ndarray, owner: np.ndarray, local: np.ndarray,
-             sign: int) -> np.ndarray:
-    """Max (``sign=+1``) or min (``-1``) of every signal: samples, then polished candidates."""
+def _extremes(model: HybridModel, rows: list[np.ndarray], pieces: list[_Piece],
+              Yn: np.ndarray, left: np.ndarray, right: np.ndarray, owner: np.ndarray,
+              local: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Max and min of every signal: the samples, then the best sub-intervals polished."""
     S, _, n_sig = Yn.shape
-    Ys = sign * Yn
-    sub_best = np.maximum(Ys.max(axis=1), np.maximum(sign * left, sign * right))
-    best = sub_best.max(axis=0)  # (n_sig,) the sampled extremum (ends included)
     C = min(CANDIDATES, S)
-    if C < S:
-        cand = np.argpartition(-sub_best, C - 1, axis=0)[:C]  # (C, n_sig)
-    else:
-        cand = np.broadcast_to(np.arange(S)[:, None], (S, n_sig))
-    j = cand.ravel()  # sub-interval of each candidate
-    sig = np.tile(np.arange(n_sig), C)
-    vals = Ys[j, :, sig]  # (n_c, NODES)
+    best, subs, sigs, signs = [], [], [], []
+    for sign in (1.0, -1.0):
+        sub_best = np.maximum((sign * Yn).max(axis=1), np.maximum(sign * left, sign * right))
+        best.append(sub_best.max(axis=0))  # (n_sig,) the sampled extremum (ends included)
+        if C < S:
+            cand = np.argpartition(-sub_best, C - 1, axis=0)[:C]  # (C, n_sig)
+        else:
+            cand = np.broadcast_to(np.arange(S)[:, None], (S, n_sig))
+        subs.append(cand.ravel())
+        sigs.append(np.tile(np.arange(n_sig), C))
+        signs.append(np.full(C * n_sig, sign))
+    j = np.concatenate(subs)  # sub-interval of each candidate
+    sig = np.concatenate(sigs)
+    sgn = np.concatenate(signs)
+    vals = sgn[:, None] * Yn[j, :, sig]  # (n_c, NODES): maximise sign * y
     coef = _TO_LEG @ vals.T  # (NODES, n_c) Legendre coefficients of the interpolant
-    d1 = leg.legder(coef, 1, axis=0)
-    d2 = leg.legder(coef, 2, axis=0)
-    x = _X[np.argmax(vals, axis=1)]
+    d1 = _D1 @ coef
+    d2 = _D2 @ coef
+    # Start from the best point of a fine grid of the interpolant, then Newton on p' = 0.
+    x = _FINE_X[np.argmax(vals @ _FINE.T, axis=1)]
     active = np.ones(len(j), dtype=bool)
     for _ in range(NEWTON):
-        g1 = leg.legval(x, d1, tensor=False)
-        g2 = leg.legval(x, d2, tensor=False)
+        V = leg.legvander(x, NODES - 1)
+        g1 = np.einsum("cj,jc->c", V[:, :NODES - 1], d1)
+        g2 = np.einsum("cj,jc->c", V[:, :NODES - 2], d2)
         active &= g2 < 0  # a maximum of sign*y: Newton only where the curvature agrees
         if not active.any():
             break
         step = np.where(active, -g1 / np.where(active, g2, 1.0), 0.0)
         x_new = np.clip(x + step, -1.0, 1.0)
-        moved = np.abs(x_new - x) > 1e-15
+        active &= np.abs(x_new - x) > 1e-15
         x = x_new
-        active &= moved
-    poly = leg.legval(x, coef, tensor=False)
+    poly = np.einsum("cj,jc->c", leg.legvander(x, NODES - 1), coef)
     scale = np.max(np.abs(coef), axis=0)
     resolved = np.max(np.abs(coef[-2:]), axis=0) <= RESOLVED * scale
     value = np.full(len(j), -np.inf)
     # Exact values at the polished instants: affine signals through the exact state.
     n = model.n
-    for k_piece in np.unique(owner[j]):
+    own = owner[j]
+    for k_piece in np.unique(own):
         p = pieces[k_piece]
         mode = model.modes[p.mode]
-        H = rows[p.mode]
-        sel = np.flatnonzero(owner[j] == k_piece)
+        sel = np.flatnonzero(own == k_piece)
         jl = local[j[sel]]
         s = 0.5 * p.delta * (x[sel] + 1.0)
-        ser = _mode_data(mode).series
+        ser = mode_info(mode).series
         Z = np.einsum("ck,knm,cm->cn", ser.powers(s), ser.P, p.z_starts[jl])
-        t = p.starts[jl] + s
-        Z[:, n:] = model.generator.states(t)
-        Hs = H[sig[sel]]
+        Z[:, n:] = model.generator.states(p.starts[jl] + s)
+        Hs = rows[p.mode][sig[sel]]
         affine = np.all(np.isfinite(Hs), axis=1)
-        with np.errstate(invalid="ignore"):
-            exact = sign * np.einsum("cn,cn->c", np.where(np.isfinite(Hs), Hs, 0.0), Z)
+        exact = sgn[sel] * np.einsum("cn,cn->c", np.where(affine[:, None], Hs, 0.0), Z)
         value[sel] = np.where(affine, exact, np.where(resolved[sel], poly[sel], -np.inf))
         for c in np.flatnonzero(~affine & ~resolved[sel]):
-            value[sel[c]] = _bounded_search(model, p, int(jl[c]), int(sig[sel[c]]), sign)
-    polished = np.full(n_sig, -np.inf)
-    np.maximum.at(polished, sig, value)
-    return sign * np.maximum(best, polished)
+            value[sel[c]] = _bounded_search(model, p, int(jl[c]), int(sig[sel[c]]),
+                                            int(sgn[sel[c]]))
+    out = []
+    for k, sign in enumerate((1.0, -1.0)):
+        mine = sgn == sign
+        polished = np.full(n_sig, -np.inf)
+        np.maximum.at(polished, sig[mine], value[mine])
+        out.append(sign * np.maximum(best[k], polished))
+    return out[0], out[1]
 
 
 def _bounded_search(model: HybridModel, p: _Piece, jl: int, i: int, sign: int) -> float:
     """``sign * y_i`` maximised on one sub-interval by a bounded scalar search (non-smooth y)."""
     mode = model.modes[p.mode]
-    ser = _mode_data(mode).series
+    ser = mode_info(mode).series
     V = ser.vectors(p.z_starts[jl])
     n = model.n
 

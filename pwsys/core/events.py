@@ -170,25 +170,28 @@ def _flag_steps(V: np.ndarray, n_g: int, taus: np.ndarray, cur: np.ndarray
     ``V`` holds ``[g, g', g'']`` of every guard at the step ends, shape (steps+1, 3 n_g).
     """
     S = np.sign(V)
-    A = np.abs(V)
     sg = S[:, :n_g]
     sg[0] = np.where(cur != 0, cur, sg[0])
+    change = S[:-1] * S[1:] < 0  # sign changes of g (tracked sign at the start), g', g''
+    zeros = (sg[1:] == 0).any()
+    if not zeros and not change.any():
+        return None  # the common case: nothing changes sign on this block
     # Sign change of g (zeros carry the previous sign: a touch is not a crossing).
-    if (sg[1:] == 0).any():
+    if zeros:
         idx = np.where(sg != 0, np.arange(len(sg))[:, None], 0)
         np.maximum.accumulate(idx, axis=0, out=idx)
         filled = sg[idx, np.arange(n_g)]
     else:
         filled = sg
-    cross = filled[:-1] * filled[1:] < 0
-    h = np.diff(taus)[:, None]
-    ag, ag1, ag2 = A[:, :n_g], A[:, n_g:2 * n_g], A[:, 2 * n_g:]
-    s1, s2 = S[:, n_g:2 * n_g], S[:, 2 * n_g:]
+    cross = filled[:-1] * filled[1:] < 0 if zeros else change[:, :n_g]
     # Possible double crossing: g' changes sign and the slope bound cannot exclude zero.
-    turn = s1[:-1] * s1[1:] < 0
-    inflect = s2[:-1] * s2[1:] < 0
+    turn = change[:, n_g:2 * n_g]
+    inflect = change[:, 2 * n_g:]
     if not (turn.any() or inflect.any()):
         return cross if cross.any() else None
+    h = np.diff(taus)[:, None]
+    A = np.abs(V)
+    ag, ag1, ag2 = A[:, :n_g], A[:, n_g:2 * n_g], A[:, 2 * n_g:]
     reach = (ag[:-1] <= ag1[:-1] * h * 1.01) & (ag[1:] <= ag1[1:] * h * 1.01)
     reach1 = (ag1[:-1] <= ag2[:-1] * h * 1.01) & (ag1[1:] <= ag2[1:] * h * 1.01)
     g_small = (ag[:-1] <= (ag1[:-1] + ag2[:-1] * h) * h * 1.01)

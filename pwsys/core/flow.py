@@ -58,14 +58,14 @@ class Series:
 
     ``expm(M tau) = sum_k tau^k P[k]`` with ``P[k] = M^k / k!``, truncated
     where the tail (bounded by ``(nu tau)^(K+1) / (K+1)!`` in the balanced
-    norm) is below :data:`SERIES_TAIL`. Build it only when
-    ``nu * tau_max <= SERIES_REACH`` (see :func:`Series.fits`).
+    norm) is below :data:`SERIES_TAIL`; meant for ``nu * tau_max <=
+    SERIES_REACH``, where the terms decay from the start.
     """
 
     def __init__(self, M: np.ndarray, tau_max: float, nu: float | None = None):
         self.nu = balanced_norm(M) if nu is None else nu
         self.tau_max = tau_max
-        x = self.nu * tau_max
+        x = self.nu * tau_max if self.nu > 0 else 0.0
         K, term = 0, 1.0
         while term * math.exp(x) > SERIES_TAIL and K < 200:
             K += 1
@@ -78,11 +78,6 @@ class Series:
             P[k] = (P[k - 1] @ M) / k
         self.P = P
         self._k = np.arange(K + 1, dtype=float)
-
-    @staticmethod
-    def fits(nu: float, tau_max: float) -> bool:
-        """True if the series converges fast enough on ``[0, tau_max]``."""
-        return nu * tau_max <= SERIES_REACH
 
     def powers(self, taus: np.ndarray) -> np.ndarray:
         """``taus[:, None] ** k`` for ``k = 0..K``, shape (len(taus), K+1)."""
@@ -102,14 +97,85 @@ class Series:
         return np.tensordot(self.powers(taus), self.P, axes=(1, 0))
 
 
+class ModeInfo:
+    """What a mode's flows share whatever their step: spectrum, guard rows, Taylor series.
+
+    Kept on the mode by :func:`mode_info`, built once per parameter set.
+    """
+
+    def __init__(self, mode: Mode):
+        M = mode.M
+        N = M.shape[0]
+        self.rho = float(np.max(np.abs(np.linalg.eigvals(M)))) if N else 0.0
+        self.nu = balanced_norm(M)
+        G = np.array([g.row for g in mode.guards]).reshape(len(mode.guards), N)
+        self.n_guards = G.shape[0]
+        # Rows for g, g', g'' stacked: values along a block are one product.
+        self.ladder = np.vstack([G, G @ M, G @ M @ M]) if len(G) else G
+        # G M^k and |G| |M|^k (k = 0..N): the entry derivatives of every guard and
+        # their rounding scales are two matrix products (entry_signs).
+        rows, scales = [G], [np.abs(G)]
+        A = np.abs(M)
+        for _ in range(N):
+            rows.append(rows[-1] @ M)
+            scales.append(scales[-1] @ A)
+        self.entry_rows = np.concatenate(rows)  # ((N+1) n_g, N)
+        self.entry_scales = np.concatenate(scales)
+        # Longest span of the series: half a radian of the fastest mode (what the
+        # search step and the metrics' sub-intervals use) and within SERIES_REACH.
+        reach = np.inf
+        if self.rho > 0:
+            reach = THETA / self.rho
+        if self.nu > 0:
+            reach = min(reach, SERIES_REACH / self.nu)
+        self.series_reach = reach if np.isfinite(reach) else 1.0
+        self._M = M
+        self._series: Series | None = None
+        self._guard_series: np.ndarray | None = None
+        self.flows: dict[float, ModeFlow] = {}
+
+    @property
+    def series(self) -> Series:
+        """Taylor series of ``expm(M tau)`` for ``tau <= series_reach``."""
+        if self._series is None:
+            self._series = Series(self._M, self.series_reach, self.nu)
+        return self._series
+
+    @property
+    def guard_series(self) -> np.ndarray:
+        """``row_i M^k / k!`` of every guard: shape (n_guards, K+1, N)."""
+        if self._guard_series is None:
+            self._guard_series = np.einsum("gn,knm->gkm", self.ladder[: self.n_guards],
+                                           self.series.P)
+        return self._guard_series
+
+
+def mode_info(mode: Mode) -> ModeInfo:
+    """The :class:`ModeInfo` of ``mode``, cached on the mode.
+
+    The key is the bytes of ``M`` and of the guard rows, so a mode whose arrays
+    were changed in place is not served stale data. The cache is a plain
+    attribute of the (frozen) Mode: it goes when the mode goes (a new parameter
+    set is a new model with new modes).
+    """
+    key = mode.M.tobytes() + b"".join(g.row.tobytes() for g in mode.guards)
+    cached = mode.__dict__.get(_FLOW_CACHE)
+    if cached is None or cached[0] != key:
+        cached = (key, ModeInfo(mode))
+        object.__setattr__(mode, _FLOW_CACHE, cached)
+    return cached[1]
+
+
 class ModeFlow:
     """Cached exact propagators of one mode."""
 
-    def __init__(self, mode: Mode, h_max: float):
+    def __init__(self, mode: Mode, h_max: float, info: ModeInfo | None = None):
         self.mode = mode
         self.M = mode.M
         N = self.M.shape[0]
-        rho = float(np.max(np.abs(np.linalg.eigvals(self.M)))) if N else 0.0
+        info = mode_info(mode) if info is None else info
+        self.info = info
+        rho = info.rho
         self.rho = rho
         self.h = min(h_max, THETA / rho) if rho > 0 else h_max
         phi = scipy.linalg.expm(self.M * self.h)
@@ -119,39 +185,23 @@ class ModeFlow:
             acc = phi @ acc
             powers[k] = acc
         self.powers = powers  # expm(M (k+1) h)
-        G = np.array([g.row for g in mode.guards]).reshape(len(mode.guards), N)
-        self.n_guards = G.shape[0]
-        # Rows for g, g', g'' stacked: values along a block are one product.
-        self.ladder = np.vstack([G, G @ self.M, G @ self.M @ self.M]) if len(G) else G
+        self.n_guards = info.n_guards
+        self.ladder = info.ladder
+        self.entry_rows = info.entry_rows
+        self.entry_scales = info.entry_scales
         self._dt_cache: dict[float, np.ndarray] = {}
-        self._series: Series | None | bool = False  # built on first use (False: not yet)
-        self._guard_series: np.ndarray | None = None
-        # G M^k and |G| |M|^k (k = 0..N): the entry derivatives of every guard and
-        # their rounding scales are two matrix products (entry_signs).
-        rows, scales = [G], [np.abs(G)]
-        A = np.abs(self.M)
-        for _ in range(N):
-            rows.append(rows[-1] @ self.M)
-            scales.append(scales[-1] @ A)
-        self.entry_rows = np.concatenate(rows)  # ((N+1) n_g, N)
-        self.entry_scales = np.concatenate(scales)
 
     @property
     def series(self) -> Series | None:
         """Taylor data for event refinement within one search step (None: use expm)."""
-        if self._series is False:
-            nu = balanced_norm(self.M)
-            self._series = None
-            if self.n_guards and Series.fits(nu, self.h):
-                self._series = Series(self.M, self.h, nu)
-                G = self.ladder[: self.n_guards]
-                self._guard_series = np.einsum("gn,knm->gkm", G, self._series.P)
-        return self._series
+        if self.n_guards and self.h <= self.info.series_reach * (1 + 1e-12):
+            return self.info.series
+        return None
 
     @property
     def guard_series(self) -> np.ndarray | None:
         """``row_i M^k / k!`` of every guard: shape (n_guards, K+1, N), with :attr:`series`."""
-        return self._guard_series if self.series is not None else None
+        return self.info.guard_series if self.series is not None else None
 
     def propagate(self, z: np.ndarray, tau: float) -> np.ndarray:
         """Exact state after time ``tau`` from ``z``."""
@@ -201,19 +251,14 @@ def mode_flow(mode: Mode, h_max: float) -> ModeFlow:
     """The :class:`ModeFlow` of ``mode`` for ``h_max``, cached on the mode.
 
     A steady-state search runs the same model (same period, same modes) many
-    times; its flows are built once. The key includes the bytes of ``M`` and of
-    the guard rows, so a mode whose arrays were changed in place is not served
-    a stale flow. The cache is a plain attribute of the (frozen) Mode: it goes
-    when the mode goes (a new parameter set is a new model with new modes).
+    times; its flows are built once. Flows are keyed by their actual step
+    (``h_max`` beyond half a radian of the fastest mode gives the same flow).
     """
-    cache = mode.__dict__.get(_FLOW_CACHE)
-    if cache is None:
-        cache = {}
-        object.__setattr__(mode, _FLOW_CACHE, cache)
-    key = (float(h_max), mode.M.tobytes(), b"".join(g.row.tobytes() for g in mode.guards))
-    flow = cache.get(key)
+    info = mode_info(mode)
+    h = min(h_max, THETA / info.rho) if info.rho > 0 else h_max
+    flow = info.flows.get(h)
     if flow is None:
-        if len(cache) >= _FLOW_CACHE_SIZE:
-            cache.pop(next(iter(cache)))
-        flow = cache[key] = ModeFlow(mode, h_max)
+        if len(info.flows) >= _FLOW_CACHE_SIZE:
+            info.flows.pop(next(iter(info.flows)))
+        flow = info.flows[h] = ModeFlow(mode, h_max, info)
     return flow
