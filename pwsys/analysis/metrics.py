@@ -39,7 +39,7 @@ from ..core.trajectory import Segment
 
 NODES = 16  # Gauss-Legendre nodes per sub-interval
 CANDIDATES = 4  # best sub-intervals polished, per signal and side
-NEWTON = 8  # Newton steps on the interpolant (from the best of FINE grid points)
+NEWTON = 3  # Newton steps on the interpolant, from the best of FINE grid points (quadratic)
 FINE = 129
 RESOLVED = 1e-12  # last Legendre coefficients below this (relative): the signal is smooth
 _POWER_CHUNK = 32

@@ -13,7 +13,7 @@ from .flow import ModeFlow, mode_flow
 from .model import DIRECTION_NAMES, EITHER, HybridModel, Mode, TransitionRule
 from .smooth import simulate_smooth
 from .threads import single_threaded_blas
-from .trajectory import Segment, Trajectory, Transition
+from .trajectory import DeferredOutputsTrajectory, Segment, Trajectory, Transition
 
 MAX_SAMPLES = 5e7
 
@@ -127,7 +127,8 @@ class _Run:
         self.transitions: list[Transition] = []
         self.chunks_t: list[np.ndarray] = []
         self.chunks_x: list[np.ndarray] = []
-        self.chunks_y: list[np.ndarray] = []
+        # Outputs per chunk, or (mode, augmented states) to evaluate them when read.
+        self.chunks_y: list[np.ndarray | tuple[Mode, np.ndarray]] = []
         self.chunks_m: list[np.ndarray] = []
         self.next_sample = 0
         self.segments: list[Segment] = []
@@ -159,15 +160,17 @@ class _Run:
             Z = np.array([flow.propagate(z_a, float(t - t_a)) for t in ts])
         Z[:, self.model.n:] = self.model.generator.states(ts)
         mode = self.model.modes[m]
-        Y = mode.outputs(Z)
         X = Z[:, : self.model.n]
         self.chunks_t.append(ts)
         self.chunks_x.append(X)
-        self.chunks_y.append(Y)
         self.chunks_m.append(np.full(len(ts), m, dtype=np.int32))
         self.next_sample = i1
         if self.observer is not None:
+            Y = mode.outputs(Z)
+            self.chunks_y.append(Y)
             self.observer.on_samples(mode.name, ts, X, Y)
+        else:
+            self.chunks_y.append((mode, Z))  # evaluated only if the outputs are read
 
     # ------------------------------------------------------------ transitions
     def choose(self, mode: Mode, crossings: list[events.Crossing]
@@ -483,17 +486,26 @@ class _Run:
     def result(self, t: float, z: np.ndarray, m: int, status: str, message: str) -> Trajectory:
         model = self.model
         n_out = len(model.output_names)
+        chunks_y = self.chunks_y
+
+        def outputs() -> np.ndarray:
+            if not chunks_y:
+                return np.zeros((0, n_out))
+            with np.errstate(over="ignore", invalid="ignore"):  # as at the end of a run
+                return np.vstack([c if isinstance(c, np.ndarray) else c[0].outputs(c[1])
+                                  for c in chunks_y])
+
         if self.chunks_t:
             T = np.concatenate(self.chunks_t)
             X = np.vstack(self.chunks_x)
-            Y = np.vstack(self.chunks_y)
             Mo = np.concatenate(self.chunks_m)
         else:
             T, X = np.zeros(0), np.zeros((0, model.n))
-            Y, Mo = np.zeros((0, n_out)), np.zeros(0, dtype=np.int32)
-        traj = Trajectory(
+            Mo = np.zeros(0, dtype=np.int32)
+        traj = DeferredOutputsTrajectory(
+            outputs=outputs,
             state_names=model.state_names, output_names=model.output_names,
-            mode_names=model.mode_names, t=T, x=X, y=Y, mode=Mo,
+            mode_names=model.mode_names, t=T, x=X, y=None, mode=Mo,
             transitions=self.transitions, status=status, message=message,
             final_time=t, final_state=z[: model.n].copy(), final_mode=m,
             parameters=dict(model.parameters), segments=self.segments,

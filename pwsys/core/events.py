@@ -293,15 +293,15 @@ def _series_evaluators(flow: ModeFlow, i: int, rows: np.ndarray, z: np.ndarray, 
     coeffs = (c0, c1, c2)
     ends: dict[tuple[float, int], float] = {}
     vecs: list[np.ndarray] = []
+    memo: dict[float, np.ndarray] = {0.0: z} if z_end is None else {0.0: z, h: z_end}
 
     def state(tau: float) -> np.ndarray:
-        if tau == 0.0:
-            return z
-        if tau == h and z_end is not None:
-            return z_end
-        if not vecs:
-            vecs.append(ser.vectors(z))
-        return ser.powers(tau) @ vecs[0]
+        s = memo.get(tau)
+        if s is None:
+            if not vecs:
+                vecs.append(ser.vectors(z))
+            s = memo[tau] = ser.powers(tau) @ vecs[0]
+        return s
 
     def f(tau: float, kk: int) -> float:
         if tau == 0.0 or (tau == h and z_end is not None):

@@ -79,14 +79,9 @@ class Series:
         self.P = P
         self._k = np.arange(K + 1, dtype=float)
 
-    def powers(self, taus: np.ndarray) -> np.ndarray:
-        """``taus[:, None] ** k`` for ``k = 0..K``, shape (len(taus), K+1)."""
-        taus = np.asarray(taus, dtype=float)
-        out = np.empty(taus.shape + (self.K + 1,))
-        out[..., 0] = 1.0
-        for k in range(1, self.K + 1):
-            out[..., k] = out[..., k - 1] * taus
-        return out
+    def powers(self, taus: np.ndarray | float) -> np.ndarray:
+        """``taus[..., None] ** k`` for ``k = 0..K``, shape ``taus.shape + (K+1,)``."""
+        return np.asarray(taus, dtype=float)[..., None] ** self._k
 
     def vectors(self, z: np.ndarray) -> np.ndarray:
         """``P[k] @ z`` for every ``k``: shape (K+1, N), or (K+1, N, m) for ``z`` (N, m)."""

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -126,3 +128,36 @@ class Trajectory:
 
     def mode_name_at_samples(self) -> list[str]:
         return [self.mode_names[i] for i in self.mode]
+
+
+class DeferredOutputsTrajectory(Trajectory):
+    """A :class:`Trajectory` whose outputs ``y`` are evaluated on first access.
+
+    Output functions (non-affine outputs) are costly to call; a shooting
+    iteration asks for one sample per run and never reads its outputs. The
+    engine builds this when no observer needs the outputs as they happen.
+    It is a Trajectory in every other respect (``y`` is a property that
+    computes and keeps the array; assigning ``y`` sets it).
+    """
+
+    def __init__(self, *args: Any, outputs: Callable[[], np.ndarray], **kwargs: Any):
+        self._outputs: Callable[[], np.ndarray] | None = None
+        self._y: np.ndarray | None = None
+        super().__init__(*args, **kwargs)
+        if self._y is None:
+            self._outputs = outputs
+
+    @property  # type: ignore[override]
+    def y(self) -> np.ndarray:
+        if self._y is None and self._outputs is not None:
+            self._y, self._outputs = self._outputs(), None
+        return self._y
+
+    @y.setter
+    def y(self, value: np.ndarray | None) -> None:
+        self._y, self._outputs = value, None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_y"], state["_outputs"] = self.y, None
+        return state
