@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import SimulationError
-from . import events
+from . import events, threads
 from .flow import ModeFlow, mode_flow
 from .model import DIRECTION_NAMES, EITHER, HybridModel, Mode, TransitionRule
 from .smooth import simulate_smooth
@@ -16,6 +17,22 @@ from .threads import single_threaded_blas
 from .trajectory import DeferredOutputsTrajectory, Segment, Trajectory, Transition
 
 MAX_SAMPLES = 5e7
+
+
+def _single_threaded() -> contextlib.AbstractContextManager:
+    """:func:`single_threaded_blas`, or nothing if BLAS already runs one thread.
+
+    A steady-state search wraps its many runs in the limit already; entering
+    it again costs about 0.1 ms per run, more than a short run itself.
+    """
+    ctl = getattr(threads, "_controller", None)
+    try:
+        if ctl is not None and all(lc.num_threads == 1 for lc in ctl.lib_controllers
+                                   if lc.user_api == "blas"):
+            return contextlib.nullcontext()
+    except Exception:  # noqa: BLE001 - a threadpoolctl change must not break a run
+        pass
+    return single_threaded_blas()
 
 
 @dataclass(frozen=True)
@@ -579,5 +596,5 @@ def simulate(model: HybridModel, t_end: float, *, dt_out: float | None = None,
             observer.on_end(traj)
         return traj
     run = _Run(model, float(t_end), times, uniform, options, observer, sensitivity)
-    with single_threaded_blas():
+    with _single_threaded():
         return run.run(t0, x0, m)

@@ -173,18 +173,20 @@ class ModeFlow:
         rho = info.rho
         self.rho = rho
         self.h = min(h_max, THETA / rho) if rho > 0 else h_max
-        phi = scipy.linalg.expm(self.M * self.h)
         powers = np.empty((BLOCK, N, N))
-        acc = np.eye(N)
-        for k in range(BLOCK):
-            acc = phi @ acc
-            powers[k] = acc
+        powers[0] = scipy.linalg.expm(self.M * self.h)
+        done = 1
+        while done < BLOCK:  # by doubling: phi^(k+1+done) = phi^(k+1) phi^done
+            c = min(done, BLOCK - done)
+            np.matmul(powers[:c], powers[done - 1], out=powers[done:done + c])
+            done += c
         self.powers = powers  # expm(M (k+1) h)
         self.n_guards = info.n_guards
         self.ladder = info.ladder
         self.entry_rows = info.entry_rows
         self.entry_scales = info.entry_scales
         self._dt_cache: dict[float, np.ndarray] = {}
+        self._expm_memo: dict[float, np.ndarray] = {}
 
     @property
     def series(self) -> Series | None:
@@ -198,11 +200,21 @@ class ModeFlow:
         """``row_i M^k / k!`` of every guard: shape (n_guards, K+1, N), with :attr:`series`."""
         return self.info.guard_series if self.series is not None else None
 
+    def expm(self, tau: float) -> np.ndarray:
+        """``expm(M tau)``; the last few are kept (a run's last segment asks three times:
+        its samples, its end state, its sensitivity)."""
+        E = self._expm_memo.get(tau)
+        if E is None:
+            if len(self._expm_memo) >= 4:
+                self._expm_memo.pop(next(iter(self._expm_memo)))
+            E = self._expm_memo[tau] = scipy.linalg.expm(self.M * tau)
+        return E
+
     def propagate(self, z: np.ndarray, tau: float) -> np.ndarray:
         """Exact state after time ``tau`` from ``z``."""
         if tau == 0.0:
             return z.copy()
-        return scipy.linalg.expm(self.M * tau) @ z
+        return self.expm(tau) @ z
 
     def block(self, z: np.ndarray, steps: int) -> np.ndarray:
         """States after ``1..steps`` search steps (``steps <= BLOCK``), shape (steps, N)."""
