@@ -26,6 +26,7 @@ output), so
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,7 +40,7 @@ from ..core.trajectory import Segment
 
 NODES = 16  # Gauss-Legendre nodes per sub-interval
 CANDIDATES = 4  # best sub-intervals polished, per signal and side
-NEWTON = 3  # Newton steps on the interpolant, from the best of FINE grid points (quadratic)
+NEWTON = 4  # Newton steps on the interpolant, from the best of FINE grid points (quadratic)
 FINE = 129
 RESOLVED = 1e-12  # last Legendre coefficients below this (relative): the signal is smooth
 _POWER_CHUNK = 32
@@ -47,10 +48,16 @@ _POWER_CHUNK = 32
 _X, _W = leg.leggauss(NODES)
 # Legendre coefficients of the interpolant from node values (discrete orthogonality).
 _TO_LEG = ((2 * np.arange(NODES) + 1) / 2)[:, None] * (leg.legvander(_X, NODES - 1).T * _W)
-_D1 = leg.legder(np.eye(NODES), 1, axis=0)  # coefficients of p' from those of p
-_D2 = leg.legder(np.eye(NODES), 2, axis=0)
 _FINE_X = np.linspace(-1.0, 1.0, FINE)
 _FINE = leg.legvander(_FINE_X, NODES - 1) @ _TO_LEG  # node values -> values on the fine grid
+_FINE_STEP = 2.0 / (FINE - 1)
+LOCAL_DEGREE = 8  # Taylor degree of the interpolant about a fine grid point (|u| <= 1/64)
+# _LOCAL[g, m]: node values -> p^(m)(x_g) / m! at fine grid point g.
+_LOCAL = np.stack([leg.legvander(_FINE_X, NODES - 1 - m) @ leg.legder(_TO_LEG, m, axis=0)
+                   / math.factorial(m) for m in range(LOCAL_DEGREE + 1)], axis=1)
+_MPOW = np.arange(LOCAL_DEGREE + 1, dtype=float)
+_M1 = _MPOW[1:]
+_M2 = _MPOW[2:] * (_MPOW[2:] - 1)
 
 
 @dataclass(frozen=True)
@@ -153,7 +160,7 @@ def segment_stats(model: HybridModel, segments: list[Segment], t0: float, t1: fl
         starts = a + delta * np.arange(n_sub + 1)
         starts[-1] = b
         Zs = _chain(E[-1], za, n_sub)
-        Zn = np.einsum("inm,jm->jin", E[:-1], Zs[:-1])
+        Zn = np.matmul(E[:-1], Zs[:-1].T).transpose(2, 0, 1)  # (n_sub, NODES, N)
         pieces.append(_Piece(seg.mode, starts, delta, Zs, Zn))
     if not pieces:
         nan = float("nan")
@@ -221,26 +228,32 @@ def _extremes(model: HybridModel, rows: list[np.ndarray], pieces: list[_Piece],
     sig = np.concatenate(sigs)
     sgn = np.concatenate(signs)
     vals = sgn[:, None] * Yn[j, :, sig]  # (n_c, NODES): maximise sign * y
-    coef = _TO_LEG @ vals.T  # (NODES, n_c) Legendre coefficients of the interpolant
-    d1 = _D1 @ coef
-    d2 = _D2 @ coef
-    # Start from the best point of a fine grid of the interpolant, then Newton on p' = 0.
-    x = _FINE_X[np.argmax(vals @ _FINE.T, axis=1)]
+    # Start from the best point of a fine grid of the interpolant; then Newton on p' = 0
+    # with the interpolant's Taylor polynomial about that point (|u| <= one grid step).
+    g_idx = np.argmax(vals @ _FINE.T, axis=1)
+    T = np.einsum("cmi,ci->cm", _LOCAL[g_idx], vals)  # p^(m)(x_g) / m!
+    T1 = T[:, 1:] * _M1
+    T2 = T[:, 2:] * _M2
+    u = np.zeros(len(j))
+    x_g = _FINE_X[g_idx]
+    u_lo = np.maximum(-_FINE_STEP, -1.0 - x_g)  # stay within the sub-interval
+    u_hi = np.minimum(_FINE_STEP, 1.0 - x_g)
     active = np.ones(len(j), dtype=bool)
     for _ in range(NEWTON):
-        V = leg.legvander(x, NODES - 1)
-        g1 = np.einsum("cj,jc->c", V[:, :NODES - 1], d1)
-        g2 = np.einsum("cj,jc->c", V[:, :NODES - 2], d2)
+        U = u[:, None] ** _MPOW[:-1]
+        g1 = np.einsum("cm,cm->c", T1, U)
+        g2 = np.einsum("cm,cm->c", T2, U[:, :-1])
         active &= g2 < 0  # a maximum of sign*y: Newton only where the curvature agrees
         if not active.any():
             break
         step = np.where(active, -g1 / np.where(active, g2, 1.0), 0.0)
-        x_new = np.clip(x + step, -1.0, 1.0)
-        active &= np.abs(x_new - x) > 1e-15
-        x = x_new
-    poly = np.einsum("cj,jc->c", leg.legvander(x, NODES - 1), coef)
-    scale = np.max(np.abs(coef), axis=0)
-    resolved = np.max(np.abs(coef[-2:]), axis=0) <= RESOLVED * scale
+        u_new = np.clip(u + step, u_lo, u_hi)
+        active &= np.abs(u_new - u) > 1e-16
+        u = u_new
+    x = np.clip(x_g + u, -1.0, 1.0)
+    poly = np.einsum("cm,cm->c", T, u[:, None] ** _MPOW)
+    tail = np.max(np.abs(_TO_LEG[-2:] @ vals.T), axis=0)
+    resolved = tail <= RESOLVED * np.max(np.abs(vals), axis=1)
     value = np.full(len(j), -np.inf)
     # Exact values at the polished instants: affine signals through the exact state.
     n = model.n
@@ -252,7 +265,7 @@ def _extremes(model: HybridModel, rows: list[np.ndarray], pieces: list[_Piece],
         jl = local[j[sel]]
         s = 0.5 * p.delta * (x[sel] + 1.0)
         ser = mode_info(mode).series
-        Z = np.einsum("ck,knm,cm->cn", ser.powers(s), ser.P, p.z_starts[jl])
+        Z = np.einsum("ck,knc->cn", ser.powers(s), ser.P @ p.z_starts[jl].T)
         Z[:, n:] = model.generator.states(p.starts[jl] + s)
         Hs = rows[p.mode][sig[sel]]
         affine = np.all(np.isfinite(Hs), axis=1)
