@@ -2,20 +2,37 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import SimulationError
-from . import events
-from .flow import ModeFlow
+from . import events, threads
+from .flow import ModeFlow, mode_flow
 from .model import DIRECTION_NAMES, EITHER, HybridModel, Mode, TransitionRule
 from .smooth import simulate_smooth
 from .threads import single_threaded_blas
-from .trajectory import Segment, Trajectory, Transition
+from .trajectory import DeferredOutputsTrajectory, Segment, Trajectory, Transition
 
 MAX_SAMPLES = 5e7
+
+
+def _single_threaded() -> contextlib.AbstractContextManager:
+    """:func:`single_threaded_blas`, or nothing if BLAS already runs one thread.
+
+    A steady-state search wraps its many runs in the limit already; entering
+    it again costs about 0.1 ms per run, more than a short run itself.
+    """
+    ctl = getattr(threads, "_controller", None)
+    try:
+        if ctl is not None and all(lc.num_threads == 1 for lc in ctl.lib_controllers
+                                   if lc.user_api == "blas"):
+            return contextlib.nullcontext()
+    except Exception:  # noqa: BLE001 - a threadpoolctl change must not break a run
+        pass
+    return single_threaded_blas()
 
 
 @dataclass(frozen=True)
@@ -127,7 +144,8 @@ class _Run:
         self.transitions: list[Transition] = []
         self.chunks_t: list[np.ndarray] = []
         self.chunks_x: list[np.ndarray] = []
-        self.chunks_y: list[np.ndarray] = []
+        # Outputs per chunk, or (mode, augmented states) to evaluate them when read.
+        self.chunks_y: list[np.ndarray | tuple[Mode, np.ndarray]] = []
         self.chunks_m: list[np.ndarray] = []
         self.next_sample = 0
         self.segments: list[Segment] = []
@@ -139,7 +157,7 @@ class _Run:
         f = self.flows.get(m)
         if f is None:
             h_max = self.options.h_max or max((self.t_end - t0) / 64.0, 1e-12)
-            f = self.flows[m] = ModeFlow(self.model.modes[m], h_max)
+            f = self.flows[m] = mode_flow(self.model.modes[m], h_max)
         return f
 
     # ---------------------------------------------------------------- samples
@@ -159,15 +177,17 @@ class _Run:
             Z = np.array([flow.propagate(z_a, float(t - t_a)) for t in ts])
         Z[:, self.model.n:] = self.model.generator.states(ts)
         mode = self.model.modes[m]
-        Y = mode.outputs(Z)
         X = Z[:, : self.model.n]
         self.chunks_t.append(ts)
         self.chunks_x.append(X)
-        self.chunks_y.append(Y)
         self.chunks_m.append(np.full(len(ts), m, dtype=np.int32))
         self.next_sample = i1
         if self.observer is not None:
+            Y = mode.outputs(Z)
+            self.chunks_y.append(Y)
             self.observer.on_samples(mode.name, ts, X, Y)
+        else:
+            self.chunks_y.append((mode, Z))  # evaluated only if the outputs are read
 
     # ------------------------------------------------------------ transitions
     def choose(self, mode: Mode, crossings: list[events.Crossing]
@@ -483,17 +503,26 @@ class _Run:
     def result(self, t: float, z: np.ndarray, m: int, status: str, message: str) -> Trajectory:
         model = self.model
         n_out = len(model.output_names)
+        chunks_y = self.chunks_y
+
+        def outputs() -> np.ndarray:
+            if not chunks_y:
+                return np.zeros((0, n_out))
+            with np.errstate(over="ignore", invalid="ignore"):  # as at the end of a run
+                return np.vstack([c if isinstance(c, np.ndarray) else c[0].outputs(c[1])
+                                  for c in chunks_y])
+
         if self.chunks_t:
             T = np.concatenate(self.chunks_t)
             X = np.vstack(self.chunks_x)
-            Y = np.vstack(self.chunks_y)
             Mo = np.concatenate(self.chunks_m)
         else:
             T, X = np.zeros(0), np.zeros((0, model.n))
-            Y, Mo = np.zeros((0, n_out)), np.zeros(0, dtype=np.int32)
-        traj = Trajectory(
+            Mo = np.zeros(0, dtype=np.int32)
+        traj = DeferredOutputsTrajectory(
+            outputs=outputs,
             state_names=model.state_names, output_names=model.output_names,
-            mode_names=model.mode_names, t=T, x=X, y=Y, mode=Mo,
+            mode_names=model.mode_names, t=T, x=X, y=None, mode=Mo,
             transitions=self.transitions, status=status, message=message,
             final_time=t, final_state=z[: model.n].copy(), final_mode=m,
             parameters=dict(model.parameters), segments=self.segments,
@@ -567,5 +596,5 @@ def simulate(model: HybridModel, t_end: float, *, dt_out: float | None = None,
             observer.on_end(traj)
         return traj
     run = _Run(model, float(t_end), times, uniform, options, observer, sensitivity)
-    with single_threaded_blas():
+    with _single_threaded():
         return run.run(t0, x0, m)

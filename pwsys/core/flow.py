@@ -10,10 +10,18 @@ any ``M`` (singular, defective, resonant). :class:`ModeFlow` caches, per mode,
   is one ``einsum`` instead of ``K`` Python-level products;
 * the guard rows with their first and second time derivatives
   (``G``, ``G M``, ``G M^2``), so guard values and slopes along a block are
-  one matrix product.
+  one matrix product;
+* a :class:`Series`: the Taylor coefficients ``M^k / k!`` of ``expm(M tau)``,
+  valid up to the search step, so that an event refinement within one step
+  evaluates polynomials instead of matrix exponentials.
+
+:func:`mode_flow` keeps the flows of a mode on the mode itself: a steady-state
+search simulates the same model many times, and the exponentials do not change.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import scipy.linalg
@@ -23,35 +31,190 @@ from .model import Mode
 BLOCK = 32
 SAMPLE_CHUNK = 128
 THETA = 0.5  # radians of the fastest mode per search step
+# Largest nu * tau (nu: norm of the balanced M) on which the Taylor series of
+# expm(M tau) is used; beyond it (a strongly non-normal M) callers use expm.
+SERIES_REACH = 4.0
+SERIES_TAIL = 2.0 ** -64  # bound on the neglected tail, relative to |z| (balanced norm)
+_FLOW_CACHE = "_pwsys_flows"  # attribute of a Mode holding its flows
+_FLOW_CACHE_SIZE = 8
+
+
+def balanced_norm(M: np.ndarray) -> float:
+    """Infinity norm of ``M`` after diagonal balancing (a bound on its spectral radius).
+
+    Diagonal scaling is exact in the sense that matters here: the entrywise
+    relative rounding of ``M^k`` does not depend on it, so the norm of the
+    balanced matrix, not of ``M`` with its mixed physical units, says how fast
+    the Taylor terms ``(M tau)^k / k!`` decay.
+    """
+    if M.size == 0 or not np.any(M):
+        return 0.0
+    B = scipy.linalg.matrix_balance(M, permute=False)[0]
+    return float(np.linalg.norm(B, np.inf))
+
+
+class Series:
+    """Taylor coefficients of ``expm(M tau)`` for ``|tau| <= tau_max``.
+
+    ``expm(M tau) = sum_k tau^k P[k]`` with ``P[k] = M^k / k!``, truncated
+    where the tail (bounded by ``(nu tau)^(K+1) / (K+1)!`` in the balanced
+    norm) is below :data:`SERIES_TAIL`; meant for ``nu * tau_max <=
+    SERIES_REACH``, where the terms decay from the start.
+    """
+
+    def __init__(self, M: np.ndarray, tau_max: float, nu: float | None = None):
+        self.nu = balanced_norm(M) if nu is None else nu
+        self.tau_max = tau_max
+        x = self.nu * tau_max if self.nu > 0 else 0.0
+        K, term = 0, 1.0
+        while term * math.exp(x) > SERIES_TAIL and K < 200:
+            K += 1
+            term *= x / K
+        self.K = K
+        N = M.shape[0]
+        P = np.empty((K + 1, N, N))
+        P[0] = np.eye(N)
+        for k in range(1, K + 1):
+            P[k] = (P[k - 1] @ M) / k
+        self.P = P
+        self._k = np.arange(K + 1, dtype=float)
+
+    def powers(self, taus: np.ndarray | float) -> np.ndarray:
+        """``taus[..., None] ** k`` for ``k = 0..K``, shape ``taus.shape + (K+1,)``."""
+        return np.asarray(taus, dtype=float)[..., None] ** self._k
+
+    def vectors(self, z: np.ndarray) -> np.ndarray:
+        """``P[k] @ z`` for every ``k``: shape (K+1, N), or (K+1, N, m) for ``z`` (N, m)."""
+        return self.P @ z
+
+    def matrices(self, taus: np.ndarray) -> np.ndarray:
+        """``expm(M tau)`` for every ``tau`` in ``taus``: shape (len(taus), N, N)."""
+        return np.tensordot(self.powers(taus), self.P, axes=(1, 0))
+
+
+class ModeInfo:
+    """What a mode's flows share whatever their step: spectrum, guard rows, Taylor series.
+
+    Kept on the mode by :func:`mode_info`, built once per parameter set.
+    """
+
+    def __init__(self, mode: Mode):
+        M = mode.M
+        N = M.shape[0]
+        self.rho = float(np.max(np.abs(np.linalg.eigvals(M)))) if N else 0.0
+        self.nu = balanced_norm(M)
+        G = np.array([g.row for g in mode.guards]).reshape(len(mode.guards), N)
+        self.n_guards = G.shape[0]
+        # Rows for g, g', g'' stacked: values along a block are one product.
+        self.ladder = np.vstack([G, G @ M, G @ M @ M]) if len(G) else G
+        # G M^k and |G| |M|^k (k = 0..N): the entry derivatives of every guard and
+        # their rounding scales are two matrix products (entry_signs).
+        rows, scales = [G], [np.abs(G)]
+        A = np.abs(M)
+        for _ in range(N):
+            rows.append(rows[-1] @ M)
+            scales.append(scales[-1] @ A)
+        self.entry_rows = np.concatenate(rows)  # ((N+1) n_g, N)
+        self.entry_scales = np.concatenate(scales)
+        # Longest span of the series: half a radian of the fastest mode (what the
+        # search step and the metrics' sub-intervals use) and within SERIES_REACH.
+        reach = np.inf
+        if self.rho > 0:
+            reach = THETA / self.rho
+        if self.nu > 0:
+            reach = min(reach, SERIES_REACH / self.nu)
+        self.series_reach = reach if np.isfinite(reach) else 1.0
+        self._M = M
+        self._series: Series | None = None
+        self._guard_series: np.ndarray | None = None
+        self.flows: dict[float, ModeFlow] = {}
+
+    @property
+    def series(self) -> Series:
+        """Taylor series of ``expm(M tau)`` for ``tau <= series_reach``."""
+        if self._series is None:
+            self._series = Series(self._M, self.series_reach, self.nu)
+        return self._series
+
+    @property
+    def guard_series(self) -> np.ndarray:
+        """``row_i M^k / k!`` of every guard: shape (n_guards, K+1, N)."""
+        if self._guard_series is None:
+            self._guard_series = np.einsum("gn,knm->gkm", self.ladder[: self.n_guards],
+                                           self.series.P)
+        return self._guard_series
+
+
+def mode_info(mode: Mode) -> ModeInfo:
+    """The :class:`ModeInfo` of ``mode``, cached on the mode.
+
+    The key is the bytes of ``M`` and of the guard rows, so a mode whose arrays
+    were changed in place is not served stale data. The cache is a plain
+    attribute of the (frozen) Mode: it goes when the mode goes (a new parameter
+    set is a new model with new modes).
+    """
+    key = mode.M.tobytes() + b"".join(g.row.tobytes() for g in mode.guards)
+    cached = mode.__dict__.get(_FLOW_CACHE)
+    if cached is None or cached[0] != key:
+        cached = (key, ModeInfo(mode))
+        object.__setattr__(mode, _FLOW_CACHE, cached)
+    return cached[1]
 
 
 class ModeFlow:
     """Cached exact propagators of one mode."""
 
-    def __init__(self, mode: Mode, h_max: float):
+    def __init__(self, mode: Mode, h_max: float, info: ModeInfo | None = None):
         self.mode = mode
         self.M = mode.M
         N = self.M.shape[0]
-        rho = float(np.max(np.abs(np.linalg.eigvals(self.M)))) if N else 0.0
+        info = mode_info(mode) if info is None else info
+        self.info = info
+        rho = info.rho
+        self.rho = rho
         self.h = min(h_max, THETA / rho) if rho > 0 else h_max
-        phi = scipy.linalg.expm(self.M * self.h)
         powers = np.empty((BLOCK, N, N))
-        acc = np.eye(N)
-        for k in range(BLOCK):
-            acc = phi @ acc
-            powers[k] = acc
+        powers[0] = scipy.linalg.expm(self.M * self.h)
+        done = 1
+        while done < BLOCK:  # by doubling: phi^(k+1+done) = phi^(k+1) phi^done
+            c = min(done, BLOCK - done)
+            np.matmul(powers[:c], powers[done - 1], out=powers[done:done + c])
+            done += c
         self.powers = powers  # expm(M (k+1) h)
-        G = np.array([g.row for g in mode.guards]).reshape(len(mode.guards), N)
-        self.n_guards = G.shape[0]
-        # Rows for g, g', g'' stacked: values along a block are one product.
-        self.ladder = np.vstack([G, G @ self.M, G @ self.M @ self.M]) if len(G) else G
+        self.n_guards = info.n_guards
+        self.ladder = info.ladder
+        self.entry_rows = info.entry_rows
+        self.entry_scales = info.entry_scales
         self._dt_cache: dict[float, np.ndarray] = {}
+        self._expm_memo: dict[float, np.ndarray] = {}
+
+    @property
+    def series(self) -> Series | None:
+        """Taylor data for event refinement within one search step (None: use expm)."""
+        if self.n_guards and self.h <= self.info.series_reach * (1 + 1e-12):
+            return self.info.series
+        return None
+
+    @property
+    def guard_series(self) -> np.ndarray | None:
+        """``row_i M^k / k!`` of every guard: shape (n_guards, K+1, N), with :attr:`series`."""
+        return self.info.guard_series if self.series is not None else None
+
+    def expm(self, tau: float) -> np.ndarray:
+        """``expm(M tau)``; the last few are kept (a run's last segment asks three times:
+        its samples, its end state, its sensitivity)."""
+        E = self._expm_memo.get(tau)
+        if E is None:
+            if len(self._expm_memo) >= 4:
+                self._expm_memo.pop(next(iter(self._expm_memo)))
+            E = self._expm_memo[tau] = scipy.linalg.expm(self.M * tau)
+        return E
 
     def propagate(self, z: np.ndarray, tau: float) -> np.ndarray:
         """Exact state after time ``tau`` from ``z``."""
         if tau == 0.0:
             return z.copy()
-        return scipy.linalg.expm(self.M * tau) @ z
+        return self.expm(tau) @ z
 
     def block(self, z: np.ndarray, steps: int) -> np.ndarray:
         """States after ``1..steps`` search steps (``steps <= BLOCK``), shape (steps, N)."""
@@ -89,3 +252,20 @@ class ModeFlow:
             out[k] = G @ v
             v = self.M @ v
         return out
+
+
+def mode_flow(mode: Mode, h_max: float) -> ModeFlow:
+    """The :class:`ModeFlow` of ``mode`` for ``h_max``, cached on the mode.
+
+    A steady-state search runs the same model (same period, same modes) many
+    times; its flows are built once. Flows are keyed by their actual step
+    (``h_max`` beyond half a radian of the fastest mode gives the same flow).
+    """
+    info = mode_info(mode)
+    h = min(h_max, THETA / info.rho) if info.rho > 0 else h_max
+    flow = info.flows.get(h)
+    if flow is None:
+        if len(info.flows) >= _FLOW_CACHE_SIZE:
+            info.flows.pop(next(iter(info.flows)))
+        flow = info.flows[h] = ModeFlow(mode, h_max, info)
+    return flow
