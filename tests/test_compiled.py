@@ -2,12 +2,10 @@
 
 Runs: the same transitions (source, target) in the same order, event times
 within 1e-10 s, final states and Jacobians equal to rounding. Steady states:
-the same orbit, metrics of states and affine outputs within 1e-9 relative.
-Quadratic outputs (energy, power) are checked against an independent
-reference instead -- Gauss-Legendre with 24 nodes on pieces of at most one
-radian of the exact flow, and a dense grid for extrema -- because the numpy
-path integrates non-affine outputs with Simpson's rule (an approximation),
-while the kernel's Gauss-Legendre per search step is exact to rounding.
+the same orbit, metrics of every state and output within 1e-9 relative.
+Quadratic outputs (energy, power) are also checked against a reference
+neither path uses -- Gauss-Legendre with 24 nodes on pieces of at most one
+radian of the exact flow (scipy ``expm``), and a dense grid for extrema.
 """
 
 from __future__ import annotations
@@ -124,6 +122,12 @@ def test_steady_states_agree(name: str, which: int) -> None:
                    t_out=np.array([a.t0 + a.period]))
     for key, sa in a.outputs.items():
         sb = b.outputs[key]
+        # Relative to the signal's size: a statistic near zero (a minimum of a power that
+        # touches zero) carries the rounding of the terms that cancel in it.
+        size = 1 + max(abs(sb.max), abs(sb.min))
+        for stat in ("max", "min", "mean", "rms"):
+            x, y = getattr(sa, stat), getattr(sb, stat)
+            assert abs(x - y) <= METRIC_TOL * size, (key, stat, x, y)
         if key in quads:
             ref = _reference_stats(hm, run.segments, a.t0, a.t0 + a.period,
                                    hm.output_names.index(key))
@@ -135,10 +139,6 @@ def test_steady_states_agree(name: str, which: int) -> None:
             assert got[0] >= ref[0] - METRIC_TOL * scale, (key, got, ref)
             assert got[1] <= ref[1] + METRIC_TOL * scale, (key, got, ref)
             assert got[0] - ref[0] <= 1e-5 * scale and ref[1] - got[1] <= 1e-5 * scale
-            continue
-        for stat in ("max", "min", "mean", "rms"):
-            x, y = getattr(sa, stat), getattr(sb, stat)
-            assert abs(x - y) <= METRIC_TOL * (1 + abs(y)), (key, stat, x, y)
 
 
 def test_arrays_of_a_batch_equal_instantiate() -> None:
@@ -176,10 +176,11 @@ def test_sweep_paths_agree() -> None:
         assert p.periods == q.periods and p.mode0 == q.mode0 and p.stable == q.stable
         assert p.transitions_per_period == q.transitions_per_period
         np.testing.assert_allclose(p.x0, q.x0, rtol=1e-9, atol=1e-9)
-        for key in ("delta1_dot", "delta2", "delta2_dot", "Tf", "Gamma"):
+        for key in q.outputs:
+            size = 1 + max(abs(q.outputs[key]["max"]), abs(q.outputs[key]["min"]))
             for stat in ("max", "min", "mean", "rms"):
                 x, y = p.outputs[key][stat], q.outputs[key][stat]
-                assert abs(x - y) <= METRIC_TOL * (1 + abs(y)), (p.value, key, stat)
+                assert abs(x - y) <= METRIC_TOL * size, (p.value, key, stat)
         for mode, share in q.mode_fraction.items():
             # Fractions are differences of event times (each within 1e-10 s) over T.
             assert abs(p.mode_fraction[mode] - share) <= 2 * EVENT_TOL * p.value

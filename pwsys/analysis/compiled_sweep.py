@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..core.arrays import structure_of
-from ..core.compiled import kernel_support
+from ..core.compiled import kernel_support, spectral_radius
 from ..core.engine import SimOptions
 from ..errors import PwsysError
 from .periodic import period_of, steady_state
@@ -146,13 +146,25 @@ def _kernel_loop(start: int, col: np.ndarray, periods: np.ndarray, a: Any, st: A
     gx = np.zeros(st.n) if guess is None else np.asarray(guess[0], dtype=float)
     gm = 0 if guess is None else int(guess[1])
     stop, code = kernel.sweep_points(
-        start, col, periods, a.M, a.guards, a.signal_rows, a.signal_quads, a.resets,
+        start, col, periods, _rhos(a), a.M, a.guards, a.signal_rows, a.signal_quads, a.resets,
         a.cond_rows, a.omegas, a.x0, st.n_guards, st.rule_ptr, st.rule_guard,
         st.rule_direction, st.rule_target, st.cond_ptr, st.cond_strict, st.want, st.kind,
         st.cyclic, st.n, st.initial_mode, st.t0, tol, MAX_NEWTON, MAX_ITERATIONS, WARMUP,
         guess is not None, gx, gm, res.x, res.mode, res.stats, res.mults, res.n_mults,
         res.n_tr, res.entries, res.share, res.iters)
     return int(stop), int(code)
+
+
+def _rhos(a: Any) -> np.ndarray:
+    """Spectral radii of the physical blocks, (K, nm): cached, since a sweep of a forcing
+    parameter leaves them unchanged."""
+    rho = getattr(a, "_rho_cache", None)
+    if rho is None:
+        n = a.structure.n
+        none = np.zeros(0)
+        rho = np.array([[spectral_radius(Mi, n, none) for Mi in M] for M in a.M])
+        object.__setattr__(a, "_rho_cache", rho)
+    return rho
 
 
 def _point_from_arrays(res: _Results, k: int, value: float, st: Any, T: float) -> Any:

@@ -166,7 +166,7 @@ class CompiledModelKernel:
                        np.ascontiguousarray(source.omegas[0]), st.n)
         self._signals = (st.kind, rows, HM, HMM, quads, QA, QB)
         om = source.omegas[0]
-        rho = np.array([_rho(M[i], st.n, om) for i in range(st.n_modes)])
+        rho = np.array([spectral_radius(M[i], st.n, om) for i in range(st.n_modes)])
         # The search step: half a radian of the fastest eigenvalue (as the numpy path) and a
         # bounded balanced |M h|, which keeps the in-step Taylor series exact.
         with np.errstate(divide="ignore"):
@@ -286,7 +286,7 @@ def _terms(x: float) -> int:
     return K
 
 
-def _rho(M: np.ndarray, n: int, omegas: np.ndarray) -> float:
+def spectral_radius(M: np.ndarray, n: int, omegas: np.ndarray) -> float:
     """Spectral radius of a mode: its physical block's (cached) and the forcing's."""
     A = M[:n, :n]
     key = A.tobytes()

@@ -34,12 +34,15 @@ GAUSS_X, GAUSS_W = np.polynomial.legendre.leggauss(8)  # per-step quadrature of 
 # ----------------------------------------------------------------- small algebra
 @njit(cache=True)
 def _matvec(A, x, out):
+    # Column by column: the row sums are independent chains (no serial reduction).
     n, m = A.shape
     for i in range(n):
-        s = 0.0
-        for j in range(m):
-            s += A[i, j] * x[j]
-        out[i] = s
+        out[i] = 0.0
+    for j in range(m):
+        xj = x[j]
+        if xj != 0.0:
+            for i in range(n):
+                out[i] += A[i, j] * xj
 
 
 @njit(cache=True)
@@ -72,10 +75,12 @@ def _taylor(M, z, V):
         V[0, i] = z[i]
     for k in range(1, V.shape[0]):
         for i in range(N):
-            s = 0.0
-            for j in range(N):
-                s += M[i, j] * V[k - 1, j]
-            V[k, i] = s / k
+            V[k, i] = 0.0
+        for j in range(N):
+            vj = V[k - 1, j] / k
+            if vj != 0.0:
+                for i in range(N):
+                    V[k, i] += M[i, j] * vj
 
 
 @njit(cache=True)
@@ -856,13 +861,22 @@ def run(pm, t0, t_end, x0, m0, sensitivity, max_iterations, zeno_window,
 def _signal(kind, Hr, Q, z):
     if kind == 0:
         return _dot(Hr, z)
+    return _quad(Q, z)
+
+
+@njit(cache=True)
+def _quad(Q, z):
+    """``z^T Q z`` for symmetric ``Q``: ``u = Q z`` by columns (rows of ``Q``), then ``z . u``."""
     N = z.shape[0]
     s = 0.0
-    for a in range(N):
-        za = z[a]
-        if za != 0.0:
-            for b in range(N):
-                s += za * Q[a, b] * z[b]
+    for b in range(N):
+        zb = z[b]
+        if zb == 0.0:
+            continue
+        acc = 0.0
+        for a in range(N):
+            acc += Q[b, a] * z[a]
+        s += zb * acc
     return s
 
 
@@ -927,12 +941,18 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
     K = T.shape[1]
     V = np.empty((K, N))
     VL = np.empty((LOCAL, N))
-    zs = np.empty(N)
     zn = np.empty(N)
     z = np.empty(N)
     zkeep = np.zeros((n_sig, 2, 3, N))  # state at each candidate's best sample
     thr_hi = np.full(n_sig, -np.inf)  # the worst of the three kept (a sample must beat it)
     thr_lo = np.full(n_sig, np.inf)
+    s_hi = np.empty(n_sig)  # best samples of the current step, and which node
+    s_lo = np.empty(n_sig)
+    q_hi = np.zeros(n_sig, dtype=np.int64)
+    q_lo = np.zeros(n_sig, dtype=np.int64)
+    Zs = np.empty((nq + 2, N))
+    tq = np.empty(nq + 2)
+    u = np.empty(N)
     for s in range(n_seg):
         a = max(seg_t[s, 0], t_lo)
         b = min(seg_t[s, 1], t_hi)
@@ -953,7 +973,12 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
             step_id += 1
             if not full:
                 _taylor(M[m], z, V)
+            for i in range(n_sig):
+                s_hi[i] = -np.inf
+                s_lo[i] = np.inf
             for q in range(nq + 2):
+                if q == nq and k > 0:
+                    continue  # the start of this step is the end of the last
                 if q < nq:
                     tau = 0.5 * length * (1.0 + GAUSS_X[q])
                     w = 0.5 * length * GAUSS_W[q]
@@ -970,7 +995,8 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
                         _matvec(PHI[m], z, zn)
                     else:
                         _horner_vec(V, tau, zn)
-                t_node = a + s0 + tau
+                tq[q] = tau
+                Zs[q] = zn
                 for i in range(n_sig):
                     # Inline: states are unit rows; no array views in this innermost loop.
                     if i < n:
@@ -980,32 +1006,43 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
                         for c_ in range(N):
                             y += HR[m, i, c_] * zn[c_]
                     else:
+                        # u = Q z by columns (Q symmetric: rows are contiguous), y = z . u.
+                        for c_ in range(N):
+                            u[c_] = 0.0
+                        for d_ in range(N):
+                            zd_ = zn[d_]
+                            if zd_ != 0.0:
+                                for c_ in range(N):
+                                    u[c_] += QF[m, i, d_, c_] * zd_
                         y = 0.0
                         for c_ in range(N):
-                            zc_ = zn[c_]
-                            if zc_ != 0.0:
-                                acc = 0.0
-                                for d_ in range(N):
-                                    acc += QF[m, i, c_, d_] * zn[d_]
-                                y += zc_ * acc
+                            y += zn[c_] * u[c_]
                     if w != 0.0:
                         out[2, i] += w * y
                         out[3, i] += w * y * y
-                    if y > thr_hi[i]:
-                        c = _keep(vals, where, i, 0, y, s, step_id, t_node, length, tau, 1.0)
-                        if c >= 0:
-                            zkeep[i, 0, c] = zn
-                        thr_hi[i] = min(vals[i, 0, 0], min(vals[i, 0, 1], vals[i, 0, 2]))
-                    if y < thr_lo[i]:
-                        c = _keep(vals, where, i, 1, y, s, step_id, t_node, length, tau, -1.0)
-                        if c >= 0:
-                            zkeep[i, 1, c] = zn
-                        thr_lo[i] = max(vals[i, 1, 0], max(vals[i, 1, 1], vals[i, 1, 2]))
-            if full:
-                _matvec(PHI[m], z, zs)
-            else:
-                _horner_vec(V, length, zs)
-            z[:] = zs
+                    if y > s_hi[i]:
+                        s_hi[i] = y
+                        q_hi[i] = q
+                    if y < s_lo[i]:
+                        s_lo[i] = y
+                        q_lo[i] = q
+            # The step's best samples become candidates (one bookkeeping call per step).
+            for i in range(n_sig):
+                if s_hi[i] > thr_hi[i]:
+                    tau = tq[q_hi[i]]
+                    c = _keep(vals, where, i, 0, s_hi[i], s, step_id, a + s0 + tau, length,
+                              tau, 1.0)
+                    if c >= 0:
+                        zkeep[i, 0, c] = Zs[q_hi[i]]
+                    thr_hi[i] = min(vals[i, 0, 0], min(vals[i, 0, 1], vals[i, 0, 2]))
+                if s_lo[i] < thr_lo[i]:
+                    tau = tq[q_lo[i]]
+                    c = _keep(vals, where, i, 1, s_lo[i], s, step_id, a + s0 + tau, length,
+                              tau, -1.0)
+                    if c >= 0:
+                        zkeep[i, 1, c] = Zs[q_lo[i]]
+                    thr_lo[i] = max(vals[i, 1, 0], max(vals[i, 1, 1], vals[i, 1, 2]))
+            z[:] = Zs[nq + 1]
             _gen_state(OMEGAS, a + s0 + length, z, n)
     # Polish: Newton on y' = 0 from each candidate's best sample, on a local Taylor series
     # (steps within one search step: LOCAL terms are exact to rounding there).
@@ -1160,12 +1197,13 @@ def _terms(x):
 
 @njit(cache=True)
 def point_pack(M, G, n_guards, rows, quads, resets, cond_rows, omegas, n, rule_ptr,
-               rule_guard, rule_direction, rule_target, cond_ptr, cond_strict, want, kind):
+               rule_guard, rule_direction, rule_target, cond_ptr, cond_strict, want, kind,
+               rho_phys):
     """Everything the kernel needs for one parameter set, from its raw arrays.
 
     The search step per mode: half a radian of the fastest eigenvalue (the
-    physical block's and the forcing's) and a balanced ``|M h|`` of at most
-    :data:`BALANCED`.
+    physical block's, ``rho_phys``, and the forcing's) and a balanced ``|M h|``
+    of at most :data:`BALANCED`.
     """
     nm, N, _ = M.shape
     L, beta, HM, HMM, QA, QB = setup(M, G, n_guards, rows, quads)
@@ -1175,11 +1213,7 @@ def point_pack(M, G, n_guards, rows, quads, resets, cond_rows, omegas, n, rule_p
     H = np.empty(nm)
     xmax = 0.0
     for i in range(nm):
-        rho = w
-        if n > 0:
-            ev = np.linalg.eigvals(M[i, :n, :n].astype(np.complex128))
-            for e in ev:
-                rho = max(rho, abs(e))
+        rho = max(w, rho_phys[i])
         h = np.inf
         if rho > 0:
             h = THETA / rho
@@ -1197,7 +1231,7 @@ def point_pack(M, G, n_guards, rows, quads, resets, cond_rows, omegas, n, rule_p
 
 
 @njit(cache=True)
-def sweep_points(start, col, periods, M_all, G_all, rows_all, quads_all, resets_all,
+def sweep_points(start, col, periods, rho_all, M_all, G_all, rows_all, quads_all, resets_all,
                  cond_all, omegas_all, x0_all, n_guards, rule_ptr, rule_guard, rule_direction,
                  rule_target, cond_ptr, cond_strict, want, kind, cyclic, n, initial_mode, t0,
                  tol, max_newton, max_iterations, warmup, have_guess, guess_x, guess_m,
@@ -1235,7 +1269,7 @@ def sweep_points(start, col, periods, M_all, G_all, rows_all, quads_all, resets_
         pm, sig = point_pack(M_all[c], G_all[c], n_guards, rows_all[c], quads_all[c],
                              resets_all[c], cond_all[c], omegas_all[c], n, rule_ptr,
                              rule_guard, rule_direction, rule_target, cond_ptr, cond_strict,
-                             want, kind)
+                             want, kind, rho_all[c])
         T = periods[k]
         moving = np.zeros((nm, n), dtype=np.bool_)
         for i in range(nm):
