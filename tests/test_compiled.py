@@ -5,7 +5,8 @@ within 1e-10 s, final states and Jacobians equal to rounding. Steady states:
 the same orbit, metrics of every state and output within 1e-9 relative.
 Quadratic outputs (energy, power) are also checked against a reference
 neither path uses -- Gauss-Legendre with 24 nodes on pieces of at most one
-radian of the exact flow (scipy ``expm``), and a dense grid for extrema.
+radian of the exact flow (scipy ``expm``), extrema from a dense grid polished
+by bounded searches (``tests/exact_work.py``).
 """
 
 from __future__ import annotations
@@ -14,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from exact_work import reference_stats
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.linalg import expm
 
 import pwsys
 from pwsys.analysis.periodic import forcing_period, steady_state
@@ -74,32 +75,6 @@ def test_runs_agree(name: str, which: int) -> None:
     assert np.abs(run.jacobian - J_ref).max() <= 1e-8 * (1 + np.abs(J_ref).max())
 
 
-def _reference_stats(hm, segments, t0: float, t1: float, index: int) -> tuple:
-    """Max, min, mean, rms of output ``index`` by dense Gauss-Legendre on the exact flow."""
-    nodes, weights = np.polynomial.legendre.leggauss(24)
-    total = total_sq = 0.0
-    hi, lo = -np.inf, np.inf
-    for seg in segments:
-        a, b = max(seg.t0, t0), min(seg.t1, t1)
-        if b <= a:
-            continue
-        mode = hm.modes[seg.mode]
-        rho = float(np.max(np.abs(np.linalg.eigvals(mode.M))))
-        pieces = max(1, int(np.ceil((b - a) * rho)))
-        edges = np.linspace(a, b, pieces + 1)
-        for p, q in zip(edges[:-1], edges[1:], strict=True):
-            s = np.concatenate([p + (q - p) * (nodes + 1) / 2, np.linspace(p, q, 400)])
-            Z = np.array([expm(mode.M * (si - seg.t0)) @ seg.z0 for si in s])
-            Z[:, hm.n:] = hm.generator.states(s)
-            y = mode.outputs(Z)[:, index]
-            g = y[:24]
-            total += (q - p) / 2 * float(weights @ g)
-            total_sq += (q - p) / 2 * float(weights @ g**2)
-            hi, lo = max(hi, y.max()), min(lo, y.min())
-    span = t1 - t0
-    return hi, lo, total / span, np.sqrt(total_sq / span)
-
-
 @pytest.mark.parametrize("which", [0, 1])
 @pytest.mark.parametrize("name", LINEAR)
 def test_steady_states_agree(name: str, which: int) -> None:
@@ -120,6 +95,7 @@ def test_steady_states_agree(name: str, which: int) -> None:
     quads = {hm.output_names[k] for k, _ in hm.modes[0].output_quads}
     run = simulate(hm, a.t0 + a.period, t0=a.t0, x0=a.x0, mode=a.mode0,
                    t_out=np.array([a.t0 + a.period]))
+    ref = reference_stats(hm, run.segments, a.t0, a.t0 + a.period)
     for key, sa in a.outputs.items():
         sb = b.outputs[key]
         # Relative to the signal's size: a statistic near zero (a minimum of a power that
@@ -129,16 +105,9 @@ def test_steady_states_agree(name: str, which: int) -> None:
             x, y = getattr(sa, stat), getattr(sb, stat)
             assert abs(x - y) <= METRIC_TOL * size, (key, stat, x, y)
         if key in quads:
-            ref = _reference_stats(hm, run.segments, a.t0, a.t0 + a.period,
-                                   hm.output_names.index(key))
-            got = (sa.max, sa.min, sa.mean, sa.rms)
-            scale = 1 + max(abs(ref[0]), abs(ref[1]))
-            # Means and rms exact to rounding; extrema no worse than the dense grid.
-            assert abs(got[2] - ref[2]) <= METRIC_TOL * scale, (key, got, ref)
-            assert abs(got[3] - ref[3]) <= METRIC_TOL * scale, (key, got, ref)
-            assert got[0] >= ref[0] - METRIC_TOL * scale, (key, got, ref)
-            assert got[1] <= ref[1] + METRIC_TOL * scale, (key, got, ref)
-            assert got[0] - ref[0] <= 1e-5 * scale and ref[1] - got[1] <= 1e-5 * scale
+            mx, mn, mean, rms = ref[key]
+            for got, want in ((sa.max, mx), (sa.min, mn), (sa.mean, mean), (sa.rms, rms)):
+                assert abs(got - want) <= METRIC_TOL * size, (key, got, want)
 
 
 def test_arrays_of_a_batch_equal_instantiate() -> None:

@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.linalg
-from scipy.optimize import brentq, minimize_scalar
+from exact_work import reference_stats
+from scipy.optimize import brentq
 
 import pwsys
 from pwsys.analysis.metrics import segment_stats
@@ -163,57 +164,6 @@ def test_entry_signs_match_the_plain_rule() -> None:
         assert np.array_equal(s, s_ref) and np.array_equal(a, a_ref)
 
 
-def _reference_stats(hm, segments, t0, t1):
-    """Mean/rms by Gauss-Legendre (24 nodes per radian) and max/min by a dense grid
-    (0.05 rad) polished with bounded scalar searches, all on ``expm`` of each segment."""
-    names = list(hm.state_names) + list(hm.output_names)
-    nodes, weights = np.polynomial.legendre.leggauss(24)
-    integ, integ2 = np.zeros(len(names)), np.zeros(len(names))
-    cands: list[tuple[float, float, object, float, float, int]] = []
-
-    def signals(mode, seg, ts):
-        Z = np.array([scipy.linalg.expm(mode.M * (t - seg.t0)) @ seg.z0 for t in ts])
-        Z[:, hm.n:] = hm.generator.states(ts)
-        return np.hstack([Z[:, :hm.n], mode.outputs(Z)])
-
-    for seg in segments:
-        a, b = max(seg.t0, t0), min(seg.t1, t1)
-        if b <= a:
-            continue
-        mode = hm.modes[seg.mode]
-        rho = float(np.max(np.abs(np.linalg.eigvals(mode.M))))
-        pieces = max(1, int(np.ceil((b - a) * rho)))
-        edges = np.linspace(a, b, pieces + 1)
-        for lo, hi in zip(edges[:-1], edges[1:], strict=True):
-            s = lo + (hi - lo) * (nodes + 1) / 2
-            Y = signals(mode, seg, s)
-            integ += (hi - lo) / 2 * (weights @ Y)
-            integ2 += (hi - lo) / 2 * (weights @ Y**2)
-        grid = np.linspace(a, b, max(3, int(np.ceil((b - a) * rho / 0.05)) + 1))
-        Y = signals(mode, seg, grid)
-        for i in range(len(names)):
-            for k in {int(np.argmax(Y[:, i])), int(np.argmin(Y[:, i])), 0, len(grid) - 1}:
-                cands.append((Y[k, i], grid[max(k - 1, 0)], seg, grid[min(k + 1, len(grid) - 1)],
-                              float(Y[k, i]), i))
-    out = {}
-    for i, name in enumerate(names):
-        best = {1: -np.inf, -1: np.inf}
-        for _, lo, seg, hi, val, j in cands:
-            if j != i:
-                continue
-            mode = hm.modes[seg.mode]
-            for sign in (1, -1):
-                def f(t, seg=seg, mode=mode, sign=sign, i=i):
-                    return -sign * signals(mode, seg, np.array([t]))[0, i]
-                r = minimize_scalar(f, bounds=(lo, hi), method="bounded",
-                                    options={"xatol": 1e-14 * max(1.0, hi)})
-                v = max(sign * val, -r.fun) * sign
-                best[sign] = max(best[sign], v) if sign > 0 else min(best[sign], v)
-        span = t1 - t0
-        out[name] = (best[1], best[-1], integ[i] / span, np.sqrt(integ2[i] / span))
-    return out
-
-
 @pytest.mark.parametrize(("model", "params"), [
     ("models/driveline.yaml", {"f": 3.0}),
     ("models/driveline.yaml", {"f": 12.0}),
@@ -226,7 +176,7 @@ def test_orbit_metrics_match_dense_references(model: str, params: dict) -> None:
     run = pwsys.simulate(hm, orbit.t0 + orbit.period, t0=orbit.t0, x0=orbit.x0,
                          mode=orbit.mode0, t_out=np.array([orbit.t0 + orbit.period]))
     stats = segment_stats(hm, run.segments, orbit.t0, orbit.t0 + orbit.period)
-    ref = _reference_stats(hm, run.segments, orbit.t0, orbit.t0 + orbit.period)
+    ref = reference_stats(hm, run.segments, orbit.t0, orbit.t0 + orbit.period)
     for name, (mx, mn, mean, rms) in ref.items():
         st = stats[name]
         scale = max(abs(mx), abs(mn), 1e-300)
