@@ -137,6 +137,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run only this case (repeatable)")
     v.add_argument("--suite", default=".", metavar="DIR",
                    help="the repository root holding validation/ (default: current directory)")
+    wu = sub.add_parser("warmup", help="compile the numba kernel for this machine now "
+                                       "(it is kept on disk; otherwise the first run does it)")
+    wu.add_argument("--part", choices=("all", "steady", "sweep"), default="all",
+                    help="which entry points (default all)")
     bn = sub.add_parser("bench", help="run the benchmark suite (from a source checkout)")
     bn.add_argument("--quick", action="store_true", help="a smoke run in well under a minute")
     bn.add_argument("--json", metavar="PATH",
@@ -199,7 +203,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     commands = {"check": _check, "simulate": _simulate, "steady": _steady, "sweep": _sweep,
                 "boundaries": _boundaries, "validate": _validate, "replay": _replay,
-                "bench": _bench}
+                "bench": _bench, "warmup": _warmup}
     try:
         return commands[args.command](args)
     except ModelError as exc:
@@ -592,6 +596,46 @@ def _boundaries(args: argparse.Namespace) -> int:
 
         plot_boundaries(results, args.plot, vary=args.vary[0] if args.vary else None)
         print(f"plot written to {args.plot}", file=sys.stderr)
+    return EXIT_OK
+
+
+# A tiny forced stick-slip model: the kernel's machine code does not depend on the model
+# (all models are the same array types), so compiling it once here serves every model.
+_WARMUP_MODEL = """
+model: warmup
+parameters: {k: 1.0, F: 0.5, P: 1.0, w: 1.0}
+states: {x: , v: }
+inputs: {u: P*sin(w*t)}
+modes:
+  stick:
+    flow: {x: 0, v: 0}
+    transitions:
+      - {to: slip, guard: u - F, direction: rising}
+  slip:
+    flow: {x: v, v: u - F - k*x}
+    outputs: {e: v**2/2}
+    transitions:
+      - {to: stick, guard: v, direction: falling, reset: {v: 0}}
+outputs: {e: 0*x}
+initial: {mode: stick}
+"""
+
+
+def _warmup(args: argparse.Namespace) -> int:
+    import time
+
+    from .analysis.periodic import steady_state
+    from .analysis.sweep import sweep
+    from .spec import loads
+
+    t = time.perf_counter()
+    model = loads(_WARMUP_MODEL, "<warmup>")
+    if args.part in ("all", "steady"):
+        steady_state(model.instantiate(), engine="compiled")
+    if args.part in ("all", "sweep"):
+        sweep(_WARMUP_MODEL, "<warmup>", "w", [0.9, 1.0], engine="compiled")
+    print(f"pwsys: kernel ready ({args.part}) in {time.perf_counter() - t:.1f} s",
+          file=sys.stderr)
     return EXIT_OK
 
 

@@ -108,9 +108,8 @@ def test_bench_quick(tmp_path: Path) -> None:
     rows = {r["key"]: r for r in doc["single"]["rows"]}
     assert set(rows) >= {"plain", "smooth_lsoda", "smooth_rk45", "pwsys_numpy",
                          "pwsys_compiled"}
-    assert rows["pwsys_numpy"]["timing"]["n"] >= 3 and rows["pwsys_numpy"]["engine"] == "numpy"
-    if not rows["pwsys_compiled"]["available"]:
-        assert "not available" in rows["pwsys_compiled"]["note"]
+    assert rows["pwsys_numpy"]["timing"]["n"] >= 2 and rows["pwsys_numpy"]["engine"] == "numpy"
+    assert rows["pwsys_compiled"]["available"] and rows["pwsys_compiled"]["engine"] == "compiled"
     # accuracy: recompute the plain check from the numbers in the JSON
     exact = doc["single"]["exact_d2_max"]
     assert exact == pytest.approx(0.4583987, abs=1e-6)  # Duan & Singh driveline, 7 Hz
@@ -120,6 +119,7 @@ def test_bench_quick(tmp_path: Path) -> None:
     for c in plain_checks:
         assert c["ok"] and c["abs_err"] <= c["tol"] and math.isfinite(c["tol"])
     assert abs(rows["plain"]["d2_max"] - exact) <= plain_checks[0]["tol"]
+    assert abs(rows["pwsys_compiled"]["d2_max"] - exact) <= 1e-9 * abs(exact)
     # the smoothed model is a different model: its d2 max is off by far more
     assert abs(rows["smooth_lsoda"]["d2_max"] - exact) > 10 * abs(rows["plain"]["d2_max"]
                                                                   - exact)

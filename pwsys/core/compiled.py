@@ -58,7 +58,7 @@ def cache_is_warm() -> bool:
     for root in roots:
         if not root.is_dir():
             continue
-        pattern = "kernel.shoot-*.nbi"
+        pattern = "kernel.run-*.nbi"
         found = root.glob(pattern) if root.name == "__pycache__" else root.rglob(pattern)
         if any(f.stat().st_mtime >= mtime for f in found):
             return True

@@ -53,9 +53,9 @@ class Settings:
 
 
 FULL = Settings()
-QUICK = Settings(quick=True, repeat=3, num=20, stride=5, scaling_points=(20, 50),
-                 scaling_repeat=1, scaling_budget=5.0, numpy_scaling_max=50, rk45_periods=1,
-                 pwsys_smooth=False, compile_timing=False, deadline=45.0)
+QUICK = Settings(quick=True, repeat=2, num=20, stride=10, scaling_points=(20,),
+                 scaling_repeat=1, scaling_budget=5.0, numpy_scaling_max=20, rk45_periods=1,
+                 pwsys_smooth=False, compile_timing=False, deadline=30.0)
 
 
 class Bench:
