@@ -166,8 +166,9 @@ def _compile_notice(engine: str) -> None:
     from .core.compiled import cache_is_warm
 
     if not cache_is_warm():
-        print("pwsys: compiling the numba kernel for this machine (first run only, about a "
-              "minute; --engine numpy skips it)", file=sys.stderr, flush=True)
+        print("pwsys: compiling the numba kernel for this machine (first run only, one to two "
+              "minutes; --engine numpy skips it, `pwsys warmup` does it ahead)",
+              file=sys.stderr, flush=True)
 
 
 def _bad_engine(args: argparse.Namespace) -> bool:
