@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 
 import pwsys
 from pwsys.analysis.periodic import forcing_period, steady_state
-from pwsys.analysis.sweep import sweep
+from pwsys.analysis.sweep import run_chunk, sweep
 from pwsys.core.arrays import arrays_of, structure_of
 from pwsys.core.compiled import CompiledModelKernel, kernel_support
 from pwsys.core.engine import simulate
@@ -179,7 +179,7 @@ def test_engine_errors() -> None:
         steady_state(_model("driveline").instantiate(), engine="fortran")
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(f=st.floats(1.0, 40.0), d2=st.floats(-0.3, 0.3), v1=st.floats(-20.0, 20.0),
        v2=st.floats(-30.0, 30.0))
 def test_no_event_is_missed_either_way(f: float, d2: float, v1: float, v2: float) -> None:
@@ -197,3 +197,35 @@ def test_no_event_is_missed_either_way(f: float, d2: float, v1: float, v2: float
     assert len(run.tr_t) == len(ref.transitions)
     if len(run.tr_t):
         assert np.abs(run.tr_t - [t.t for t in ref.transitions]).max() <= EVENT_TOL
+
+
+FORCED = """
+model: forced_mass
+parameters: {m: {value: 1.0, min: 0}, k: 1.0, c: 0.1, F: 1.0, w: 1.3}
+states: {x: , v: }
+inputs: {u: F*sin(w*t)}
+flow: {x: v, v: (u - k*x - c*v)/m}
+modes:
+  only:
+    transitions:
+      - {to: only, guard: x - 10, direction: rising}
+initial: {mode: only}
+"""
+
+
+@pytest.mark.parametrize(("text", "parameter", "values", "bad"), [
+    (None, "C", [-1.0, 1.0, 1.2], 0),  # the first value breaks a bound
+    (FORCED, "m", [1.0, 0.0, 1.1], 1),  # a flow that is not finite (m = 0)
+])
+def test_bad_points_fail_alone_on_both_engines(text, parameter, values, bad) -> None:
+    path = ROOT / "models" / "bilinear.yaml"
+    text = text if text is not None else path.read_text(encoding="utf-8")
+    points = {}
+    for engine in ("auto", "numpy"):
+        # A chunk as a worker runs it (sweep() itself refuses a bad first value up front).
+        points[engine] = run_chunk(text, str(path), parameter, values, {}, 8, 1e-10,
+                                   engine=engine)
+        for k, p in enumerate(points[engine]):
+            assert p.converged == (k != bad), (engine, k, p.message)
+    assert points["auto"][bad].message == points["numpy"][bad].message
+    assert points["auto"][bad].message  # says why

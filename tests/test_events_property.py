@@ -269,7 +269,10 @@ def guarded_systems(draw, tangent: bool | None = None):
     c = np.array(draw(st.lists(unit, min_size=n, max_size=n)))
     assume(np.linalg.norm(c) > 0.1)
     e = draw(st.sampled_from([0.0, 1.0])) * draw(unit)
-    ref = LinearReference(A, b, U0, U1, w, x0)
+    try:
+        ref = LinearReference(A, b, U0, U1, w, x0)
+    except np.linalg.LinAlgError:  # a repeated eigenvalue drawn: no eigenbasis for the reference
+        assume(False)
     assume(ref.cond < 1e6)
     gd = Guard(ref, c, e, 0.0)
     h = gd.h(GRID)

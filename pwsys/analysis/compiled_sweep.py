@@ -34,10 +34,34 @@ class Batch:
                  fixed: Mapping[str, float | str]):
         self.overrides = [{**fixed, parameter: float(v)} for v in values]
         P, self.errors = model.parameter_table(self.overrides)
-        valid = [k for k, e in enumerate(self.errors) if e is None]
-        self.structure = _structure(model, self.overrides[valid[0]]) if valid else None
-        self.arrays = (model.arrays(P[:, valid], self.structure)
-                       if self.structure is not None else None)
+        errors = self.errors
+        self.structure = None
+        for k in range(len(errors)):
+            if errors[k] is None:
+                try:
+                    self.structure = _structure(model, self.overrides[k])
+                    break
+                except PwsysError as exc:  # e.g. a flow that is not finite at this point
+                    errors[k] = str(exc)
+        valid = [k for k, e in enumerate(errors) if e is None]
+        self.arrays = None
+        if self.structure is not None and valid:
+            arrays = model.arrays(P[:, valid], self.structure)
+            # What instantiate refuses, per point: a flow or initial state that is not finite.
+            bad_flow = ~np.isfinite(arrays.M).all(axis=(2, 3))
+            bad_x0 = ~np.isfinite(arrays.x0).all(axis=1)
+            keep = []
+            for j, k in enumerate(valid):
+                if bad_flow[j].any():
+                    name = self.structure.mode_names[int(np.argmax(bad_flow[j]))]
+                    errors[k] = (f"mode {name}: the flow is not finite for these parameters "
+                                 "(a division by zero?)")
+                elif bad_x0[j]:
+                    errors[k] = "the initial state is not finite for these parameters"
+                else:
+                    keep.append(j)
+            valid = [valid[j] for j in keep]
+            self.arrays = arrays.take(np.array(keep, dtype=np.int64))
         self.column = {k: j for j, k in enumerate(valid)}
         self.supported = self.structure is not None or not valid
 

@@ -26,7 +26,6 @@ OK, FALLBACK = 0, 1
 EPS = np.finfo(np.float64).eps
 XTOL = 1e-14
 TAYLOR = 30  # most series terms within one step (fewer where the step allows)
-LOCAL = 12  # series terms for a sub-step (the polish of extrema)
 BLOCK = 32  # search steps per block (as the numpy path)
 GAUSS_X, GAUSS_W = np.polynomial.legendre.leggauss(8)  # per-step quadrature of the metrics
 
@@ -264,14 +263,22 @@ def _first_crossing(L, ng, i, z, M, h, s_start, want_up, want_down, offset, z_en
             else:
                 root = a
             if (sb > 0 and want_up) or (sb < 0 and want_down):
-                if root == h:
-                    for j in range(N):
-                        out_z[j] = z_end[j]
-                elif root == 0.0:
-                    for j in range(N):
-                        out_z[j] = z[j]
-                else:
-                    _horner_vec(V, root, out_z)
+                # The state returned must be past the guard itself (not only the polynomial).
+                step = XTOL
+                for _ in range(60):
+                    if root == h:
+                        for j in range(N):
+                            out_z[j] = z_end[j]
+                    elif root == 0.0:
+                        for j in range(N):
+                            out_z[j] = z[j]
+                    else:
+                        _horner_vec(V, root, out_z)
+                    v = _dot(L[i], out_z) - offset
+                    if v == 0.0 or _sign(v) == sb or root >= b:
+                        break
+                    root = min(b, root + step)
+                    step *= 2.0
                 return root, sb
         if sb != 0.0:
             cs = sb
@@ -940,7 +947,7 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
     step_id = 0  # segment, sub-step offset, length, best tau
     K = T.shape[1]
     V = np.empty((K, N))
-    VL = np.empty((LOCAL, N))
+    VL = np.empty((K, N))  # a Newton step may reach a whole step: all the series terms
     zn = np.empty(N)
     z = np.empty(N)
     zkeep = np.zeros((n_sig, 2, 3, N))  # state at each candidate's best sample
@@ -1044,8 +1051,8 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
                     thr_lo[i] = max(vals[i, 1, 0], max(vals[i, 1, 1], vals[i, 1, 2]))
             z[:] = Zs[nq + 1]
             _gen_state(OMEGAS, a + s0 + length, z, n)
-    # Polish: Newton on y' = 0 from each candidate's best sample, on a local Taylor series
-    # (steps within one search step: LOCAL terms are exact to rounding there).
+    # Polish: Newton on y' = 0 from each candidate's best sample, on the Taylor series of
+    # the flow (steps within one search step, where the series is exact to rounding).
     for i in range(n_sig):
         # A sampled candidate far below the best cannot hide the maximum: between samples
         # (at most 0.19 h apart, h half a radian of the fastest mode) a band-limited signal

@@ -264,6 +264,11 @@ class CompiledModel:
         errors: list[str | None] = [None] * K
         if K == 0:
             return P, errors
+        if numeric_only:
+            try:
+                self.parameters(overrides[0])  # names and structure, with clear errors
+            except ParameterError:
+                numeric_only = False  # the first set is invalid: report each set on its own
         if not numeric_only:
             for k, o in enumerate(overrides):  # expressions: one at a time
                 try:
@@ -272,7 +277,6 @@ class CompiledModel:
                 except ParameterError as exc:
                     errors[k] = str(exc)
             return P, errors
-        self.parameters(overrides[0])  # names and structure checked once, with clear errors
         env = {symbol(n): i for i, n in enumerate(names)}
         for name in self._param_order:  # numbers break no dependency: the order still holds
             i = names.index(name)
