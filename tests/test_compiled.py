@@ -18,6 +18,7 @@ import pytest
 from exact_work import reference_stats
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from test_zeno import BALL
 
 import pwsys
 from pwsys.analysis.periodic import forcing_period, steady_state
@@ -156,17 +157,7 @@ def test_sweep_paths_agree() -> None:
 
 
 def test_zeno_is_left_to_the_reference_engine() -> None:
-    ball = pwsys.loads("""
-model: bouncing_ball
-parameters: {g: 9.81, e: 0.5, h0: 1.0}
-states: {x: {unit: m}, v: {unit: m/s}}
-flow: {x: v, v: -g}
-modes:
-  fly:
-    transitions:
-      - {to: fly, guard: x, direction: falling, reset: {v: -e*v}}
-initial: {mode: fly, state: {x: h0}}
-""").instantiate()
+    ball = pwsys.loads(BALL).instantiate()
     assert CompiledModelKernel(ball).run(0.0, 5.0, ball.initial_state, 0) is None
     assert simulate(ball, 5.0).status == "zeno"
 

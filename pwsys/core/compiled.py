@@ -241,24 +241,6 @@ class CompiledModelKernel:
             return None
         return self._result(t0, t_end, bufs, sensitivity)
 
-    def shoot(self, t0: float, period: float, x0: np.ndarray, mode: int, *, tol: float,
-              max_newton: int = 12, max_iterations: int = 32
-              ) -> tuple[KernelRun | None, np.ndarray, int, int, float]:
-        """Newton on the period map in the kernel: (run of the orbit or None, x, mode, iterations,
-        residual). None: not converged, or left to the numpy engine."""
-        k = _kernel()
-        pm = self.pack(period)
-        bufs = self._buffers()
-        x = np.array(x0, dtype=float)
-        info = np.zeros(2)
-        status = k.shoot(pm, self.moving, self.structure.cyclic, float(t0), float(period), x,
-                         int(mode), float(tol), int(max_newton), int(max_iterations), *bufs,
-                         info)
-        it, res = int(info[0]), float(info[1])
-        if status != k.OK:
-            return None, x, mode, it, res
-        return self._result(t0, t0 + period, bufs, True), x, int(bufs[-1][3]), it, res
-
     def signals(self, span: float) -> tuple:
         """The metrics kernel's signal data, with the quadrature nodes of the step for ``span``."""
         self.pack(span)
