@@ -55,14 +55,17 @@ def cache_is_warm() -> bool:
     roots = [Path(os.environ["NUMBA_CACHE_DIR"])] if os.environ.get("NUMBA_CACHE_DIR") else []
     roots.append(src.parent / "__pycache__")
     mtime = src.stat().st_mtime
+    wanted = ("run", "sweep_points")  # the entry points of steady states and of sweeps
+    found_all = set()
     for root in roots:
         if not root.is_dir():
             continue
-        pattern = "kernel.run-*.nbi"
-        found = root.glob(pattern) if root.name == "__pycache__" else root.rglob(pattern)
-        if any(f.stat().st_mtime >= mtime for f in found):
-            return True
-    return False
+        for name in wanted:
+            pattern = f"kernel.{name}-*.nbi"
+            found = root.glob(pattern) if root.name == "__pycache__" else root.rglob(pattern)
+            if any(f.stat().st_mtime >= mtime for f in found):
+                found_all.add(name)
+    return len(found_all) == len(wanted)
 
 
 def _kernel():
