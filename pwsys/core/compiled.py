@@ -20,8 +20,6 @@ from .arrays import ModelArrays, Structure, arrays_of
 from .model import DIRECTION_NAMES, HybridModel
 from .trajectory import Segment, Transition
 
-THETA = 0.5  # radians of the fastest eigenvalue per search step (as the numpy path)
-BALANCED = 2.0  # bound on |M h| after balancing: keeps the in-step Taylor series exact
 CAP_TRANSITIONS = 4096
 
 _RHO_CACHE: dict[bytes, float] = {}
@@ -158,52 +156,23 @@ class CompiledModelKernel:
         self.arrays = source
         st = self.structure = source.structure
         k = _kernel()
-        M = self.M = np.ascontiguousarray(source.M[0])
-        G = np.ascontiguousarray(source.guards[0])
-        rows = np.ascontiguousarray(source.signal_rows[0])
-        quads = np.ascontiguousarray(source.signal_quads[0])
-        L, beta, HM, HMM, QA, QB = k.setup(M, G, st.n_guards, rows, quads)
-        self._fixed = (L, st.n_guards, st.rule_ptr, st.rule_guard, st.rule_direction,
-                       st.rule_target, np.ascontiguousarray(source.resets[0]), st.cond_ptr,
-                       np.ascontiguousarray(source.cond_rows[0]), st.cond_strict, st.want, G,
-                       np.ascontiguousarray(source.omegas[0]), st.n)
-        self._signals = (st.kind, rows, HM, HMM, quads, QA, QB)
-        om = source.omegas[0]
-        rho = np.array([spectral_radius(M[i], st.n, om) for i in range(st.n_modes)])
-        # The search step: half a radian of the fastest eigenvalue (as the numpy path) and a
-        # bounded balanced |M h|, which keeps the in-step Taylor series exact.
-        with np.errstate(divide="ignore"):
-            H = np.minimum(np.where(rho > 0, THETA / rho, np.inf),
-                           np.where(beta > 0, BALANCED / beta, np.inf))
-        self._H = H
-        self._beta = beta
-        self._packs: dict[float, tuple] = {}
-        self._nodes: dict[float, np.ndarray] = {}
-        self._by_span: dict[float, tuple] = {}
-        self._nodes_by_span: dict[float, np.ndarray] = {}
+        a = source
+        M = np.ascontiguousarray(a.M[0])
+        rho = np.array([spectral_radius(M[i], st.n, np.zeros(0)) for i in range(st.n_modes)])
+        # The same packing (and so the same search step) as the sweep loop inside the kernel.
+        self._pm, self._sig = k.point_pack(
+            M, np.ascontiguousarray(a.guards[0]), st.n_guards,
+            np.ascontiguousarray(a.signal_rows[0]), np.ascontiguousarray(a.signal_quads[0]),
+            np.ascontiguousarray(a.resets[0]), np.ascontiguousarray(a.cond_rows[0]),
+            np.ascontiguousarray(a.omegas[0]), st.n, st.rule_ptr, st.rule_guard,
+            st.rule_direction, st.rule_target, st.cond_ptr, st.cond_strict, st.want, st.kind,
+            rho)
         # Which states each mode's flow changes (for the periodicity condition).
         self.moving = np.any(M[:, : st.n, :] != 0, axis=2)
 
     def pack(self, span: float) -> tuple:
-        """The kernel's arrays for runs of length ``span`` (only a flow-free mode's step
-        depends on it)."""
-        pm = self._by_span.get(span)
-        if pm is not None:
-            return pm
-        H = np.where(np.isfinite(self._H), self._H, max(span / 64.0, 1e-12))
-        key = float(np.sum(H))
-        pm = self._packs.get(key)
-        if pm is None:
-            k = _kernel()
-            T, PHI, NODES = k.prepare_all(self.M, H, _terms(float(np.max(self._beta * H))))
-            L, ng, ptr, tg, td, tt, tr_reset, cptr, crows, cstrict, want, G, om, n = self._fixed
-            pm = (self.M, H, PHI, T, L, ng, ptr, tg, td, tt, tr_reset, cptr, crows, cstrict,
-                  want, G, om, n)
-            self._packs[key] = pm
-            self._nodes[key] = NODES
-        self._by_span[span] = pm
-        self._nodes_by_span[span] = self._nodes[key]
-        return pm
+        """The kernel's arrays for runs of any length."""
+        return self._pm
 
     def _buffers(self) -> tuple:
         """Work arrays, kept per thread and size (results are copied out of them)."""
@@ -245,9 +214,8 @@ class CompiledModelKernel:
         return self._result(t0, t_end, bufs, sensitivity)
 
     def signals(self, span: float) -> tuple:
-        """The metrics kernel's signal data, with the quadrature nodes of the step for ``span``."""
-        self.pack(span)
-        return self._signals + (self._nodes_by_span[span],)
+        """The metrics kernel's signal data (rows, forms, quadrature nodes of the step)."""
+        return self._sig
 
     def stats(self, run: KernelRun, t0: float, t1: float) -> np.ndarray:
         """(max, min, mean, rms) of every state and output over ``[t0, t1]``: shape (4, n_sig)."""
@@ -260,15 +228,6 @@ class CompiledModelKernel:
         out[2] = raw[2] / (t1 - t0)
         out[3] = np.sqrt(np.maximum(raw[3] / (t1 - t0), 0.0))
         return out
-
-
-def _terms(x: float) -> int:
-    """Series terms for a step whose balanced ``|M h|`` is ``x``: the tail below 1e-18."""
-    K, term = 1, 1.0
-    while K < 30 and (term > 1e-18 or K < 8):
-        term *= x / K
-        K += 1
-    return K
 
 
 def spectral_radius(M: np.ndarray, n: int, omegas: np.ndarray) -> float:
