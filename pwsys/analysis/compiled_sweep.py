@@ -112,9 +112,10 @@ def compiled_chunk(model: Any, parameter: str, values: Sequence[float],
             progress(k)
         stop, code = _kernel_loop(k, col, periods, arrays, st, tol, guess, res)
         restart = None
+        rows = _Rows(res, k, stop, st, periods)
         for i in range(k, stop):
             try:
-                out[i] = _point_from_arrays(res, i, float(values[i]), st, periods[i])
+                out[i] = _point_from_arrays(rows, i - k, float(values[i]))
             except (PwsysError, ArithmeticError, ValueError) as exc:
                 out[i] = SweepPoint.failed(values[i], f"{type(exc).__name__}: {exc}"
                                            if not isinstance(exc, PwsysError) else str(exc))
@@ -191,27 +192,42 @@ def _rhos(a: Any) -> np.ndarray:
     return rho
 
 
-def _point_from_arrays(res: _Results, k: int, value: float, st: Any, T: float) -> Any:
-    """A sweep point from the kernel's results for point ``k`` (a period-1 orbit)."""
+class _Rows:
+    """The kernel's results for points ``lo:hi`` as plain Python values, converted in bulk
+    (one numpy pass over the chunk instead of a dozen small array calls per point)."""
+
+    def __init__(self, res: _Results, lo: int, hi: int, st: Any, periods: np.ndarray):
+        T = periods[lo:hi, None]
+        table = res.stats[lo:hi].copy()
+        table[:, 2] /= T
+        table[:, 3] = np.sqrt(np.maximum(table[:, 3] / T, 0.0))
+        inside = np.abs(res.mults[lo:hi]) < 1.0
+        inside |= np.arange(inside.shape[1])[None, :] >= res.n_mults[lo:hi, None]  # unused
+        self.names = list(st.state_names) + list(st.output_names)
+        self.mode_names = list(st.mode_names)
+        self.stable = inside.all(axis=1).tolist()
+        self.stats = table.tolist()
+        self.x = res.x[lo:hi].tolist()
+        self.mode = res.mode[lo:hi].tolist()
+        self.n_tr = res.n_tr[lo:hi].astype(float).tolist()
+        self.entries = res.entries[lo:hi].astype(float).tolist()
+        self.share = res.share[lo:hi].tolist()
+
+
+def _point_from_arrays(rows: _Rows, j: int, value: float) -> Any:
+    """The sweep point of row ``j`` of a chunk's kernel results (a period-1 orbit)."""
     from .sweep import SweepPoint
 
-    table = res.stats[k].copy()
-    table[2] /= T
-    table[3] = np.sqrt(np.maximum(table[3] / T, 0.0))
-    names = list(st.state_names) + list(st.output_names)
-    outputs = {name: {"max": float(table[0, i]), "min": float(table[1, i]),
-                      "mean": float(table[2, i]), "rms": float(table[3, i])}
-               for i, name in enumerate(names)}
-    mults = res.mults[k, : res.n_mults[k]]
-    stable = bool(np.all(np.abs(mults) < 1.0)) if mults.size else True
+    mx, mn, mean, rms = rows.stats[j]
+    outputs = {name: {"max": mx[i], "min": mn[i], "mean": mean[i], "rms": rms[i]}
+               for i, name in enumerate(rows.names)}
     return SweepPoint(
-        value=value, converged=True, method="shooting", periods=1, stable=stable,
-        transitions_per_period=float(res.n_tr[k]),
-        entries_per_period={name: float(res.entries[k, i])
-                            for i, name in enumerate(st.mode_names)},
-        mode_fraction={name: float(res.share[k, i]) for i, name in enumerate(st.mode_names)},
-        outputs=outputs, message="", x0=[float(v) for v in res.x[k]],
-        mode0=st.mode_names[int(res.mode[k])], engine="compiled")
+        value=value, converged=True, method="shooting", periods=1, stable=rows.stable[j],
+        transitions_per_period=rows.n_tr[j],
+        entries_per_period=dict(zip(rows.mode_names, rows.entries[j], strict=True)),
+        mode_fraction=dict(zip(rows.mode_names, rows.share[j], strict=True)),
+        outputs=outputs, message="", x0=rows.x[j], mode0=rows.mode_names[rows.mode[j]],
+        engine="compiled")
 
 
 _STRUCTURES: dict[int, tuple[Any, Any]] = {}

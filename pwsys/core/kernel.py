@@ -392,35 +392,55 @@ def _propagate_mat(PHI, T, h, J, tau):
 
 
 @njit(cache=True)
-def prepare(M, h, K):
-    """Per-mode data for step ``h``: ``T_k = M^k / k!`` (``k < K``), ``PHI = expm(M h)`` and
-    the exponentials at the quadrature nodes of a whole step (``NODES[q]``, ``q < 8``)."""
-    N = M.shape[0]
-    T = np.zeros((K, N, N))
+def _expm_taylor_into(T, tau, E):
+    """``E = expm(M tau) = sum_k T_k tau^k`` in place (no allocation), for ``tau <= h``."""
+    K, N, _ = T.shape
     for i in range(N):
-        T[0, i, i] = 1.0
-    for k in range(1, K):
-        T[k] = _matmul(M, T[k - 1]) / k
-    nq = GAUSS_X.shape[0]
-    NODES = np.empty((nq, N, N))
-    for q in range(nq):
-        NODES[q] = _expm_taylor(T, 0.5 * h * (1.0 + GAUSS_X[q]))
-    return T, _expm_taylor(T, h), NODES
+        for j in range(N):
+            E[i, j] = T[K - 1, i, j]
+    for k in range(K - 2, -1, -1):
+        for i in range(N):
+            for j in range(N):
+                E[i, j] = E[i, j] * tau + T[k, i, j]
 
 
 @njit(cache=True)
-def setup(M, G, n_guards, rows, quads):
-    """Per-parameter-set data: guard ladders ``G, G M, G M^2``, balanced norms of the modes,
-    and the signals' slope rows (``H M``, ``H M^2``) and slope forms (``Q M + M^T Q`` and
-    its derivative)."""
+def _prepare_mode(M, H, T, PHI, NODES, READY, m):
+    """Mode ``m``'s step data, made on its first visit (a sweep point pays only for the
+    modes its orbit uses): ``T_k = M^k / k!``, ``PHI = expm(M h)`` and the exponentials at
+    the quadrature nodes of a whole step (``NODES[q]``)."""
+    if READY[m]:
+        return
+    Mm = M[m]
+    Tm = T[m]
+    K, N, _ = Tm.shape
+    for i in range(N):
+        for j in range(N):
+            Tm[0, i, j] = 1.0 if i == j else 0.0
+    for k in range(1, K):
+        inv = 1.0 / k
+        for i in range(N):
+            for j in range(N):
+                Tm[k, i, j] = 0.0
+            for p in range(N):
+                a = Mm[i, p] * inv
+                if a != 0.0:
+                    for j in range(N):
+                        Tm[k, i, j] += a * Tm[k - 1, p, j]
+    h = H[m]
+    for q in range(GAUSS_X.shape[0]):
+        _expm_taylor_into(Tm, 0.5 * h * (1.0 + GAUSS_X[q]), NODES[m, q])
+    _expm_taylor_into(Tm, h, PHI[m])
+    READY[m] = True
+
+
+@njit(cache=True)
+def setup(M, G, n_guards):
+    """Per-parameter-set data: guard ladders ``G, G M, G M^2`` and balanced norms of the
+    modes."""
     nm, N, _ = M.shape
     gm = G.shape[1]
-    n_sig = rows.shape[1]
     L = np.zeros((nm, 3 * gm, N))
-    HM = np.zeros((nm, n_sig, N))
-    HMM = np.zeros((nm, n_sig, N))
-    QA = np.zeros((nm, n_sig, N, N))
-    QB = np.zeros((nm, n_sig, N, N))
     beta = np.empty(nm)
     for m in range(nm):
         g = n_guards[m]
@@ -437,41 +457,8 @@ def setup(M, G, n_guards, rows, quads):
                 for k in range(N):
                     s += L[m, g + i, k] * M[m, k, j]
                 L[m, 2 * g + i, j] = s
-        for i in range(n_sig):
-            for j in range(N):
-                s = 0.0
-                for k in range(N):
-                    s += rows[m, i, k] * M[m, k, j]
-                HM[m, i, j] = s
-            for j in range(N):
-                s = 0.0
-                for k in range(N):
-                    s += HM[m, i, k] * M[m, k, j]
-                HMM[m, i, j] = s
-            nz = False
-            for a in range(N):
-                for b in range(N):
-                    if quads[m, i, a, b] != 0.0:
-                        nz = True
-            if nz:
-                QM = _matmul(quads[m, i], M[m])
-                QA[m, i] = QM + QM.T
-                AM = _matmul(QA[m, i], M[m])
-                QB[m, i] = AM + AM.T
         beta[m] = balanced_norm(M[m])
-    return L, beta, HM, HMM, QA, QB
-
-
-@njit(cache=True)
-def prepare_all(M, H, K):
-    """:func:`prepare` for every mode (one call: a sweep point pays one dispatch)."""
-    nm, N, _ = M.shape
-    T = np.empty((nm, K, N, N))
-    PHI = np.empty((nm, N, N))
-    NODES = np.empty((nm, GAUSS_X.shape[0], N, N))
-    for i in range(nm):
-        T[i], PHI[i], NODES[i] = prepare(M[i], H[i], K)
-    return T, PHI, NODES
+    return L, beta
 
 
 @njit(cache=True)
@@ -633,7 +620,8 @@ def run(pm, t0, t_end, x0, m0, sensitivity, max_iterations, zeno_window,
     ``[seg_t[k, 0], seg_t[k, 1]]`` in mode ``seg_mode[k]`` from ``seg_z[k]``;
     transitions record time, rule, immediacy and the states around the reset.
     """
-    (M, H, PHI, T, L, NG, TP, TG, TD, TT, TR, CP, CR, CS, WANT, G, OMEGAS, n) = pm
+    (M, H, PHI, T, L, NG, TP, TG, TD, TT, TR, CP, CR, CS, WANT, G, OMEGAS, n, NODES,
+     READY) = pm
     N = M.shape[1]
     GM = G.shape[1]
     cap_seg = seg_t.shape[0]
@@ -678,6 +666,7 @@ def run(pm, t0, t_end, x0, m0, sensitivity, max_iterations, zeno_window,
     while True:
         ng = NG[m]
         Mm = M[m]
+        _prepare_mode(M, H, T, PHI, NODES, READY, m)
         _entry_signs(Mm, L[m], ng, z, t, signs, at_zero)
         for i in range(ng):
             if ov[i]:
@@ -865,61 +854,57 @@ def run(pm, t0, t_end, x0, m0, sensitivity, max_iterations, zeno_window,
 
 # ------------------------------------------------------------------ orbit metrics
 @njit(cache=True)
-def _signal(kind, Hr, Q, z):
-    if kind == 0:
-        return _dot(Hr, z)
-    return _quad(Q, z)
-
-
-@njit(cache=True)
-def _quad(Q, z):
-    """``z^T Q z`` for symmetric ``Q``: ``u = Q z`` by columns (rows of ``Q``), then ``z . u``."""
-    N = z.shape[0]
-    s = 0.0
-    for b in range(N):
-        zb = z[b]
-        if zb == 0.0:
-            continue
-        acc = 0.0
-        for a in range(N):
-            acc += Q[b, a] * z[a]
-        s += zb * acc
-    return s
-
-
-@njit(cache=True)
-def _slopes(kind, HM, HMM, A, B, z):
-    if kind == 0:
-        return _dot(HM, z), _dot(HMM, z)
-    return _signal(1, HM, A, z), _signal(1, HM, B, z)
-
-
-@njit(cache=True)
-def _keep(vals, where, i, side, y, seg, step, t_node, length, tau, sgn):
-    """Keep the three best samples of signal ``i``, one per sub-step; returns the slot or -1.
-
-    ``where`` holds (segment, sample time, sub-step length, sample offset in it, sub-step).
-    """
+def _keep(vals, where, zkeep, i, side, y, seg, d_lo, d_hi, t_node, z, sgn):
+    """Keep the three best local extrema of the samples of signal ``i`` (``side`` 0: maxima,
+    1: minima), with the state there; ``where`` holds (segment, the polish interval
+    ``[d_lo, d_hi]`` about the sample, sample time)."""
     worst = 0
-    for c in range(3):
-        if where[i, side, c, 0] == seg and where[i, side, c, 4] == step:
-            if sgn * (y - vals[i, side, c]) > 0.0:
-                vals[i, side, c] = y
-                where[i, side, c, 1] = t_node
-                where[i, side, c, 3] = tau
-                return c
-            return -1
+    for c in range(1, 3):
         if sgn * (vals[i, side, worst] - vals[i, side, c]) > 0.0:
             worst = c
-    if sgn * (y - vals[i, side, worst]) > 0.0:
-        vals[i, side, worst] = y
-        where[i, side, worst, 0] = seg
-        where[i, side, worst, 1] = t_node
-        where[i, side, worst, 2] = length
-        where[i, side, worst, 3] = tau
-        where[i, side, worst, 4] = step
-        return worst
-    return -1
+    if not sgn * (y - vals[i, side, worst]) > 0.0:
+        return
+    vals[i, side, worst] = y
+    where[i, side, worst, 0] = seg
+    where[i, side, worst, 1] = d_lo
+    where[i, side, worst, 2] = d_hi
+    where[i, side, worst, 3] = t_node
+    for c in range(z.shape[0]):
+        zkeep[i, side, worst, c] = z[c]
+
+
+@njit(cache=True)
+def _signal_poly(kind, row, Q, C, i, n, p, QC):
+    """Taylor coefficients ``p`` of signal ``i`` about a point whose state series is ``C``
+    (``z(dt) = sum_k C[k] dt^k``): a state, an affine row, or ``z^T Q z`` (a Cauchy
+    product of the series)."""
+    KL = C.shape[0]
+    if i < n:
+        for k in range(KL):
+            p[k] = C[k, i]
+    elif kind == 0:
+        for k in range(KL):
+            p[k] = _dot(row, C[k])
+    else:
+        for k in range(KL):
+            _matvec(Q, C[k], QC[k])
+        for k in range(KL):
+            acc = 0.0
+            for a in range(k + 1):
+                acc += _dot(C[a], QC[k - a])
+            p[k] = acc
+
+
+@njit(cache=True)
+def _poly3(p, x):
+    """Value, first and second derivative of ``sum_k p[k] x^k`` (one Horner pass)."""
+    K = p.shape[0]
+    v, d1, d2 = p[K - 1], 0.0, 0.0
+    for k in range(K - 2, -1, -1):
+        d2 = d2 * x + d1
+        d1 = d1 * x + v
+        v = v * x + p[k]
+    return v, d1, 2.0 * d2
 
 
 @njit(cache=True)
@@ -927,45 +912,57 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
     """Max, min, time integral and integral of the square of every signal over ``[t_lo, t_hi]``.
 
     ``sig`` holds per mode and signal the kind (0 affine row, 1 quadratic
-    form), the rows ``H, H M, H M^2`` and the forms ``Q``, ``Q M + M^T Q`` and
-    its derivative. Integrals: 8-point Gauss-Legendre on every search step
+    form), the rows ``H`` and forms ``Q``, and the series length of the
+    polish. Integrals: 8-point Gauss-Legendre on every search step
     (band-limited integrands on steps of at most half a radian of the fastest
     mode: exact to rounding). Extrema: samples at the nodes and both ends of
-    every step (left limits at events count), the three best sub-steps of each
-    signal polished by Newton on ``y' = 0``. Returns an array of shape (4, n_sig).
+    every step (left limits at events count). A local extremum of a signal's
+    sample sequence within a segment is a candidate (the signal's own
+    extremum lies between the neighbouring samples); the three best of each
+    signal are polished by Newton on ``y' = 0`` on the signal's Taylor
+    polynomial about that sample, between its neighbours (at most a fifth of
+    a step away: the series is exact to rounding there). Returns an array of
+    shape (4, n_sig).
     """
-    (M, H, PHI, T, L, NG, TP, TG, TD, TT, TR, CP, CR, CS, WANT, G, OMEGAS, n) = pm
-    (KIND, HR, HMR, HMMR, QF, QA, QB, NODES) = sig
+    (M, H, PHI, T, L, NG, TP, TG, TD, TT, TR, CP, CR, CS, WANT, G, OMEGAS, n, NODES,
+     READY) = pm
+    (KIND, HR, QF, KL) = sig
     N = M.shape[1]
     n_sig = KIND.shape[1]
     nq = GAUSS_X.shape[0]
+    ns = nq + 2  # samples per step: the nodes, then the step's start and end
     out = np.zeros((4, n_sig))
     vals = np.empty((n_sig, 2, 3))
     vals[:, 0, :] = -np.inf
     vals[:, 1, :] = np.inf
-    where = np.full((n_sig, 2, 3, 5), -1.0)
-    step_id = 0  # segment, sub-step offset, length, best tau
-    K = T.shape[1]
-    V = np.empty((K, N))
-    VL = np.empty((K, N))  # a Newton step may reach a whole step: all the series terms
-    zn = np.empty(N)
-    z = np.empty(N)
-    zkeep = np.zeros((n_sig, 2, 3, N))  # state at each candidate's best sample
+    where = np.full((n_sig, 2, 3, 4), -1.0)
+    zkeep = np.zeros((n_sig, 2, 3, N))  # state at each candidate's sample
+    out[0, :] = -np.inf
+    out[1, :] = np.inf
+    # The last two samples of each signal in the current segment (value, time; the last
+    # one's place in ZN) and how many there are.
+    p1_v = np.zeros(n_sig)
+    p1_t = np.zeros(n_sig)
+    p1_q = np.zeros(n_sig, dtype=np.int64)
+    p2_v = np.zeros(n_sig)
+    p2_t = np.zeros(n_sig)
+    n_prev = np.zeros(n_sig, dtype=np.int64)
     thr_hi = np.full(n_sig, -np.inf)  # the worst of the three kept (a sample must beat it)
     thr_lo = np.full(n_sig, np.inf)
-    s_hi = np.empty(n_sig)  # best samples of the current step, and which node
-    s_lo = np.empty(n_sig)
-    q_hi = np.zeros(n_sig, dtype=np.int64)
-    q_lo = np.zeros(n_sig, dtype=np.int64)
-    Zs = np.empty((nq + 2, N))
-    tq = np.empty(nq + 2)
-    u = np.empty(N)
+    V = np.empty((T.shape[1], N))
+    z = np.empty(N)
+    ZN = np.empty((ns, N))
+    Y = np.empty(ns)
+    U = np.empty(N)
+    tq = np.empty(ns)
+    wq = np.empty(ns)
     for s in range(n_seg):
         a = max(seg_t[s, 0], t_lo)
         b = min(seg_t[s, 1], t_hi)
         if b <= a:
             continue
         m = seg_mode[s]
+        _prepare_mode(M, H, T, PHI, NODES, READY, m)
         h = H[m]
         _propagate(PHI[m], T[m], h, seg_z[s], a - seg_t[s, 0], z)
         _gen_state(OMEGAS, a, z, n)
@@ -976,122 +973,138 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
             length = min(h, tau_total - s0)
             if length <= 0.0:
                 break
-            full = length == h
-            step_id += 1
-            if not full:
+            for q in range(nq):
+                tq[q] = 0.5 * length * (1.0 + GAUSS_X[q])
+                wq[q] = 0.5 * length * GAUSS_W[q]
+            tq[nq] = 0.0
+            tq[nq + 1] = length
+            if length == h:
+                for q in range(nq):
+                    _matvec(NODES[m, q], z, ZN[q])
+                _matvec(PHI[m], z, ZN[nq + 1])
+            else:
                 _taylor(M[m], z, V)
+                for q in range(nq):
+                    _horner_vec(V, tq[q], ZN[q])
+                _horner_vec(V, length, ZN[nq + 1])
+            for c_ in range(N):
+                ZN[nq, c_] = z[c_]
+            first = k == 0  # the start of a later step is the end of the last
+            t_step = a + s0
             for i in range(n_sig):
-                s_hi[i] = -np.inf
-                s_lo[i] = np.inf
-            for q in range(nq + 2):
-                if q == nq and k > 0:
-                    continue  # the start of this step is the end of the last
-                if q < nq:
-                    tau = 0.5 * length * (1.0 + GAUSS_X[q])
-                    w = 0.5 * length * GAUSS_W[q]
-                    if full:
-                        _matvec(NODES[m, q], z, zn)
-                    else:
-                        _horner_vec(V, tau, zn)
-                elif q == nq:
-                    tau, w = 0.0, 0.0
-                    zn[:] = z
-                else:
-                    tau, w = length, 0.0
-                    if full:
-                        _matvec(PHI[m], z, zn)
-                    else:
-                        _horner_vec(V, tau, zn)
-                tq[q] = tau
-                Zs[q] = zn
-                for i in range(n_sig):
-                    # Inline: states are unit rows; no array views in this innermost loop.
-                    if i < n:
-                        y = zn[i]
-                    elif KIND[m, i] == 0:
-                        y = 0.0
+                # All samples of one signal at once; no array views in these inner loops.
+                if i < n:
+                    for q in range(ns):
+                        Y[q] = ZN[q, i]
+                elif KIND[m, i] == 0:
+                    for q in range(ns):
+                        acc = 0.0
                         for c_ in range(N):
-                            y += HR[m, i, c_] * zn[c_]
-                    else:
+                            acc += HR[m, i, c_] * ZN[q, c_]
+                        Y[q] = acc
+                else:
+                    for q in range(ns):
                         # u = Q z by columns (Q symmetric: rows are contiguous), y = z . u.
                         for c_ in range(N):
-                            u[c_] = 0.0
+                            U[c_] = 0.0
                         for d_ in range(N):
-                            zd_ = zn[d_]
+                            zd_ = ZN[q, d_]
                             if zd_ != 0.0:
                                 for c_ in range(N):
-                                    u[c_] += QF[m, i, d_, c_] * zd_
-                        y = 0.0
+                                    U[c_] += QF[m, i, d_, c_] * zd_
+                        acc = 0.0
                         for c_ in range(N):
-                            y += zn[c_] * u[c_]
-                    if w != 0.0:
-                        out[2, i] += w * y
-                        out[3, i] += w * y * y
-                    if y > s_hi[i]:
-                        s_hi[i] = y
-                        q_hi[i] = q
-                    if y < s_lo[i]:
-                        s_lo[i] = y
-                        q_lo[i] = q
-            # The step's best samples become candidates (one bookkeeping call per step).
-            for i in range(n_sig):
-                if s_hi[i] > thr_hi[i]:
-                    tau = tq[q_hi[i]]
-                    c = _keep(vals, where, i, 0, s_hi[i], s, step_id, a + s0 + tau, length,
-                              tau, 1.0)
-                    if c >= 0:
-                        zkeep[i, 0, c] = Zs[q_hi[i]]
-                    thr_hi[i] = min(vals[i, 0, 0], min(vals[i, 0, 1], vals[i, 0, 2]))
-                if s_lo[i] < thr_lo[i]:
-                    tau = tq[q_lo[i]]
-                    c = _keep(vals, where, i, 1, s_lo[i], s, step_id, a + s0 + tau, length,
-                              tau, -1.0)
-                    if c >= 0:
-                        zkeep[i, 1, c] = Zs[q_lo[i]]
-                    thr_lo[i] = max(vals[i, 1, 0], max(vals[i, 1, 1], vals[i, 1, 2]))
-            z[:] = Zs[nq + 1]
+                            acc += ZN[q, c_] * U[c_]
+                        Y[q] = acc
+                i1, i2 = 0.0, 0.0
+                for q in range(nq):
+                    wy = wq[q] * Y[q]
+                    i1 += wy
+                    i2 += wy * Y[q]
+                out[2, i] += i1
+                out[3, i] += i2
+                # The samples in time order: a local extremum of the sequence is a candidate
+                # (the signal's extremum lies between its neighbours).
+                if p1_q[i] == nq + 1:
+                    p1_q[i] = nq  # the last step's end is this step's start
+                for o in range(ns):
+                    if o == 0:
+                        if not first:
+                            continue
+                        q = nq
+                    elif o <= nq:
+                        q = o - 1
+                    else:
+                        q = nq + 1
+                    y = Y[q]
+                    ty = t_step + tq[q]
+                    if y > out[0, i]:
+                        out[0, i] = y
+                    if y < out[1, i]:
+                        out[1, i] = y
+                    if n_prev[i] >= 1:
+                        pv = p1_v[i]
+                        lo_ = p2_t[i] - p1_t[i] if n_prev[i] >= 2 else 0.0
+                        if (n_prev[i] < 2 or pv > p2_v[i]) and pv >= y and pv > thr_hi[i]:
+                            _keep(vals, where, zkeep, i, 0, pv, s, lo_, ty - p1_t[i],
+                                  p1_t[i], ZN[p1_q[i]], 1.0)
+                            thr_hi[i] = min(vals[i, 0, 0], min(vals[i, 0, 1], vals[i, 0, 2]))
+                        if (n_prev[i] < 2 or pv < p2_v[i]) and pv <= y and pv < thr_lo[i]:
+                            _keep(vals, where, zkeep, i, 1, pv, s, lo_, ty - p1_t[i],
+                                  p1_t[i], ZN[p1_q[i]], -1.0)
+                            thr_lo[i] = max(vals[i, 1, 0], max(vals[i, 1, 1], vals[i, 1, 2]))
+                    p2_v[i], p2_t[i] = p1_v[i], p1_t[i]
+                    p1_v[i], p1_t[i], p1_q[i] = y, ty, q
+                    n_prev[i] = min(n_prev[i] + 1, 2)
+                if k == k_steps - 1 or (k + 1) * h >= tau_total:
+                    # The segment's last sample (an event's left limit) against its one neighbour.
+                    pv = p1_v[i]
+                    lo_ = p2_t[i] - p1_t[i] if n_prev[i] >= 2 else 0.0
+                    if (n_prev[i] < 2 or pv > p2_v[i]) and pv > thr_hi[i]:
+                        _keep(vals, where, zkeep, i, 0, pv, s, lo_, 0.0, p1_t[i],
+                              ZN[p1_q[i]], 1.0)
+                        thr_hi[i] = min(vals[i, 0, 0], min(vals[i, 0, 1], vals[i, 0, 2]))
+                    if (n_prev[i] < 2 or pv < p2_v[i]) and pv < thr_lo[i]:
+                        _keep(vals, where, zkeep, i, 1, pv, s, lo_, 0.0, p1_t[i],
+                              ZN[p1_q[i]], -1.0)
+                        thr_lo[i] = max(vals[i, 1, 0], max(vals[i, 1, 1], vals[i, 1, 2]))
+                    n_prev[i] = 0
+            for c_ in range(N):
+                z[c_] = ZN[nq + 1, c_]
             _gen_state(OMEGAS, a + s0 + length, z, n)
-    # Polish: Newton on y' = 0 from each candidate's best sample, on the Taylor series of
-    # the flow (steps within one search step, where the series is exact to rounding).
+    # Polish: Newton on y' = 0 on the signal's Taylor polynomial about each candidate.
+    C = np.empty((KL, N))
+    QC = np.empty((KL, N))
+    poly = np.empty(KL)
     for i in range(n_sig):
-        # A sampled candidate far below the best cannot hide the maximum: between samples
+        # A sampled extremum far below the best cannot hide the maximum: between samples
         # (at most 0.19 h apart, h half a radian of the fastest mode) a band-limited signal
         # rises by well under 1% of its range.
-        top = max(vals[i, 0, 0], max(vals[i, 0, 1], vals[i, 0, 2]))
-        bot = min(vals[i, 1, 0], min(vals[i, 1, 1], vals[i, 1, 2]))
+        top, bot = out[0, i], out[1, i]
         margin = 0.05 * (top - bot)
         for side in range(2):
             sgn = 1.0 if side == 0 else -1.0
-            best = -np.inf if side == 0 else np.inf
-            lead = top if side == 0 else bot
+            best = out[side, i]
             for c in range(3):
                 if where[i, side, c, 0] < 0:
                     continue
-                y_c = vals[i, side, c]
-                if sgn * (y_c - best) > 0.0:
-                    best = y_c
-                if sgn * (lead - y_c) > margin:
+                if sgn * (best - vals[i, side, c]) > margin:
                     continue
-                s = int(where[i, side, c, 0])
-                m = seg_mode[s]
-                t_c = where[i, side, c, 1]
-                lo = t_c - where[i, side, c, 3]
-                hi = lo + where[i, side, c, 2]
-                zc = zkeep[i, side, c].copy()
+                m = seg_mode[int(where[i, side, c, 0])]
+                d_lo, d_hi = where[i, side, c, 1], where[i, side, c, 2]
+                t_c = where[i, side, c, 3]
+                _taylor(M[m], zkeep[i, side, c], C)
+                _signal_poly(KIND[m, i], HR[m, i], QF[m, i], C, i, n, poly, QC)
+                dt = 0.0
                 for _ in range(8):
-                    d1, d2 = _slopes(KIND[m, i], HMR[m, i], HMMR[m, i], QA[m, i], QB[m, i], zc)
+                    v, d1, d2 = _poly3(poly, dt)
                     if d2 == 0.0 or d2 * sgn > 0.0:
                         break
-                    t_new = min(max(t_c - d1 / d2, lo), hi)
-                    dt = t_new - t_c
-                    if abs(dt) <= 1e-15 * max(1.0, abs(t_c)):
+                    d_new = min(max(dt - d1 / d2, d_lo), d_hi)
+                    if abs(d_new - dt) <= 1e-15 * max(1.0, abs(t_c + dt)):
                         break
-                    _taylor(M[m], zc, VL)
-                    _horner_vec(VL, dt, zn)
-                    _gen_state(OMEGAS, t_new, zn, n)
-                    zc[:] = zn
-                    t_c = t_new
-                    y = _signal(KIND[m, i], HR[m, i], QF[m, i], zc)
+                    dt = d_new
+                    y = _poly3(poly, dt)[0]
                     if sgn * (y - best) > 0.0:
                         best = y
             out[side, i] = best
@@ -1213,7 +1226,7 @@ def point_pack(M, G, n_guards, rows, quads, resets, cond_rows, omegas, n, rule_p
     of at most :data:`BALANCED`.
     """
     nm, N, _ = M.shape
-    L, beta, HM, HMM, QA, QB = setup(M, G, n_guards, rows, quads)
+    L, beta = setup(M, G, n_guards)
     w = 0.0
     for j in range(omegas.shape[0]):
         w = max(w, abs(omegas[j]))
@@ -1230,10 +1243,17 @@ def point_pack(M, G, n_guards, rows, quads, resets, cond_rows, omegas, n, rule_p
             h = 1.0  # no flow at all: any step is exact
         H[i] = h
         xmax = max(xmax, beta[i] * h)
-    T, PHI, NODES = prepare_all(M, H, _terms(xmax))
+    K = _terms(xmax)
+    # Filled per mode on its first visit (_prepare_mode).
+    T = np.empty((nm, K, N, N))
+    PHI = np.empty((nm, N, N))
+    NODES = np.empty((nm, GAUSS_X.shape[0], N, N))
+    READY = np.zeros(nm, dtype=np.bool_)
     pm = (M, H, PHI, T, L, n_guards, rule_ptr, rule_guard, rule_direction, rule_target,
-          resets, cond_ptr, cond_rows, cond_strict, want, G, omegas, n)
-    sig = (kind, rows, HM, HMM, quads, QA, QB, NODES)
+          resets, cond_ptr, cond_rows, cond_strict, want, G, omegas, n, NODES, READY)
+    # The extremum polish works on the series about a sample, within a quarter step of it
+    # (neighbouring samples are at most 0.19 steps apart).
+    sig = (kind, rows, quads, _terms(0.25 * xmax))
     return pm, sig
 
 
