@@ -50,18 +50,19 @@ class Batch:
             # What instantiate refuses, per point: a flow or initial state that is not finite.
             bad_flow = ~np.isfinite(arrays.M).all(axis=(2, 3))
             bad_x0 = ~np.isfinite(arrays.x0).all(axis=1)
-            keep = []
-            for j, k in enumerate(valid):
+            bad = bad_flow.any(axis=1) | bad_x0
+            keep = np.flatnonzero(~bad).tolist()
+            for j in np.flatnonzero(bad).tolist():
+                k = valid[j]
                 if bad_flow[j].any():
                     name = self.structure.mode_names[int(np.argmax(bad_flow[j]))]
                     errors[k] = (f"mode {name}: the flow is not finite for these parameters "
                                  "(a division by zero?)")
-                elif bad_x0[j]:
-                    errors[k] = "the initial state is not finite for these parameters"
                 else:
-                    keep.append(j)
+                    errors[k] = "the initial state is not finite for these parameters"
+            self.arrays = (arrays if len(keep) == len(valid)
+                           else arrays.take(np.array(keep, dtype=np.int64)))
             valid = [valid[j] for j in keep]
-            self.arrays = arrays.take(np.array(keep, dtype=np.int64))
         self.column = {k: j for j, k in enumerate(valid)}
         self.supported = self.structure is not None or not valid
 
@@ -97,9 +98,11 @@ def compiled_chunk(model: Any, parameter: str, values: Sequence[float],
     K = len(values)
     col = np.full(K, -1, dtype=np.int64)
     periods = np.zeros(K)
+    om = arrays.omegas if arrays is not None else np.zeros((0, 0))
+    single = om.shape[1] == 1 and bool(np.all(om[:, 0] != 0))  # one harmonic input
     for k, j in column.items():
         try:
-            periods[k] = period_of(arrays.omegas[j])
+            periods[k] = 2 * np.pi / abs(om[j, 0]) if single else period_of(om[j])
             col[k] = j
         except PwsysError as exc:
             errors[k] = str(exc)
@@ -110,7 +113,8 @@ def compiled_chunk(model: Any, parameter: str, values: Sequence[float],
     while k < K:
         if progress:
             progress(k)
-        stop, code = _kernel_loop(k, col, periods, arrays, st, tol, guess, res)
+        stop, code = _kernel_loop(k, col, periods, arrays, st, tol, guess, res,
+                                  np.asarray(values, dtype=float))
         restart = None
         rows = _Rows(res, k, stop, st, periods)
         for i in range(k, stop):
@@ -164,8 +168,8 @@ class _Results:
 
 
 def _kernel_loop(start: int, col: np.ndarray, periods: np.ndarray, a: Any, st: Any,
-                 tol: float, guess: tuple[np.ndarray, int] | None, res: _Results
-                 ) -> tuple[int, int]:
+                 tol: float, guess: tuple[np.ndarray, int] | None, res: _Results,
+                 values: np.ndarray) -> tuple[int, int]:
     from ..core import kernel
 
     gx = np.zeros(st.n) if guess is None else np.asarray(guess[0], dtype=float)
@@ -175,19 +179,26 @@ def _kernel_loop(start: int, col: np.ndarray, periods: np.ndarray, a: Any, st: A
         a.cond_rows, a.omegas, a.x0, st.n_guards, st.rule_ptr, st.rule_guard,
         st.rule_direction, st.rule_target, st.cond_ptr, st.cond_strict, st.want, st.kind,
         st.cyclic, st.n, st.initial_mode, st.t0, tol, MAX_NEWTON, MAX_ITERATIONS, WARMUP,
-        guess is not None, gx, gm, res.x, res.mode, res.stats, res.mults, res.n_mults,
+        guess is not None, gx, gm, values, res.x, res.mode, res.stats, res.mults, res.n_mults,
         res.n_tr, res.entries, res.share, res.iters)
     return int(stop), int(code)
 
 
 def _rhos(a: Any) -> np.ndarray:
-    """Spectral radii of the physical blocks, (K, nm): cached, since a sweep of a forcing
-    parameter leaves them unchanged."""
+    """Spectral radii of the physical blocks, (K, nm), cached on ``a``. A mode whose block
+    is the same at every point (a sweep of a forcing parameter) costs one eigenvalue problem."""
     rho = getattr(a, "_rho_cache", None)
     if rho is None:
+        K, nm = a.M.shape[:2]
         n = a.structure.n
         none = np.zeros(0)
-        rho = np.array([[spectral_radius(Mi, n, none) for Mi in M] for M in a.M])
+        rho = np.zeros((K, nm))
+        for i in range(nm):
+            blocks = a.M[:, i, :n, :n]
+            if K and (blocks == blocks[0]).all():
+                rho[:, i] = spectral_radius(blocks[0], n, none)
+            else:
+                rho[:, i] = [spectral_radius(b, n, none) for b in blocks]
         object.__setattr__(a, "_rho_cache", rho)
     return rho
 

@@ -26,7 +26,6 @@ OK, FALLBACK = 0, 1
 EPS = np.finfo(np.float64).eps
 XTOL = 1e-14
 TAYLOR = 30  # most series terms within one step (fewer where the step allows)
-BLOCK = 32  # search steps per block (as the numpy path)
 GAUSS_X, GAUSS_W = np.polynomial.legendre.leggauss(8)  # per-step quadrature of the metrics
 
 
@@ -327,30 +326,6 @@ def _entry_signs(M, L, ng, z, t, signs, at_zero):
 
 
 @njit(cache=True)
-def _flags(g, g1, g2, taus, cur, nsteps, ng):
-    """Steps that may hide a crossing (as ``events._flag_steps``)."""
-    out = np.zeros((nsteps, ng), dtype=np.bool_)
-    for i in range(ng):
-        prev = cur[i] if cur[i] != 0.0 else _sign(g[0, i])
-        for j in range(nsteps):
-            nxt = _sign(g[j + 1, i])
-            if nxt == 0.0:
-                nxt = prev
-            cross = prev * nxt < 0.0
-            prev = nxt
-            hj = taus[j + 1] - taus[j]
-            turn = _sign(g1[j, i]) * _sign(g1[j + 1, i]) < 0.0
-            reach = (abs(g[j, i]) <= abs(g1[j, i]) * hj * 1.01) and \
-                (abs(g[j + 1, i]) <= abs(g1[j + 1, i]) * hj * 1.01)
-            inflect = _sign(g2[j, i]) * _sign(g2[j + 1, i]) < 0.0
-            reach1 = (abs(g1[j, i]) <= abs(g2[j, i]) * hj * 1.01) and \
-                (abs(g1[j + 1, i]) <= abs(g2[j + 1, i]) * hj * 1.01)
-            small = abs(g[j, i]) <= (abs(g1[j, i]) + abs(g2[j, i]) * hj) * hj * 1.01
-            out[j, i] = cross or (turn and (reach or inflect)) or (inflect and reach1 and small)
-    return out
-
-
-@njit(cache=True)
 def _propagate(PHI, T, h, z, tau, out):
     """``expm(M tau) z``: whole steps with ``PHI = expm(M h)``, then the Taylor remainder."""
     N = z.shape[0]
@@ -505,95 +480,107 @@ def balanced_norm(M):
 
 
 @njit(cache=True)
+def _workspace(N, GM, K):
+    """Work arrays of the search, made once per run (not per mode visit)."""
+    return (np.empty(GM), np.empty(GM), np.empty(N), np.empty(N), np.empty(N),
+            np.empty((K, N)), np.empty((3, K)), np.empty(3 * GM), np.empty(3 * GM))
+
+
+@njit(cache=True)
 def _search(M, P, T, L, ng, h, t_a, z_a, t_end, signs, want, offsets,
-            f_guard, f_t, f_dir, f_z, z_final):
+            f_guard, f_t, f_dir, f_z, z_final, ws):
     """Earliest crossings after ``t_a``: (count, status); count 0 means none up to ``t_end``.
 
-    Found crossings (simultaneous within the time tolerance) are in ``f_*``;
-    with none, ``z_final`` is the state at ``t_end``.
+    Step by step on the grid ``t_a + k h`` (the last step ends at ``t_end``):
+    the guards' ladder ``g, g', g''`` at both ends of a step flags a step that
+    may hide a crossing (the rule of ``events._flag_steps``: a sign change, a
+    turn of ``g`` within reach of zero, an inflection), and the search stops
+    at the first step with one. Found crossings (simultaneous within the time tolerance) are in
+    ``f_*``; with none, ``z_final`` is the state at ``t_end``.
     """
     N = z_a.shape[0]
     if ng == 0:
         _propagate(P, T, h, z_a, t_end - t_a, z_final)
         return 0, OK
-    cur = signs.copy()
-    t_b = t_a
-    z_b = z_a.copy()
-    done = 0
-    Vt = np.empty((T.shape[0], N))
-    coef = np.empty((3, T.shape[0]))
-    zc = np.empty(N)
-    vals_b = np.empty(3 * ng)
+    cur, prev, z_b, z_n, zc, Vt, coef, v_b, v_n = ws
+    for i in range(ng):
+        cur[i] = signs[i]
+        prev[i] = signs[i] if signs[i] != 0.0 else 0.0
+    for q in range(N):
+        z_b[q] = z_a[q]
     for q in range(3 * ng):
-        vals_b[q] = _dot(L[q], z_b) - (offsets[q] if q < ng else 0.0)
-    Z = np.empty((BLOCK, N))
-    V = np.empty((BLOCK + 1, 3 * ng))
-    taus = np.empty(BLOCK + 1)
+        v_b[q] = _dot(L[q], z_b) - (offsets[q] if q < ng else 0.0)
+    for i in range(ng):
+        if prev[i] == 0.0:
+            prev[i] = _sign(v_b[i])
+    t_b = t_a
+    done = 0
     while t_b < t_end:
-        steps = int(np.ceil((t_end - t_b) / h - 1e-12))
-        steps = max(1, min(BLOCK, steps))
-        for j in range(steps + 1):
-            taus[j] = t_a + h * (done + j)
-        taus[0] = t_b
-        _matvec(P, z_b, Z[0])
-        for j in range(1, steps):
-            _matvec(P, Z[j - 1], Z[j])
-        if taus[steps] > t_end:
-            base = z_b if steps == 1 else Z[steps - 2]
-            _propagate(P, T, h, base, t_end - taus[steps - 1], zc)
-            Z[steps - 1] = zc
-            taus[steps] = t_end
+        t_n = t_a + h * (done + 1)
+        if t_n > t_end:
+            _propagate(P, T, h, z_b, t_end - t_b, z_n)
+            t_n = t_end
+        else:
+            for r_ in range(N):
+                acc = 0.0
+                for c_ in range(N):
+                    acc += P[r_, c_] * z_b[c_]
+                z_n[r_] = acc
         for q in range(N):
-            if not np.isfinite(Z[steps - 1, q]):
+            if not np.isfinite(z_n[q]):
                 return 0, FALLBACK
-        V[0] = vals_b
-        for j in range(steps):
-            for q in range(3 * ng):
-                V[j + 1, q] = _dot(L[q], Z[j]) - (offsets[q] if q < ng else 0.0)
-        g = V[: steps + 1, :ng]
-        g1 = V[: steps + 1, ng:2 * ng]
-        g2 = V[: steps + 1, 2 * ng:]
-        fl = _flags(g, g1, g2, taus, cur, steps, ng)
-        for j in range(steps):
-            count = 0
-            for i in range(ng):
-                if not fl[j, i]:
-                    continue
-                zj = z_b if j == 0 else Z[j - 1]
-                s_start = cur[i] if j == 0 else _sign_or(g[j, i], cur[i])
-                tau, dr = _first_crossing(L, ng, i, zj, M, taus[j + 1] - taus[j], s_start,
-                                          want[i, 0], want[i, 1], offsets[i], Z[j], Vt, coef,
-                                          zc)
-                if dr != 0.0:
-                    f_guard[count] = i
-                    f_t[count] = taus[j] + tau
-                    f_dir[count] = dr
-                    f_z[count] = zc
-                    count += 1
-            if count > 0:
-                # Sort by time (insertion: few guards), keep those simultaneous with the first.
-                for p in range(1, count):
-                    q = p
-                    while q > 0 and f_t[q] < f_t[q - 1]:
-                        f_t[q], f_t[q - 1] = f_t[q - 1], f_t[q]
-                        f_guard[q], f_guard[q - 1] = f_guard[q - 1], f_guard[q]
-                        f_dir[q], f_dir[q - 1] = f_dir[q - 1], f_dir[q]
-                        tmpz = f_z[q].copy()
-                        f_z[q] = f_z[q - 1]
-                        f_z[q - 1] = tmpz
-                        q -= 1
-                tol = 1e-12 * max(1.0, abs(f_t[0]))
-                keep = 0
-                for p in range(count):
-                    if f_t[p] <= f_t[0] + tol:
-                        keep += 1
-                return keep, OK
+        for q in range(3 * ng):
+            v_n[q] = _dot(L[q], z_n) - (offsets[q] if q < ng else 0.0)
+        hj = t_n - t_b
+        count = 0
         for i in range(ng):
-            cur[i] = _sign_or(g[steps, i], cur[i])
-        t_b = taus[steps]
-        z_b[:] = Z[steps - 1]
-        done += steps
-        vals_b[:] = V[steps]
+            g0, g1 = v_b[i], v_n[i]
+            d0, d1 = v_b[ng + i], v_n[ng + i]
+            e0, e1 = v_b[2 * ng + i], v_n[2 * ng + i]
+            nxt = _sign(g1)
+            if nxt == 0.0:
+                nxt = prev[i]
+            cross = prev[i] * nxt < 0.0
+            s_start = cur[i] if done == 0 else _sign_or(g0, prev[i])
+            prev[i] = nxt
+            turn = _sign(d0) * _sign(d1) < 0.0
+            reach = (abs(g0) <= abs(d0) * hj * 1.01) and (abs(g1) <= abs(d1) * hj * 1.01)
+            inflect = _sign(e0) * _sign(e1) < 0.0
+            reach1 = (abs(d0) <= abs(e0) * hj * 1.01) and (abs(d1) <= abs(e1) * hj * 1.01)
+            small = abs(g0) <= (abs(d0) + abs(e0) * hj) * hj * 1.01
+            if not (cross or (turn and (reach or inflect)) or (inflect and reach1 and small)):
+                continue
+            tau, dr = _first_crossing(L, ng, i, z_b, M, hj, s_start, want[i, 0], want[i, 1],
+                                      offsets[i], z_n, Vt, coef, zc)
+            if dr != 0.0:
+                f_guard[count] = i
+                f_t[count] = t_b + tau
+                f_dir[count] = dr
+                f_z[count] = zc
+                count += 1
+        if count > 0:
+            # Sort by time (insertion: few guards), keep those simultaneous with the first.
+            for p in range(1, count):
+                q = p
+                while q > 0 and f_t[q] < f_t[q - 1]:
+                    f_t[q], f_t[q - 1] = f_t[q - 1], f_t[q]
+                    f_guard[q], f_guard[q - 1] = f_guard[q - 1], f_guard[q]
+                    f_dir[q], f_dir[q - 1] = f_dir[q - 1], f_dir[q]
+                    for r_ in range(N):
+                        f_z[q, r_], f_z[q - 1, r_] = f_z[q - 1, r_], f_z[q, r_]
+                    q -= 1
+            tol = 1e-12 * max(1.0, abs(f_t[0]))
+            keep = 0
+            for p in range(count):
+                if f_t[p] <= f_t[0] + tol:
+                    keep += 1
+            return keep, OK
+        t_b = t_n
+        done += 1
+        for q in range(N):
+            z_b[q] = z_n[q]
+        for q in range(3 * ng):
+            v_b[q] = v_n[q]
     _propagate(P, T, h, z_a, t_end - t_a, z_final)
     return 0, OK
 
@@ -663,6 +650,7 @@ def run(pm, t0, t_end, x0, m0, sensitivity, max_iterations, zeno_window,
     z_final = np.zeros(N)
     tmp = np.zeros(N)
     fm = np.zeros(N)
+    ws = _workspace(N, GM, T.shape[1])
     while True:
         ng = NG[m]
         Mm = M[m]
@@ -706,7 +694,7 @@ def run(pm, t0, t_end, x0, m0, sensitivity, max_iterations, zeno_window,
             for q in range(ng, 3 * ng):
                 offsets[q] = 0.0
             count, st = _search(Mm, PHI[m], T[m], L[m], ng, H[m], t, z, t_end, signs, WANT[m],
-                                offsets, f_guard, f_t, f_dir, f_z, z_final)
+                                offsets, f_guard, f_t, f_dir, f_z, z_final, ws)
             if st != OK:
                 return FALLBACK
             t_stop = t_end if count == 0 else f_t[0]
@@ -926,7 +914,7 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
     """
     (M, H, PHI, T, L, NG, TP, TG, TD, TT, TR, CP, CR, CS, WANT, G, OMEGAS, n, NODES,
      READY) = pm
-    (KIND, HR, QF, KL) = sig
+    (KIND, HR, QF, KL, SP, SA, SB, SC) = sig
     N = M.shape[1]
     n_sig = KIND.shape[1]
     nq = GAUSS_X.shape[0]
@@ -951,9 +939,8 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
     thr_lo = np.full(n_sig, np.inf)
     V = np.empty((T.shape[1], N))
     z = np.empty(N)
-    ZN = np.empty((ns, N))
+    ZT = np.empty((N, ns))
     Y = np.empty(ns)
-    U = np.empty(N)
     tq = np.empty(ns)
     wq = np.empty(ns)
     for s in range(n_seg):
@@ -978,44 +965,43 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
                 wq[q] = 0.5 * length * GAUSS_W[q]
             tq[nq] = 0.0
             tq[nq + 1] = length
+            # States at the samples, by columns (ZT[:, q]): the signal sums below run
+            # over contiguous samples.
             if length == h:
                 for q in range(nq):
-                    _matvec(NODES[m, q], z, ZN[q])
-                _matvec(PHI[m], z, ZN[nq + 1])
+                    for r_ in range(N):
+                        acc = 0.0
+                        for c_ in range(N):
+                            acc += NODES[m, q, r_, c_] * z[c_]
+                        ZT[r_, q] = acc
+                for r_ in range(N):
+                    acc = 0.0
+                    for c_ in range(N):
+                        acc += PHI[m, r_, c_] * z[c_]
+                    ZT[r_, nq + 1] = acc
             else:
                 _taylor(M[m], z, V)
-                for q in range(nq):
-                    _horner_vec(V, tq[q], ZN[q])
-                _horner_vec(V, length, ZN[nq + 1])
+                for q in range(ns):
+                    if q == nq:
+                        continue
+                    tau = tq[q]
+                    for r_ in range(N):
+                        acc = V[V.shape[0] - 1, r_]
+                        for k_ in range(V.shape[0] - 2, -1, -1):
+                            acc = acc * tau + V[k_, r_]
+                        ZT[r_, q] = acc
             for c_ in range(N):
-                ZN[nq, c_] = z[c_]
+                ZT[c_, nq] = z[c_]
             first = k == 0  # the start of a later step is the end of the last
             t_step = a + s0
             for i in range(n_sig):
-                # All samples of one signal at once; no array views in these inner loops.
-                if i < n:
+                # y = sum of c z[a] z[b] over the signal's terms, all samples at once.
+                for q in range(ns):
+                    Y[q] = 0.0
+                for t_ in range(SP[m, i], SP[m, i + 1]):
+                    ia, ib, ct = SA[t_], SB[t_], SC[t_]
                     for q in range(ns):
-                        Y[q] = ZN[q, i]
-                elif KIND[m, i] == 0:
-                    for q in range(ns):
-                        acc = 0.0
-                        for c_ in range(N):
-                            acc += HR[m, i, c_] * ZN[q, c_]
-                        Y[q] = acc
-                else:
-                    for q in range(ns):
-                        # u = Q z by columns (Q symmetric: rows are contiguous), y = z . u.
-                        for c_ in range(N):
-                            U[c_] = 0.0
-                        for d_ in range(N):
-                            zd_ = ZN[q, d_]
-                            if zd_ != 0.0:
-                                for c_ in range(N):
-                                    U[c_] += QF[m, i, d_, c_] * zd_
-                        acc = 0.0
-                        for c_ in range(N):
-                            acc += ZN[q, c_] * U[c_]
-                        Y[q] = acc
+                        Y[q] += ct * ZT[ia, q] * ZT[ib, q]
                 i1, i2 = 0.0, 0.0
                 for q in range(nq):
                     wy = wq[q] * Y[q]
@@ -1047,11 +1033,11 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
                         lo_ = p2_t[i] - p1_t[i] if n_prev[i] >= 2 else 0.0
                         if (n_prev[i] < 2 or pv > p2_v[i]) and pv >= y and pv > thr_hi[i]:
                             _keep(vals, where, zkeep, i, 0, pv, s, lo_, ty - p1_t[i],
-                                  p1_t[i], ZN[p1_q[i]], 1.0)
+                                  p1_t[i], ZT[:, p1_q[i]], 1.0)
                             thr_hi[i] = min(vals[i, 0, 0], min(vals[i, 0, 1], vals[i, 0, 2]))
                         if (n_prev[i] < 2 or pv < p2_v[i]) and pv <= y and pv < thr_lo[i]:
                             _keep(vals, where, zkeep, i, 1, pv, s, lo_, ty - p1_t[i],
-                                  p1_t[i], ZN[p1_q[i]], -1.0)
+                                  p1_t[i], ZT[:, p1_q[i]], -1.0)
                             thr_lo[i] = max(vals[i, 1, 0], max(vals[i, 1, 1], vals[i, 1, 2]))
                     p2_v[i], p2_t[i] = p1_v[i], p1_t[i]
                     p1_v[i], p1_t[i], p1_q[i] = y, ty, q
@@ -1062,15 +1048,15 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
                     lo_ = p2_t[i] - p1_t[i] if n_prev[i] >= 2 else 0.0
                     if (n_prev[i] < 2 or pv > p2_v[i]) and pv > thr_hi[i]:
                         _keep(vals, where, zkeep, i, 0, pv, s, lo_, 0.0, p1_t[i],
-                              ZN[p1_q[i]], 1.0)
+                              ZT[:, p1_q[i]], 1.0)
                         thr_hi[i] = min(vals[i, 0, 0], min(vals[i, 0, 1], vals[i, 0, 2]))
                     if (n_prev[i] < 2 or pv < p2_v[i]) and pv < thr_lo[i]:
                         _keep(vals, where, zkeep, i, 1, pv, s, lo_, 0.0, p1_t[i],
-                              ZN[p1_q[i]], -1.0)
+                              ZT[:, p1_q[i]], -1.0)
                         thr_lo[i] = max(vals[i, 1, 0], max(vals[i, 1, 1], vals[i, 1, 2]))
                     n_prev[i] = 0
             for c_ in range(N):
-                z[c_] = ZN[nq + 1, c_]
+                z[c_] = ZT[c_, nq + 1]
             _gen_state(OMEGAS, a + s0 + length, z, n)
     # Polish: Newton on y' = 0 on the signal's Taylor polynomial about each candidate.
     C = np.empty((KL, N))
@@ -1081,6 +1067,8 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
         # (at most 0.19 h apart, h half a radian of the fastest mode) a band-limited signal
         # rises by well under 1% of its range.
         top, bot = out[0, i], out[1, i]
+        if top == bot:
+            continue  # constant (a held state): the samples are exact
         margin = 0.05 * (top - bot)
         for side in range(2):
             sgn = 1.0 if side == 0 else -1.0
@@ -1216,6 +1204,49 @@ def _terms(x):
 
 
 @njit(cache=True)
+def _signal_terms(rows, quads, kind, n):
+    """Every signal as a sum of terms ``c z[a] z[b]`` on the augmented state, per mode (an
+    affine entry pairs with the constant input ``z[n] = 1``): the forms are sparse, so a
+    sample costs a few products instead of a dense ``z^T Q z``. Returns (ptr, a, b, c) with
+    signal ``i`` of mode ``m`` in ``ptr[m, i]:ptr[m, i + 1]``."""
+    nm, n_sig, N = rows.shape
+    count = 0
+    for m in range(nm):
+        for i in range(n_sig):
+            if kind[m, i] == 0:
+                for j in range(N):
+                    if rows[m, i, j] != 0.0:
+                        count += 1
+            else:
+                for j in range(N):
+                    for k in range(j, N):
+                        if quads[m, i, j, k] != 0.0 or quads[m, i, k, j] != 0.0:
+                            count += 1
+    ptr = np.zeros((nm, n_sig + 1), dtype=np.int64)
+    ta = np.empty(count, dtype=np.int64)
+    tb = np.empty(count, dtype=np.int64)
+    tc = np.empty(count)
+    t = 0
+    for m in range(nm):
+        for i in range(n_sig):
+            ptr[m, i] = t
+            if kind[m, i] == 0:
+                for j in range(N):
+                    if rows[m, i, j] != 0.0:
+                        ta[t], tb[t], tc[t] = j, n, rows[m, i, j]
+                        t += 1
+            else:
+                for j in range(N):
+                    for k in range(j, N):
+                        v = quads[m, i, j, j] if j == k else quads[m, i, j, k] + quads[m, i, k, j]
+                        if quads[m, i, j, k] != 0.0 or quads[m, i, k, j] != 0.0:
+                            ta[t], tb[t], tc[t] = j, k, v
+                            t += 1
+        ptr[m, n_sig] = t
+    return ptr, ta, tb, tc
+
+
+@njit(cache=True)
 def point_pack(M, G, n_guards, rows, quads, resets, cond_rows, omegas, n, rule_ptr,
                rule_guard, rule_direction, rule_target, cond_ptr, cond_strict, want, kind,
                rho_phys):
@@ -1253,7 +1284,8 @@ def point_pack(M, G, n_guards, rows, quads, resets, cond_rows, omegas, n, rule_p
           resets, cond_ptr, cond_rows, cond_strict, want, G, omegas, n, NODES, READY)
     # The extremum polish works on the series about a sample, within a quarter step of it
     # (neighbouring samples are at most 0.19 steps apart).
-    sig = (kind, rows, quads, _terms(0.25 * xmax))
+    ptr, ta, tb, tc = _signal_terms(rows, quads, kind, n)
+    sig = (kind, rows, quads, _terms(0.25 * xmax), ptr, ta, tb, tc)
     return pm, sig
 
 
@@ -1262,14 +1294,17 @@ def sweep_points(start, col, periods, rho_all, M_all, G_all, rows_all, quads_all
                  cond_all, omegas_all, x0_all, n_guards, rule_ptr, rule_guard, rule_direction,
                  rule_target, cond_ptr, cond_strict, want, kind, cyclic, n, initial_mode, t0,
                  tol, max_newton, max_iterations, warmup, have_guess, guess_x, guess_m,
-                 x_out, m_out, stats, mults, n_mults, n_tr, entries, share, iters):
+                 values, x_out, m_out, stats, mults, n_mults, n_tr, entries, share, iters):
     """Steady states of consecutive sweep points from ``start``, each continuing from the last.
 
     Stops at the first point it cannot finish (invalid parameters, no
     convergence, a fallback): returns (index, status) with index ``len(col)``
-    when all are done. Per point: the orbit start ``x_out``/``m_out``, metrics
-    ``stats`` (max, min, integral, integral of the square), Floquet
-    multipliers, transitions and entries per mode, time share per mode.
+    when all are done. After two points with the same orbit structure (start
+    mode, transitions per period) the guess is their secant extrapolation in
+    the swept ``values``: Newton then starts a step of the sweep closer.
+    Per point: the orbit start ``x_out``/``m_out``, metrics ``stats`` (max,
+    min, integral, integral of the square), Floquet multipliers, transitions
+    and entries per mode, time share per mode.
     """
     K = col.shape[0]
     nm = M_all.shape[1]
@@ -1289,6 +1324,7 @@ def sweep_points(start, col, periods, rho_all, M_all, G_all, rows_all, quads_all
     info = np.zeros(2)
     x = guess_x.copy()
     m = guess_m
+    n_done = 0  # points finished in this call (the secant predictor needs two)
     for k in range(start, K):
         c = col[k]
         if c < 0:
@@ -1304,6 +1340,11 @@ def sweep_points(start, col, periods, rho_all, M_all, G_all, rows_all, quads_all
                 for b in range(N):
                     if M_all[c, i, a, b] != 0.0:
                         moving[i, a] = True
+        if n_done >= 2 and m_out[k - 1] == m_out[k - 2] and n_tr[k - 1] == n_tr[k - 2] \
+                and values[k - 1] != values[k - 2]:
+            r = (values[k] - values[k - 1]) / (values[k - 1] - values[k - 2])
+            for a in range(n):
+                x[a] = x_out[k - 1, a] + r * (x_out[k - 1, a] - x_out[k - 2, a])
         if not have_guess:
             x[:] = x0_all[c]
             m = initial_mode
@@ -1365,4 +1406,5 @@ def sweep_points(start, col, periods, rho_all, M_all, G_all, rows_all, quads_all
             hi = min(max(seg_t[s, 1], t0), t0 + T)
             share[k, seg_mode[s]] += (hi - lo) / T
         have_guess = True
+        n_done += 1
     return K, OK
