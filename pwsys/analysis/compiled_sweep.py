@@ -159,8 +159,8 @@ class _Results:
         self.x = np.zeros((K, n))
         self.mode = np.zeros(K, dtype=np.int64)
         self.stats = np.zeros((K, 4, n_sig))
-        self.mults = np.zeros((K, n), dtype=np.complex128)
-        self.n_mults = np.zeros(K, dtype=np.int64)
+        self.jac = np.zeros((K, n, n))
+        self.act = np.zeros((K, n), dtype=np.bool_)
         self.n_tr = np.zeros(K, dtype=np.int64)
         self.entries = np.zeros((K, nm), dtype=np.int64)
         self.share = np.zeros((K, nm))
@@ -179,7 +179,7 @@ def _kernel_loop(start: int, col: np.ndarray, periods: np.ndarray, a: Any, st: A
         a.cond_rows, a.omegas, a.x0, st.n_guards, st.rule_ptr, st.rule_guard,
         st.rule_direction, st.rule_target, st.cond_ptr, st.cond_strict, st.want, st.kind,
         st.cyclic, st.n, st.initial_mode, st.t0, tol, MAX_NEWTON, MAX_ITERATIONS, WARMUP,
-        guess is not None, gx, gm, values, res.x, res.mode, res.stats, res.mults, res.n_mults,
+        guess is not None, gx, gm, values, res.x, res.mode, res.stats, res.jac, res.act,
         res.n_tr, res.entries, res.share, res.iters)
     return int(stop), int(code)
 
@@ -212,11 +212,22 @@ class _Rows:
         table = res.stats[lo:hi].copy()
         table[:, 2] /= T
         table[:, 3] = np.sqrt(np.maximum(table[:, 3] / T, 0.0))
-        inside = np.abs(res.mults[lo:hi]) < 1.0
-        inside |= np.arange(inside.shape[1])[None, :] >= res.n_mults[lo:hi, None]  # unused
+        # Floquet multipliers: eigenvalues of the active block, one batched call per
+        # active set (a chunk usually has one).
+        act = res.act[lo:hi]
+        stable = np.ones(hi - lo, dtype=bool)
+        todo = np.ones(hi - lo, dtype=bool)
+        while todo.any():
+            pattern = act[int(np.argmax(todo))]
+            pick = todo & (act == pattern).all(axis=1)
+            todo &= ~pick
+            idx = np.flatnonzero(pattern)
+            if idx.size:
+                block = res.jac[lo:hi][pick][:, idx][:, :, idx]
+                stable[pick] = (np.abs(np.linalg.eigvals(block)) < 1.0).all(axis=1)
         self.names = list(st.state_names) + list(st.output_names)
         self.mode_names = list(st.mode_names)
-        self.stable = inside.all(axis=1).tolist()
+        self.stable = stable.tolist()
         self.stats = table.tolist()
         self.x = res.x[lo:hi].tolist()
         self.mode = res.mode[lo:hi].tolist()

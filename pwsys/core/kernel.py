@@ -1103,6 +1103,45 @@ NOT_CONVERGED = 2
 
 
 @njit(cache=True)
+def _newton_step(A, r):
+    """``A dx = r`` for the Newton step: Gaussian elimination with partial pivoting when
+    ``A`` is well conditioned by its pivots, else least squares (as the reference path:
+    a held or rank-deficient direction gets the minimum-norm step)."""
+    n = A.shape[0]
+    LU = A.copy()
+    x = r.copy()
+    big, small = 0.0, np.inf
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(LU[i, k]) > abs(LU[p, k]):
+                p = i
+        if p != k:
+            for j in range(n):
+                LU[k, j], LU[p, j] = LU[p, j], LU[k, j]
+            x[k], x[p] = x[p], x[k]
+        piv = abs(LU[k, k])
+        big = max(big, piv)
+        small = min(small, piv)
+        if piv == 0.0:
+            break
+        for i in range(k + 1, n):
+            f = LU[i, k] / LU[k, k]
+            if f != 0.0:
+                for j in range(k, n):
+                    LU[i, j] -= f * LU[k, j]
+                x[i] -= f * x[k]
+    if n == 0 or not small > 1e-8 * big:
+        return np.linalg.lstsq(A, r, EPS * n)[0]
+    for k in range(n - 1, -1, -1):
+        acc = x[k]
+        for j in range(k + 1, n):
+            acc -= LU[k, j] * x[j]
+        x[k] = acc / LU[k, k]
+    return x
+
+
+@njit(cache=True)
 def shoot(pm, moving, cyclic, t0, period, x, m, tol, max_newton, max_iterations,
           z_out, J_out, seg_t, seg_mode, seg_z, tr_t, tr_rule, tr_imm, tr_zb, tr_za, counts,
           info):
@@ -1177,7 +1216,7 @@ def shoot(pm, moving, cyclic, t0, period, x, m, tol, max_newton, max_iterations,
             r[a] = -(z_out[idx[a]] - x[idx[a]])
             for b in range(n_act):
                 A[a, b] = J_out[idx[a], idx[b]] - (1.0 if a == b else 0.0)
-        dx = np.linalg.lstsq(A, r, EPS * n_act)[0]
+        dx = _newton_step(A, r)
         for a in range(n_act):
             if not np.isfinite(dx[a]):
                 return NOT_CONVERGED
@@ -1294,7 +1333,7 @@ def sweep_points(start, col, periods, rho_all, M_all, G_all, rows_all, quads_all
                  cond_all, omegas_all, x0_all, n_guards, rule_ptr, rule_guard, rule_direction,
                  rule_target, cond_ptr, cond_strict, want, kind, cyclic, n, initial_mode, t0,
                  tol, max_newton, max_iterations, warmup, have_guess, guess_x, guess_m,
-                 values, x_out, m_out, stats, mults, n_mults, n_tr, entries, share, iters):
+                 values, x_out, m_out, stats, jac, act_out, n_tr, entries, share, iters):
     """Steady states of consecutive sweep points from ``start``, each continuing from the last.
 
     Stops at the first point it cannot finish (invalid parameters, no
@@ -1303,8 +1342,10 @@ def sweep_points(start, col, periods, rho_all, M_all, G_all, rows_all, quads_all
     mode, transitions per period) the guess is their secant extrapolation in
     the swept ``values``: Newton then starts a step of the sweep closer.
     Per point: the orbit start ``x_out``/``m_out``, metrics ``stats`` (max,
-    min, integral, integral of the square), Floquet multipliers, transitions
-    and entries per mode, time share per mode.
+    min, integral, integral of the square), the period map's Jacobian ``jac``
+    and its active states ``act_out`` (the Floquet multipliers are the
+    eigenvalues of that block: the caller takes them in bulk), transitions and
+    entries per mode, time share per mode.
     """
     K = col.shape[0]
     nm = M_all.shape[1]
@@ -1374,27 +1415,10 @@ def sweep_points(start, col, periods, rho_all, M_all, G_all, rows_all, quads_all
             for a in range(n):
                 if tr_zb[s, a] != tr_za[s, a]:
                     act[a] = True
-        na = 0
         for a in range(n):
-            if cyclic[a]:
-                act[a] = False
-            if act[a]:
-                na += 1
-        idx = np.empty(na, dtype=np.int64)
-        q = 0
-        for a in range(n):
-            if act[a]:
-                idx[q] = a
-                q += 1
-        A = np.empty((na, na), dtype=np.complex128)
-        for a in range(na):
-            for b in range(na):
-                A[a, b] = J[idx[a], idx[b]]
-        n_mults[k] = na
-        if na:
-            ev = np.linalg.eigvals(A)
-            for a in range(na):
-                mults[k, a] = ev[a]
+            act_out[k, a] = act[a] and not cyclic[a]
+            for b in range(n):
+                jac[k, a, b] = J[a, b]
         n_tr[k] = nt
         for i in range(nm):
             entries[k, i] = 0
