@@ -278,11 +278,9 @@ class _Numeric:
                 raise KeyError(f"symbol {e} has no value")
             i = self.order[e]
             return lambda v: v[i]
+        if e.is_Add or e.is_Mul:
+            return self._sum_or_product(e)
         args = [self.compile(a) for a in e.args]
-        if e.is_Add:
-            return lambda v: _fold(args, v, np.add)
-        if e.is_Mul:
-            return lambda v: _fold(args, v, np.multiply)
         if e.is_Pow:
             b, x = args
             if e.exp == sp.Rational(1, 2):
@@ -308,6 +306,49 @@ class _Numeric:
         if fn is None:
             raise ExpressionError(f"cannot evaluate '{e}' numerically")
         return lambda v: fn(*(a(v) for a in args))
+
+    def _sum_or_product(self, e: Any) -> Callable[[Any], Any]:
+        """A sum or product, folded left to right as ``np.add`` / ``np.multiply`` would.
+
+        Python's ``+`` and ``*`` on numpy scalars and arrays are those ufuncs,
+        without their per-call overhead (about 1 us on a scalar, the bulk of an
+        instantiation or an output evaluation). A numeric first factor
+        (sympy puts it first) and plain symbols are read without a call.
+        """
+        add = e.is_Add
+        args = list(e.args)
+        c = None
+        if args[0].is_Number or args[0].is_NumberSymbol:
+            c = float(args.pop(0))
+        if len(args) == 1 and args[0].is_Symbol and args[0] in self.order:
+            i = self.order[args[0]]
+            if c is None:
+                return lambda v: v[i]
+            return (lambda v: c + v[i]) if add else (lambda v: c * v[i])
+        fns = [self.compile(a) for a in args]
+        if c is not None:
+            fns.insert(0, lambda v: c)
+        if len(fns) == 2:
+            a, b = fns
+            return (lambda v: a(v) + b(v)) if add else (lambda v: a(v) * b(v))
+        if len(fns) == 3:
+            a, b, d = fns
+            return (lambda v: a(v) + b(v) + d(v)) if add else (lambda v: a(v) * b(v) * d(v))
+        return (lambda v: _sum(fns, v)) if add else (lambda v: _product(fns, v))
+
+
+def _sum(args: list[Callable[[Any], Any]], v: Any) -> Any:
+    acc = args[0](v)
+    for a in args[1:]:
+        acc = acc + a(v)
+    return acc
+
+
+def _product(args: list[Callable[[Any], Any]], v: Any) -> Any:
+    acc = args[0](v)
+    for a in args[1:]:
+        acc = acc * a(v)
+    return acc
 
 
 def _fold(args: list[Callable[[Any], Any]], v: Any, op: Callable[[Any, Any], Any]) -> Any:
