@@ -178,7 +178,7 @@ def segment_stats(model: HybridModel, segments: list[Segment], t0: float, t1: fl
             ts_all += [tn, p.starts]
         Z = np.vstack(Zs_all)
         Z[:, n:] = model.generator.states(np.concatenate(ts_all))
-        Y = np.hstack([Z[:, :n], model.modes[m].outputs(Z)])
+        Y = np.hstack([Z[:, :n], model.modes[m].outputs_by_forms(Z)])
         at = 0
         for k in mine:
             p = pieces[k]

@@ -106,9 +106,40 @@ class Mode:
         return self.rhs is not None
 
     def outputs(self, Z: np.ndarray) -> np.ndarray:
-        """Outputs at augmented states ``Z`` (shape ``(k, N)``) -> ``(k, n_out)``."""
+        """Outputs at augmented states ``Z`` (shape ``(k, N)``) -> ``(k, n_out)``.
+
+        Non-affine outputs are evaluated from their expressions (the reference);
+        :meth:`outputs_by_forms` is the faster equivalent for many states.
+        """
         Y = Z @ self.output_rows.T
         for i, fn in self.output_funcs:
+            Y[:, i] = np.broadcast_to(fn(Z.T), Y.shape[0])
+        return Y
+
+    def outputs_by_forms(self, Z: np.ndarray) -> np.ndarray:
+        """:meth:`outputs` with quadratic outputs as forms ``z^T Q z`` (one product for all).
+
+        Equal to :meth:`outputs` to rounding (the form is the expanded
+        polynomial); only outputs that are neither affine nor quadratic go
+        through their expression closures.
+        """
+        plan = self.__dict__.get("_forms_plan")
+        if plan is None:
+            idx = np.array([k for k, _ in self.output_quads], dtype=np.intp)
+            N = self.output_rows.shape[1]
+            # Forms side by side: Z @ Qh gives every (Z Q_q) in one product.
+            Qh = (np.concatenate([Q for _, Q in self.output_quads], axis=1) if idx.size
+                  else np.zeros((N, 0)))
+            quad = set(idx.tolist())
+            rest = tuple((i, fn) for i, fn in self.output_funcs if i not in quad)
+            plan = (idx, Qh, rest)
+            object.__setattr__(self, "_forms_plan", plan)
+        idx, Qh, rest = plan
+        Y = Z @ self.output_rows.T
+        if idx.size:
+            k = Z.shape[0]
+            Y[:, idx] = np.einsum("kqn,kn->kq", (Z @ Qh).reshape(k, idx.size, -1), Z)
+        for i, fn in rest:
             Y[:, i] = np.broadcast_to(fn(Z.T), Y.shape[0])
         return Y
 
