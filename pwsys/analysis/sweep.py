@@ -132,13 +132,20 @@ def run_chunk(text: str, file: str, parameter: str, values: Sequence[float],
             return fast
     out: list[SweepPoint] = []
     guess: Any = None
+    sets = [{**fixed, parameter: float(v)} for v in values]
+    try:
+        models: list[Any] = model.instantiate_many(sets)  # one vectorised pass for the chunk
+    except (PwsysError, ArithmeticError, ValueError):
+        models = [None] * len(sets)  # each point on its own below, with its own error
     for i, v in enumerate(values):
         if progress:
             progress(i)
-        params = dict(fixed)
-        params[parameter] = float(v)
         try:
-            hm = model.instantiate(params)
+            hm = models[i]
+            if hm is None:
+                hm = model.instantiate(sets[i])
+            elif isinstance(hm, PwsysError):
+                raise hm
             if method:
                 hm.solver["method"] = method
             orbit = steady_state(hm, n_max=n_max, tol=tol, guess=guess,

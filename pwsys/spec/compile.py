@@ -369,50 +369,136 @@ class CompiledModel:
         p = np.array([values[k] for k in self.parameter_names])
         with np.errstate(all="ignore"):
             omegas = np.array([fn(p) for fn in self._omegas], dtype=float)
-            gen = InputGenerator(omegas)
-            n = len(self.state_names)
-            N = n + gen.size
+            N = len(self.state_names) + 1 + 2 * len(omegas)
             modes = []
             for md in self._modes:
                 M = np.zeros((N, N))
                 for i, rows in enumerate(md.flow):
                     M[i] = rows.evaluate(p, N)
-                M[n:, n:] = gen.matrix()
-                guards = tuple(Guard(rows.evaluate(p, N), text) for rows, text in md.guards)
-                rules = []
-                for r in md.rules:
-                    reset = None
-                    if r["reset"] is not None:
-                        reset = np.eye(N)
-                        for i, rows in r["reset"].items():
-                            reset[i] = rows.evaluate(p, N)
-                    cond = r["condition"]
-                    form = r.get("condition_form")
-                    c_rows, c_strict = form.evaluate(p, N) if form is not None else (None, None)
-                    rules.append(TransitionRule(
-                        name=r["name"], source=r["source"], target=r["target"],
-                        guard=r["guard"], direction=r["direction"], priority=r["priority"],
-                        reset=reset, condition=_bind(cond, p, N) if cond else None,
-                        condition_text=r["condition_text"], condition_rows=c_rows,
-                        condition_strict=c_strict))
+                G = np.array([rows.evaluate(p, N) for rows, _ in md.guards]).reshape(-1, N)
+                resets = [None if r["reset"] is None else
+                          {i: rows.evaluate(p, N) for i, rows in r["reset"].items()}
+                          for r in md.rules]
+                conds = [(form.evaluate(p, N) if (form := r.get("condition_form")) is not None
+                          else (None, None)) for r in md.rules]
                 out_rows = np.full((len(self.output_names), N), np.nan)
-                funcs = []
                 for k, o in enumerate(md.outputs):
                     if isinstance(o, _Rows):
                         out_rows[k] = o.evaluate(p, N)
-                    else:
-                        out_rows[k] = np.nan  # not a row: metrics must not treat it as one
-                        funcs.append((k, _bind(o, p, N)))
-                quads = tuple((k, q.evaluate(p, N)) for k, q in md.quads.items())
-                rhs = jac = None
-                if md.rhs is not None:
-                    rhs, jac = _nonlinear_flow(M[:n], [_bind(fn, p, N) for fn in md.rhs],
-                                               [(i, j, _bind(fn, p, N)) for i, j, fn in md.jac])
-                    M = np.zeros_like(M)  # the exact engine must never step this mode
-                modes.append(Mode(md.name, M, guards, tuple(rules), out_rows, tuple(funcs),
-                                  md.terminal, rhs, jac, quads))
+                quads = [(k, q.evaluate(p, N)) for k, q in md.quads.items()]
+                modes.append((M, G, resets, conds, out_rows, quads))
             inputs = np.array([r.evaluate(p, N) for r in self._inputs]).reshape(-1, N)
             x0 = np.array([fn(p) for fn in self._initial_state], dtype=float)
+        return self._assemble(values, p, omegas, modes, inputs, x0)
+
+    def instantiate_many(self, overrides: Sequence[Mapping[str, float | str]]
+                         ) -> list[HybridModel | ParameterError]:
+        """The numeric models of many parameter sets (a sweep's points) in one pass.
+
+        Every closure of the parameters is evaluated once for all sets
+        (:meth:`parameter_table`, the ``evaluate_batch`` forms) instead of
+        once per set; each model is then cut from those arrays. A set that
+        :meth:`instantiate` would refuse gives its :class:`ParameterError`
+        in its place.
+        """
+        K = len(overrides)
+        out: list[HybridModel | ParameterError] = []
+        if K == 0:
+            return out
+        P, errors = self.parameter_table(overrides)
+        names = self.parameter_names
+        n = len(self.state_names)
+        with np.errstate(all="ignore"):
+            om = np.array([np.broadcast_to(fn(P), K) for fn in self._omegas],
+                          dtype=float).reshape(-1, K).T  # (K, q)
+            N = n + 1 + 2 * om.shape[1]
+            batch = []
+            for md in self._modes:
+                M = np.zeros((K, N, N))
+                for i, rows in enumerate(md.flow):
+                    M[:, i] = rows.evaluate_batch(P, N)
+                G = np.stack([rows.evaluate_batch(P, N) for rows, _ in md.guards], axis=1) \
+                    if md.guards else np.zeros((K, 0, N))
+                resets = [None if r["reset"] is None else
+                          {i: rows.evaluate_batch(P, N) for i, rows in r["reset"].items()}
+                          for r in md.rules]
+                conds = []
+                for r in md.rules:
+                    form = r.get("condition_form")
+                    if form is None:
+                        conds.append(None)
+                    else:
+                        conds.append((np.stack([f.evaluate_batch(P, N) for f, _ in form.parts],
+                                               axis=1),
+                                      np.array([st for _, st in form.parts], dtype=bool)))
+                out_rows = np.full((K, len(self.output_names), N), np.nan)
+                for k, o in enumerate(md.outputs):
+                    if isinstance(o, _Rows):
+                        out_rows[:, k] = o.evaluate_batch(P, N)
+                quads = [(k, q.evaluate_batch(P, N)) for k, q in md.quads.items()]
+                batch.append((M, G, resets, conds, out_rows, quads))
+            inputs = np.stack([r.evaluate_batch(P, N) for r in self._inputs], axis=1) \
+                if self._inputs else np.zeros((K, 0, N))
+            x0 = np.array([np.broadcast_to(fn(P), K) for fn in self._initial_state],
+                          dtype=float).reshape(-1, K).T
+        for k in range(K):
+            if errors[k] is not None:
+                try:  # the error instantiate gives (with its line), else the table's
+                    self.parameters(overrides[k])
+                    out.append(ParameterError(errors[k]))
+                except ParameterError as exc:
+                    out.append(exc)
+                continue
+            values = {name: float(P[i, k]) for i, name in enumerate(names)}
+            modes = [(M[k], G[k],
+                      [None if r is None else {i: v[k] for i, v in r.items()} for r in resets],
+                      [(None, None) if c is None else (c[0][k], c[1]) for c in conds],
+                      out_rows[k], [(i, Q[k]) for i, Q in quads])
+                     for M, G, resets, conds, out_rows, quads in batch]
+            try:
+                out.append(self._assemble(values, P[:, k].copy(), om[k].copy(), modes,
+                                          inputs[k], x0[k].copy()))
+            except ParameterError as exc:
+                out.append(exc)
+        return out
+
+    def _assemble(self, values: dict[str, float], p: np.ndarray, omegas: np.ndarray,
+                  modes_data: list[tuple], inputs: np.ndarray, x0: np.ndarray) -> HybridModel:
+        """The HybridModel from one set of evaluated arrays (one per mode:
+        ``M`` with the flow rows, guard rows, resets, condition forms, output rows, quads)."""
+        gen = InputGenerator(omegas)
+        n = len(self.state_names)
+        N = n + gen.size
+        gen_block = gen.matrix()
+        modes = []
+        for md, (M, G, resets, conds, out_rows, quads) in zip(self._modes, modes_data,
+                                                             strict=True):
+            M[n:, n:] = gen_block
+            guards = tuple(Guard(G[j], text) for j, (_, text) in enumerate(md.guards))
+            rules = []
+            for r, reset_rows, (c_rows, c_strict) in zip(md.rules, resets, conds, strict=True):
+                reset = None
+                if reset_rows is not None:
+                    reset = np.eye(N)
+                    for i, row in reset_rows.items():
+                        reset[i] = row
+                cond = r["condition"]
+                rules.append(TransitionRule(
+                    name=r["name"], source=r["source"], target=r["target"],
+                    guard=r["guard"], direction=r["direction"], priority=r["priority"],
+                    reset=reset, condition=_bind(cond, p, N) if cond else None,
+                    condition_text=r["condition_text"], condition_rows=c_rows,
+                    condition_strict=c_strict))
+            # Rows of non-affine outputs stay NaN: metrics must not treat them as rows.
+            funcs = tuple((k, _bind(o, p, N)) for k, o in enumerate(md.outputs)
+                          if not isinstance(o, _Rows))
+            rhs = jac = None
+            if md.rhs is not None:
+                rhs, jac = _nonlinear_flow(M[:n], [_bind(fn, p, N) for fn in md.rhs],
+                                           [(i, j, _bind(fn, p, N)) for i, j, fn in md.jac])
+                M = np.zeros_like(M)  # the exact engine must never step this mode
+            modes.append(Mode(md.name, M, guards, tuple(rules), out_rows, funcs,
+                              md.terminal, rhs, jac, tuple(quads)))
         for md in modes:
             if not np.all(np.isfinite(md.M)):
                 raise ParameterError(f"mode {md.name}: the flow is not finite for these "
@@ -461,16 +547,19 @@ class CompiledModel:
 def _bind(fn: Callable[[Any], Any], p: np.ndarray, N: int) -> Callable[[np.ndarray], Any]:
     """Close a function of ``[z, p]`` over fixed parameters ``p``."""
 
-    class _Env:
-        __slots__ = ("z",)
+    return lambda z: fn(_Env(z, p, N))
 
-        def __init__(self, z: np.ndarray):
-            self.z = z
 
-        def __getitem__(self, i: int) -> Any:
-            return self.z[i] if i < N else p[i - N]
+class _Env:
+    """``[z, p]`` indexed as one vector, without concatenating them."""
 
-    return lambda z: fn(_Env(z))
+    __slots__ = ("z", "p", "N")
+
+    def __init__(self, z: np.ndarray, p: np.ndarray, N: int):
+        self.z, self.p, self.N = z, p, N
+
+    def __getitem__(self, i: int) -> Any:
+        return self.z[i] if i < self.N else self.p[i - self.N]
 
 
 def _nonlinear_flow(lin: np.ndarray, parts: list[Callable[[np.ndarray], Any]],
