@@ -25,6 +25,8 @@ import math
 
 import numpy as np
 import scipy.linalg
+from scipy.linalg.lapack import dgebal as _gebal
+from scipy.linalg.lapack import dgeev as _geev
 
 from .model import Mode
 
@@ -37,6 +39,7 @@ SERIES_REACH = 4.0
 SERIES_TAIL = 2.0 ** -64  # bound on the neglected tail, relative to |z| (balanced norm)
 _FLOW_CACHE = "_pwsys_flows"  # attribute of a Mode holding its flows
 _FLOW_CACHE_SIZE = 8
+_COMPOSE_STEPS = 4  # blocks of step powers ModeFlow.expm multiplies at most
 
 
 def balanced_norm(M: np.ndarray) -> float:
@@ -49,8 +52,20 @@ def balanced_norm(M: np.ndarray) -> float:
     """
     if M.size == 0 or not np.any(M):
         return 0.0
-    B = scipy.linalg.matrix_balance(M, permute=False)[0]
-    return float(np.linalg.norm(B, np.inf))
+    # LAPACK's gebal directly: what scipy.linalg.matrix_balance(M, permute=False)[0]
+    # returns, without its wrapper's cost (it was a tenth of building a flow).
+    B = _gebal(np.asarray(M, dtype=float), scale=1, permute=0)[0]
+    return float(np.maximum.reduce(np.add.reduce(np.abs(B), axis=1)))
+
+
+def spectral_radius(M: np.ndarray) -> float:
+    """Largest eigenvalue modulus of ``M`` (LAPACK's geev, as ``np.linalg.eigvals``)."""
+    if M.size == 0:
+        return 0.0
+    wr, wi, _, _, info = _geev(M, compute_vl=0, compute_vr=0)
+    if info != 0:  # let numpy raise its LinAlgError (or succeed where this did not)
+        return float(np.max(np.abs(np.linalg.eigvals(M))))
+    return float(np.maximum.reduce(np.abs(wr + 1j * wi)))
 
 
 class Series:
@@ -101,7 +116,7 @@ class ModeInfo:
     def __init__(self, mode: Mode):
         M = mode.M
         N = M.shape[0]
-        self.rho = float(np.max(np.abs(np.linalg.eigvals(M)))) if N else 0.0
+        self.rho = spectral_radius(M)
         self.nu = balanced_norm(M)
         G = np.array([g.row for g in mode.guards]).reshape(len(mode.guards), N)
         self.n_guards = G.shape[0]
@@ -207,7 +222,34 @@ class ModeFlow:
         if E is None:
             if len(self._expm_memo) >= 4:
                 self._expm_memo.pop(next(iter(self._expm_memo)))
-            E = self._expm_memo[tau] = scipy.linalg.expm(self.M * tau)
+            E = self._expm_memo[tau] = self._compose(tau)
+        return E
+
+    def _compose(self, tau: float) -> np.ndarray:
+        """``expm(M tau) = expm(M k h) expm(M r)``: cached step powers and the series.
+
+        ``r = tau - k h`` lies in ``[0, h)``, within the series' reach (a
+        polynomial, no Pade approximant); at most :data:`_COMPOSE_STEPS` step
+        powers are multiplied on. Longer spans, or a step beyond the
+        series' reach, go to ``scipy.linalg.expm``.
+        """
+        h = self.h
+        info = self.info
+        if not (0.0 <= tau <= _COMPOSE_STEPS * BLOCK * h) or h > info.series_reach:
+            return scipy.linalg.expm(self.M * tau)
+        k = int(tau / h)
+        r = tau - k * h
+        if r < 0.0:  # tau / h rounded up to an integer
+            k -= 1
+            r = tau - k * h
+        elif r >= h:
+            k += 1
+            r = tau - k * h
+        E = info.series.matrices(np.array([max(r, 0.0)]))[0]
+        while k > 0:
+            c = min(k, BLOCK)
+            E = self.powers[c - 1] @ E
+            k -= c
         return E
 
     def propagate(self, z: np.ndarray, tau: float) -> np.ndarray:
