@@ -135,12 +135,12 @@ def search(flow: ModeFlow, t_a: float, z_a: np.ndarray, t_end: float,
         V[0] = vals_b
         np.subtract(Z @ ladder_t, shift, out=V[1:])
         flags = _flag_steps(V, n_g, taus, cur)
-        if flags is not None:
+        if flags:
             g = V[:, :n_g]
-            for j in np.flatnonzero(flags.any(axis=1)):
+            for j, guards in flags:
                 z_j = z_b if j == 0 else Z[j - 1]
                 found = []
-                for i in np.flatnonzero(flags[j]):
+                for i in guards:
                     s_start = cur[i] if j == 0 else _sign(g[j, i], cur[i])
                     hit = _first_crossing(flow, i, z_j, taus[j], taus[j + 1] - taus[j],
                                           s_start, directions[i], off[i], Z[j])
@@ -164,18 +164,59 @@ def _sign(value: float, fallback: float) -> float:
 
 
 def _flag_steps(V: np.ndarray, n_g: int, taus: np.ndarray, cur: np.ndarray
-                ) -> np.ndarray | None:
-    """Steps (rows) on which a guard (column) might cross: shape (steps, n_g), None if none.
+                ) -> list[tuple[int, list[int]]]:
+    """Steps on which a guard might cross, in order: ``[(step, [guard, ...]), ...]``.
 
     ``V`` holds ``[g, g', g'']`` of every guard at the step ends, shape (steps+1, 3 n_g).
+    The rule is :func:`_flag_steps_dense`'s; without a guard at zero on the
+    block (the usual case) it is applied in scalar arithmetic to the few steps
+    where something changes sign, instead of some forty array operations on
+    the whole block.
     """
     S = np.sign(V)
     sg = S[:, :n_g]
     sg[0] = np.where(cur != 0, cur, sg[0])
     change = S[:-1] * S[1:] < 0  # sign changes of g (tracked sign at the start), g', g''
-    zeros = (sg[1:] == 0).any()
-    if not zeros and not change.any():
-        return None  # the common case: nothing changes sign on this block
+    if (sg[1:] == 0).any():
+        flags = _flag_steps_dense(V, n_g, taus, S, change, True)
+        if flags is None:
+            return []
+        return [(int(j), np.flatnonzero(flags[j]).tolist())
+                for j in np.flatnonzero(flags.any(axis=1))]
+    rows = np.flatnonzero(change.any(axis=1)).tolist()
+    if not rows:
+        return []  # the common case: nothing changes sign on this block
+    out = []
+    ch = change[rows].tolist()
+    for j, c in zip(rows, ch, strict=True):
+        a, b = V[j].tolist(), V[j + 1].tolist()
+        h = float(taus[j + 1] - taus[j])
+        hit = []
+        for i in range(n_g):
+            cross, turn, inflect = c[i], c[n_g + i], c[2 * n_g + i]
+            if not (cross or turn or inflect):
+                continue
+            ag_a, ag_b = abs(a[i]), abs(b[i])
+            a1_a, a1_b = abs(a[n_g + i]), abs(b[n_g + i])
+            a2_a, a2_b = abs(a[2 * n_g + i]), abs(b[2 * n_g + i])
+            reach = ag_a <= a1_a * h * 1.01 and ag_b <= a1_b * h * 1.01
+            reach1 = a1_a <= a2_a * h * 1.01 and a1_b <= a2_b * h * 1.01
+            g_small = ag_a <= (a1_a + a2_a * h) * h * 1.01
+            if cross or (turn and (reach or inflect)) or (inflect and reach1 and g_small):
+                hit.append(i)
+        if hit:
+            out.append((j, hit))
+    return out
+
+
+def _flag_steps_dense(V: np.ndarray, n_g: int, taus: np.ndarray, S: np.ndarray,
+                      change: np.ndarray, zeros: bool) -> np.ndarray | None:
+    """The flag rule on whole arrays: shape (steps, n_g), None if nothing is flagged.
+
+    ``S`` is ``sign(V)`` with the tracked signs in its first row, ``change``
+    the sign changes between consecutive rows.
+    """
+    sg = S[:, :n_g]
     # Sign change of g (zeros carry the previous sign: a touch is not a crossing).
     if zeros:
         idx = np.where(sg != 0, np.arange(len(sg))[:, None], 0)
