@@ -128,6 +128,21 @@ def sample_times(t0: float, t_end: float, dt_out: float | None) -> np.ndarray:
     return np.minimum(t0 + dt_out * np.arange(count), t_end)
 
 
+def _holds(rule: TransitionRule, z: np.ndarray) -> bool:
+    """Whether the condition of ``rule`` holds at ``z``.
+
+    An affine condition is its rows (``rows @ z >= 0``, ``> 0`` where
+    strict): one product instead of walking the expression.
+    """
+    rows = rule.condition_rows
+    if rows is None:
+        return bool(rule.condition(z))
+    for v, strict in zip((rows @ z).tolist(), rule.condition_strict.tolist(), strict=True):
+        if not (v > 0.0 if strict else v >= 0.0):
+            return False
+    return True
+
+
 class _Run:
     """State of one simulation; :func:`simulate` is its public face."""
 
@@ -200,8 +215,7 @@ class _Run:
                 continue
             if rule.condition is None:
                 return rule, c, None
-            ok = bool(rule.condition(c.z))
-            if ok:
+            if _holds(rule, c.z):
                 return rule, c, True
         return None
 
@@ -311,7 +325,7 @@ class _Run:
                 continue
             if rule.condition is None:
                 return rule, None
-            if bool(rule.condition(z)):
+            if _holds(rule, z):
                 return rule, True
         return None
 

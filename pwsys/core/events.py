@@ -63,6 +63,9 @@ def entry_signs(flow: ModeFlow, z: np.ndarray, t: float) -> tuple[np.ndarray, np
     scale = (flow.entry_scales @ np.abs(z)).reshape(order + 1, n_g)
     tol = 64 * EPS * scale
     tol[0] += np.abs(d[1]) * 1e-13 * max(1.0, abs(t))
+    big0 = np.abs(d[0]) > tol[0]
+    if big0.all():  # the usual entry: no guard at zero, each takes its own sign
+        return np.sign(d[0]), ~big0
     big = np.abs(d) > tol
     at_zero = ~big[0]
     first = np.argmax(big, axis=0)  # the first derivative clear of rounding (0: g itself)
