@@ -254,26 +254,31 @@ def _extremes(model: HybridModel, rows: list[np.ndarray], pieces: list[_Piece],
     poly = np.einsum("cm,cm->c", T, u[:, None] ** _MPOW)
     tail = np.max(np.abs(_TO_LEG[-2:] @ vals.T), axis=0)
     resolved = tail <= RESOLVED * np.max(np.abs(vals), axis=1)
-    value = np.full(len(j), -np.inf)
     # Exact values at the polished instants: affine signals through the exact state.
     n = model.n
-    own = owner[j]
-    for k_piece in np.unique(own):
-        p = pieces[k_piece]
-        mode = model.modes[p.mode]
-        sel = np.flatnonzero(own == k_piece)
-        jl = local[j[sel]]
-        s = 0.5 * p.delta * (x[sel] + 1.0)
-        ser = mode_info(mode).series
-        Z = np.einsum("ck,knc->cn", ser.powers(s), ser.P @ p.z_starts[jl].T)
-        Z[:, n:] = model.generator.states(p.starts[jl] + s)
-        Hs = rows[p.mode][sig[sel]]
-        affine = np.all(np.isfinite(Hs), axis=1)
-        exact = sgn[sel] * np.einsum("cn,cn->c", np.where(affine[:, None], Hs, 0.0), Z)
-        value[sel] = np.where(affine, exact, np.where(resolved[sel], poly[sel], -np.inf))
-        for c in np.flatnonzero(~affine & ~resolved[sel]):
-            value[sel[c]] = _bounded_search(model, p, int(jl[c]), int(sig[sel[c]]),
-                                            int(sgn[sel[c]]))
+    # All candidates of one mode at once: expm(M s) from the series as one product
+    # (powers of s times the stacked P[k]), then each applied to its start state.
+    N = model.N
+    sub_mode = np.concatenate([np.full(len(p.starts) - 1, p.mode) for p in pieces])
+    sub_delta = np.concatenate([np.full(len(p.starts) - 1, p.delta) for p in pieces])
+    sub_t = np.concatenate([p.starts[:-1] for p in pieces])
+    sub_z = np.concatenate([p.z_starts[:-1] for p in pieces])
+    mode_c = sub_mode[j]
+    s = 0.5 * sub_delta[j] * (x + 1.0)
+    Z = np.empty((len(j), N))
+    for m in np.unique(mode_c).tolist():
+        sel = np.flatnonzero(mode_c == m)
+        ser = mode_info(model.modes[m]).series
+        E = (ser.powers(s[sel]) @ ser.P.reshape(ser.K + 1, N * N)).reshape(len(sel), N, N)
+        Z[sel] = np.matmul(E, sub_z[j[sel], :, None])[:, :, 0]
+    Z[:, n:] = model.generator.states(sub_t[j] + s)
+    Hs = np.stack(rows)[mode_c, sig]
+    affine = np.all(np.isfinite(Hs), axis=1)
+    exact = sgn * np.einsum("cn,cn->c", np.where(affine[:, None], Hs, 0.0), Z)
+    value = np.where(affine, exact, np.where(resolved, poly, -np.inf))
+    for c in np.flatnonzero(~affine & ~resolved).tolist():
+        value[c] = _bounded_search(model, pieces[owner[j[c]]], int(local[j[c]]), int(sig[c]),
+                                   int(sgn[c]))
     out = []
     for k, sign in enumerate((1.0, -1.0)):
         mine = sgn == sign
