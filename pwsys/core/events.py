@@ -20,6 +20,7 @@ sign points out through the guard's direction.
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -137,22 +138,20 @@ def search(flow: ModeFlow, t_a: float, z_a: np.ndarray, t_end: float,
         V = np.empty((steps + 1, 3 * n_g))
         V[0] = vals_b
         np.subtract(Z @ ladder_t, shift, out=V[1:])
-        flags = _flag_steps(V, n_g, taus, cur)
-        if flags:
-            g = V[:, :n_g]
-            for j, guards in flags:
-                z_j = z_b if j == 0 else Z[j - 1]
-                found = []
-                for i in guards:
-                    s_start = cur[i] if j == 0 else _sign(g[j, i], cur[i])
-                    hit = _first_crossing(flow, i, z_j, taus[j], taus[j + 1] - taus[j],
-                                          s_start, directions[i], off[i], Z[j])
-                    if hit is not None:
-                        found.append(hit)
-                if found:
-                    found.sort(key=lambda c: c.t)
-                    tol = 1e-12 * max(1.0, abs(found[0].t))
-                    return [c for c in found if c.t <= found[0].t + tol]
+        g = V[:, :n_g]
+        for j, guards in _flag_steps(V, n_g, taus, cur):
+            z_j = z_b if j == 0 else Z[j - 1]
+            found = []
+            for i in guards:
+                s_start = cur[i] if j == 0 else _sign(g[j, i], cur[i])
+                hit = _first_crossing(flow, i, z_j, taus[j], taus[j + 1] - taus[j],
+                                      s_start, directions[i], off[i], Z[j])
+                if hit is not None:
+                    found.append(hit)
+            if found:
+                found.sort(key=lambda c: c.t)
+                tol = 1e-12 * max(1.0, abs(found[0].t))
+                return [c for c in found if c.t <= found[0].t + tol]
         # No event in this block: advance, keeping the tracked signs.
         last = V[-1, :n_g]
         cur = np.where(last != 0.0, np.sign(last), cur)
@@ -167,14 +166,14 @@ def _sign(value: float, fallback: float) -> float:
 
 
 def _flag_steps(V: np.ndarray, n_g: int, taus: np.ndarray, cur: np.ndarray
-                ) -> list[tuple[int, list[int]]]:
-    """Steps on which a guard might cross, in order: ``[(step, [guard, ...]), ...]``.
+                ) -> Iterator[tuple[int, list[int]]]:
+    """Steps on which a guard might cross, in order: ``(step, [guard, ...])``.
 
     ``V`` holds ``[g, g', g'']`` of every guard at the step ends, shape (steps+1, 3 n_g).
     The rule is :func:`_flag_steps_dense`'s; without a guard at zero on the
-    block (the usual case) it is applied in scalar arithmetic to the few steps
-    where something changes sign, instead of some forty array operations on
-    the whole block.
+    block (the usual case) it is applied in scalar arithmetic to the steps
+    where something changes sign, lazily: the search stops at the first
+    step with a crossing, so later steps are not examined.
     """
     S = np.sign(V)
     sg = S[:, :n_g]
@@ -182,34 +181,33 @@ def _flag_steps(V: np.ndarray, n_g: int, taus: np.ndarray, cur: np.ndarray
     change = S[:-1] * S[1:] < 0  # sign changes of g (tracked sign at the start), g', g''
     if (sg[1:] == 0).any():
         flags = _flag_steps_dense(V, n_g, taus, S, change, True)
-        if flags is None:
-            return []
-        return [(int(j), np.flatnonzero(flags[j]).tolist())
-                for j in np.flatnonzero(flags.any(axis=1))]
+        if flags is not None:
+            for j in np.flatnonzero(flags.any(axis=1)).tolist():
+                yield j, np.flatnonzero(flags[j]).tolist()
+        return
     rows = np.flatnonzero(change.any(axis=1)).tolist()
     if not rows:
-        return []  # the common case: nothing changes sign on this block
-    out = []
+        return  # the common case: nothing changes sign on this block
+    A = np.abs(V).tolist()
     ch = change[rows].tolist()
     for j, c in zip(rows, ch, strict=True):
-        a, b = V[j].tolist(), V[j + 1].tolist()
+        a, b = A[j], A[j + 1]
         h = float(taus[j + 1] - taus[j])
         hit = []
         for i in range(n_g):
             cross, turn, inflect = c[i], c[n_g + i], c[2 * n_g + i]
             if not (cross or turn or inflect):
                 continue
-            ag_a, ag_b = abs(a[i]), abs(b[i])
-            a1_a, a1_b = abs(a[n_g + i]), abs(b[n_g + i])
-            a2_a, a2_b = abs(a[2 * n_g + i]), abs(b[2 * n_g + i])
+            ag_a, ag_b = a[i], b[i]
+            a1_a, a1_b = a[n_g + i], b[n_g + i]
+            a2_a, a2_b = a[2 * n_g + i], b[2 * n_g + i]
             reach = ag_a <= a1_a * h * 1.01 and ag_b <= a1_b * h * 1.01
             reach1 = a1_a <= a2_a * h * 1.01 and a1_b <= a2_b * h * 1.01
             g_small = ag_a <= (a1_a + a2_a * h) * h * 1.01
             if cross or (turn and (reach or inflect)) or (inflect and reach1 and g_small):
                 hit.append(i)
         if hit:
-            out.append((j, hit))
-    return out
+            yield j, hit
 
 
 def _flag_steps_dense(V: np.ndarray, n_g: int, taus: np.ndarray, S: np.ndarray,
