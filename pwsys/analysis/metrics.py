@@ -144,7 +144,10 @@ def segment_stats(model: HybridModel, segments: list[Segment], t0: float, t1: fl
     names, rows = _signals(model)
     n_sig = len(names)
     n = model.n
-    pieces: list[_Piece] = []
+    # Clip the segments; the sub-interval propagators of all segments of one mode
+    # come from one product (series powers times the stacked P[k]).
+    clipped: dict[int, list[tuple[int, float, float, np.ndarray, int, float]]] = {}
+    order = 0
     for seg in segments:
         a, b = max(seg.t0, t0), min(seg.t1, t1)
         if b <= a:
@@ -154,14 +157,26 @@ def segment_stats(model: HybridModel, segments: list[Segment], t0: float, t1: fl
         za = scipy.linalg.expm(mode.M * (a - seg.t0)) @ seg.z0 if a > seg.t0 else seg.z0
         tau = b - a
         n_sub = max(1, int(np.ceil(tau / info.series_reach * (1 - 1e-12))))
-        delta = tau / n_sub
-        offsets = np.append(0.5 * delta * (_X + 1.0), delta)
-        E = info.series.matrices(offsets)  # expm(M s) at the nodes and at the sub-interval end
-        starts = a + delta * np.arange(n_sub + 1)
-        starts[-1] = b
-        Zs = _chain(E[-1], za, n_sub)
-        Zn = np.matmul(E[:-1], Zs[:-1].T).transpose(2, 0, 1)  # (n_sub, NODES, N)
-        pieces.append(_Piece(seg.mode, starts, delta, Zs, Zn))
+        clipped.setdefault(seg.mode, []).append((order, a, b, za, n_sub, tau / n_sub))
+        order += 1
+    N = model.N
+    found: list[tuple[int, _Piece]] = []
+    for m, segs in clipped.items():
+        ser = mode_info(model.modes[m]).series
+        deltas = np.array([sg[5] for sg in segs])
+        offsets = np.empty((len(segs), NODES + 1))
+        offsets[:, :NODES] = (0.5 * deltas)[:, None] * (_X + 1.0)
+        offsets[:, NODES] = deltas
+        # expm(M s) at the nodes and at the sub-interval end, for every segment
+        E = (ser.powers(offsets).reshape(-1, ser.K + 1) @ ser.P.reshape(ser.K + 1, N * N)
+             ).reshape(len(segs), NODES + 1, N, N)
+        for (k, a, b, za, n_sub, delta), Ek in zip(segs, E, strict=True):
+            starts = a + delta * np.arange(n_sub + 1)
+            starts[-1] = b
+            Zs = _chain(Ek[-1], za, n_sub)
+            Zn = np.matmul(Ek[:-1], Zs[:-1].T).transpose(2, 0, 1)  # (n_sub, NODES, N)
+            found.append((k, _Piece(m, starts, delta, Zs, Zn)))
+    pieces = [p for _, p in sorted(found, key=lambda kp: kp[0])]  # in time order
     if not pieces:
         nan = float("nan")
         return {name: OutputStats(-np.inf, np.inf, nan, nan) for name in names}
@@ -187,12 +202,13 @@ def segment_stats(model: HybridModel, segments: list[Segment], t0: float, t1: fl
             at += n_sub * NODES
             Ye_parts[k] = Y[at:at + n_sub + 1]
             at += n_sub + 1
-    integral = np.zeros(n_sig)
-    integral_sq = np.zeros(n_sig)
-    for p, Yn in zip(pieces, Yn_parts, strict=True):
-        integral += 0.5 * p.delta * np.einsum("i,jis->s", _W, Yn)
-        integral_sq += 0.5 * p.delta * np.einsum("i,jis->s", _W, Yn * Yn)
     Yn = np.concatenate(Yn_parts)  # (S, NODES, n_sig) over all sub-intervals
+    # Gauss-Legendre sums of every sub-interval at once: weights 0.5 delta w_i.
+    weights = np.concatenate([np.full(len(p.starts) - 1, 0.5 * p.delta) for p in pieces])
+    Wq = (weights[:, None] * _W).ravel()
+    Yflat = Yn.reshape(-1, n_sig)
+    integral = Wq @ Yflat
+    integral_sq = Wq @ (Yflat * Yflat)
     left = np.concatenate([ye[:-1] for ye in Ye_parts])  # (S, n_sig) sub-interval starts
     right = np.concatenate([ye[1:] for ye in Ye_parts])  # ... and ends (left limits)
     owner = np.concatenate([np.full(len(ye) - 1, k) for k, ye in enumerate(Ye_parts)])
