@@ -272,7 +272,7 @@ class _Run:
         z_new = rule.reset @ z if rule.reset is not None else z.copy()
         z_new[model.n:] = model.generator.state(t)
         self.saltation(rule, z, z_new, immediate, t)
-        if not np.all(np.isfinite(z_new)):
+        if not np.isfinite(z_new).all():
             raise SimulationError(f"state is not finite after transition {rule.name} "
                                   f"at t={t:.12g}")
         guard = source.guards[rule.guard]
@@ -398,7 +398,7 @@ class _Run:
                         self.emit_samples(m, t, z, self.t_end, closed=True)
                     self.segment(m, t, self.t_end, z)
                     t, z = self.t_end, z_end
-                    if not np.all(np.isfinite(z)):
+                    if not np.isfinite(z).all():
                         status = "diverged"
                         message = (f"the state is not finite at t={t:.12g}: the flow of mode "
                                    f"{model.modes[m].name} diverges")
@@ -481,14 +481,15 @@ class _Run:
             return self._zeno_message(k, tr[-1].t)
         if len(tr) < 12:
             return ""
-        times = np.array([x.t for x in tr[-12:]])
-        gaps = np.diff(times)
-        if np.any(gaps <= 0):
+        # Plain floats: twelve numbers, checked after every transition.
+        times = [x.t for x in tr[-12:]]
+        gaps = [b - a for a, b in zip(times[:-1], times[1:], strict=True)]
+        if min(gaps) <= 0:
             return ""
-        ratios = gaps[1:] / gaps[:-1]
+        ratios = [b / a for a, b in zip(gaps[:-1], gaps[1:], strict=True)]
         span = max(1.0, self.t_end - tr[0].t)
-        if np.all(ratios < 0.995) and gaps[-1] < 1e-6 * span:
-            r = float(ratios.max())
+        if max(ratios) < 0.995 and gaps[-1] < 1e-6 * span:
+            r = max(ratios)
             limit = times[-1] + gaps[-1] * r / (1 - r)
             return self._zeno_message(12, limit)
         return ""

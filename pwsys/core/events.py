@@ -132,7 +132,7 @@ def search(flow: ModeFlow, t_a: float, z_a: np.ndarray, t_end: float,
             # The final step is shorter: recompute its end exactly.
             Z[-1] = flow.propagate(z_b if steps == 1 else Z[-2], t_end - taus[-2])
             taus[-1] = t_end
-        if not np.all(np.isfinite(Z[-1])):
+        if not np.isfinite(Z[-1]).all():
             raise SimulationError(f"the state is not finite by t={taus[-1]:.12g}: the flow of "
                                   f"mode {flow.mode.name} diverges")
         V = np.empty((steps + 1, 3 * n_g))

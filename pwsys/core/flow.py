@@ -104,7 +104,9 @@ class Series:
 
     def matrices(self, taus: np.ndarray) -> np.ndarray:
         """``expm(M tau)`` for every ``tau`` in ``taus``: shape (len(taus), N, N)."""
-        return np.tensordot(self.powers(taus), self.P, axes=(1, 0))
+        K1, N = self.P.shape[0], self.P.shape[1]
+        # tensordot(powers, P, 1) as one plain matrix product (no tensordot wrapper).
+        return (self.powers(taus) @ self.P.reshape(K1, N * N)).reshape(-1, N, N)
 
 
 class ModeInfo:
