@@ -91,6 +91,21 @@ def _signals(model: HybridModel) -> tuple[list[str], list[np.ndarray]]:
     return names, rows
 
 
+def _vander(x: np.ndarray, count: int) -> np.ndarray:
+    """``x[:, None] ** k`` for ``k = 0..count-1`` by running products.
+
+    A third of the cost of elementwise powers; each ``x^k`` is within ``k``
+    roundings of the power, far below what the decaying Taylor and Legendre
+    terms it weights can show.
+    """
+    out = np.empty((x.shape[0], count))
+    out[:, 0] = 1.0
+    if count > 1:
+        out[:, 1:] = x[:, None]
+        np.multiply.accumulate(out, axis=1, out=out)
+    return out
+
+
 def _chain(phi: np.ndarray, z: np.ndarray, count: int) -> np.ndarray:
     """``phi^k z`` for ``k = 0..count``, shape (count+1, N); blocks of exact powers."""
     out = np.empty((count + 1, z.shape[0]))
@@ -168,7 +183,7 @@ def segment_stats(model: HybridModel, segments: list[Segment], t0: float, t1: fl
         offsets[:, :NODES] = (0.5 * deltas)[:, None] * (_X + 1.0)
         offsets[:, NODES] = deltas
         # expm(M s) at the nodes and at the sub-interval end, for every segment
-        E = (ser.powers(offsets).reshape(-1, ser.K + 1) @ ser.P.reshape(ser.K + 1, N * N)
+        E = (_vander(offsets.ravel(), ser.K + 1) @ ser.P.reshape(ser.K + 1, N * N)
              ).reshape(len(segs), NODES + 1, N, N)
         for (k, a, b, za, n_sub, delta), Ek in zip(segs, E, strict=True):
             starts = a + delta * np.arange(n_sub + 1)
@@ -229,20 +244,17 @@ def _extremes(model: HybridModel, rows: list[np.ndarray], pieces: list[_Piece],
     """Max and min of every signal: the samples, then the best sub-intervals polished."""
     S, _, n_sig = Yn.shape
     C = min(CANDIDATES, S)
-    best, subs, sigs, signs = [], [], [], []
-    for sign in (1.0, -1.0):
-        sub_best = np.maximum((sign * Yn).max(axis=1), np.maximum(sign * left, sign * right))
-        best.append(sub_best.max(axis=0))  # (n_sig,) the sampled extremum (ends included)
-        if C < S:
-            cand = np.argpartition(-sub_best, C - 1, axis=0)[:C]  # (C, n_sig)
-        else:
-            cand = np.broadcast_to(np.arange(S)[:, None], (S, n_sig))
-        subs.append(cand.ravel())
-        sigs.append(np.tile(np.arange(n_sig), C))
-        signs.append(np.full(C * n_sig, sign))
-    j = np.concatenate(subs)  # sub-interval of each candidate
-    sig = np.concatenate(sigs)
-    sgn = np.concatenate(signs)
+    # Both sides at once: maximise y (first half) and -y (second half).
+    sub_best = np.maximum(np.stack([Yn.max(axis=1), -Yn.min(axis=1)]),
+                          np.maximum(np.stack([left, -left]), np.stack([right, -right])))
+    best = sub_best.max(axis=1)  # (2, n_sig) the sampled extrema (ends included)
+    if C < S:
+        cand = np.argpartition(-sub_best, C - 1, axis=1)[:, :C]  # (2, C, n_sig)
+    else:
+        cand = np.broadcast_to(np.arange(S)[None, :, None], (2, S, n_sig))
+    j = cand.ravel()  # sub-interval of each candidate
+    sig = np.tile(np.arange(n_sig), 2 * C)
+    sgn = np.repeat(np.array([1.0, -1.0]), C * n_sig)
     vals = sgn[:, None] * Yn[j, :, sig]  # (n_c, NODES): maximise sign * y
     # Start from the best point of a fine grid of the interpolant; then Newton on p' = 0
     # with the interpolant's Taylor polynomial about that point (|u| <= one grid step).
@@ -256,7 +268,7 @@ def _extremes(model: HybridModel, rows: list[np.ndarray], pieces: list[_Piece],
     u_hi = np.minimum(_FINE_STEP, 1.0 - x_g)
     active = np.ones(len(j), dtype=bool)
     for _ in range(NEWTON):
-        U = u[:, None] ** _MPOW[:-1]
+        U = _vander(u, LOCAL_DEGREE)
         g1 = np.einsum("cm,cm->c", T1, U)
         g2 = np.einsum("cm,cm->c", T2, U[:, :-1])
         active &= g2 < 0  # a maximum of sign*y: Newton only where the curvature agrees
@@ -267,7 +279,7 @@ def _extremes(model: HybridModel, rows: list[np.ndarray], pieces: list[_Piece],
         active &= np.abs(u_new - u) > 1e-16
         u = u_new
     x = np.clip(x_g + u, -1.0, 1.0)
-    poly = np.einsum("cm,cm->c", T, u[:, None] ** _MPOW)
+    poly = np.einsum("cm,cm->c", T, _vander(u, LOCAL_DEGREE + 1))
     tail = np.max(np.abs(_TO_LEG[-2:] @ vals.T), axis=0)
     resolved = tail <= RESOLVED * np.max(np.abs(vals), axis=1)
     # Exact values at the polished instants: affine signals through the exact state.
@@ -285,7 +297,7 @@ def _extremes(model: HybridModel, rows: list[np.ndarray], pieces: list[_Piece],
     for m in np.unique(mode_c).tolist():
         sel = np.flatnonzero(mode_c == m)
         ser = mode_info(model.modes[m]).series
-        E = (ser.powers(s[sel]) @ ser.P.reshape(ser.K + 1, N * N)).reshape(len(sel), N, N)
+        E = (_vander(s[sel], ser.K + 1) @ ser.P.reshape(ser.K + 1, N * N)).reshape(len(sel), N, N)
         Z[sel] = np.matmul(E, sub_z[j[sel], :, None])[:, :, 0]
     Z[:, n:] = model.generator.states(sub_t[j] + s)
     Hs = np.stack(rows)[mode_c, sig]
@@ -295,13 +307,9 @@ def _extremes(model: HybridModel, rows: list[np.ndarray], pieces: list[_Piece],
     for c in np.flatnonzero(~affine & ~resolved).tolist():
         value[c] = _bounded_search(model, pieces[owner[j[c]]], int(local[j[c]]), int(sig[c]),
                                    int(sgn[c]))
-    out = []
-    for k, sign in enumerate((1.0, -1.0)):
-        mine = sgn == sign
-        polished = np.full(n_sig, -np.inf)
-        np.maximum.at(polished, sig[mine], value[mine])
-        out.append(sign * np.maximum(best[k], polished))
-    return out[0], out[1]
+    polished = value.reshape(2, C, n_sig).max(axis=1)  # candidates: side, rank, signal
+    out = np.maximum(best, polished)
+    return out[0], -out[1]
 
 
 def _bounded_search(model: HybridModel, p: _Piece, jl: int, i: int, sign: int) -> float:
