@@ -145,7 +145,8 @@ def search(flow: ModeFlow, t_a: float, z_a: np.ndarray, t_end: float,
             for i in guards:
                 s_start = cur[i] if j == 0 else _sign(g[j, i], cur[i])
                 hit = _first_crossing(flow, i, z_j, taus[j], taus[j + 1] - taus[j],
-                                      s_start, directions[i], off[i], Z[j])
+                                      s_start, directions[i], off[i], Z[j],
+                                      (V[j, i::n_g].tolist(), V[j + 1, i::n_g].tolist()))
                 if hit is not None:
                     found.append(hit)
             if found:
@@ -243,7 +244,8 @@ def _flag_steps_dense(V: np.ndarray, n_g: int, taus: np.ndarray, S: np.ndarray,
 
 def _first_crossing(flow: ModeFlow, i: int, z: np.ndarray, t0: float, h: float,
                     s_start: float, wanted: set[int], offset: float = 0.0,
-                    z_end: np.ndarray | None = None) -> Crossing | None:
+                    z_end: np.ndarray | None = None,
+                    known: tuple[list[float], list[float]] | None = None) -> Crossing | None:
     """First crossing of guard ``i - offset`` on ``[t0, t0+h]`` in a wanted direction.
 
     ``z_end`` is the search's own state at the step end: reusing it keeps the
@@ -255,12 +257,15 @@ def _first_crossing(flow: ModeFlow, i: int, z: np.ndarray, t0: float, h: float,
     ``g(tau) = sum_k (row M^k z / k!) tau^k``: every evaluation of the root
     search is a polynomial, not a matrix exponential. A mode whose series
     does not converge fast on a step falls back to ``expm``.
+
+    ``known`` holds ``[g - offset, g', g'']`` at the step start and end as the
+    search computed them (with ``z_end``): the step is judged on the very
+    values that flagged it.
     """
-    n_g = flow.n_guards
-    rows = flow.ladder[[i, n_g + i, 2 * n_g + i]]
+    rows, abs_row = flow.info.guard_rows[i]
     ser = flow.series
     if ser is not None and h <= ser.tau_max * (1 + 1e-9):
-        f, state = _series_evaluators(flow, i, rows, z, h, offset, z_end)
+        f, state = _series_evaluators(flow, i, rows, z, h, offset, z_end, known)
     else:
         f, state = _expm_evaluators(flow.M, rows, z, h, offset, z_end)
 
@@ -277,16 +282,16 @@ def _first_crossing(flow: ModeFlow, i: int, z: np.ndarray, t0: float, h: float,
             extrema.add(cuts[-1])
         cuts.append(b)
     # An extremum within rounding of zero is a touch (grazing), not two crossings.
-    touch = 64 * EPS * float(np.abs(rows[0]) @ np.abs(z)) + abs(offset) * 4 * EPS
+    touch = 64 * EPS * float(abs_row @ np.abs(z)) + abs(offset) * 4 * EPS
     cs = s_start
     ga = f(0.0, 0)
     for a, b in zip(cuts[:-1], cuts[1:], strict=True):
         gb = f(b, 0)
-        sb = np.sign(gb)
+        sb = _sgn(gb)
         if abs(gb) <= touch and (b in extrema or abs(f(b, 1)) * h <= touch):
             sb = cs
         if sb != 0 and cs != 0 and sb != cs:
-            if np.sign(ga) == -sb:
+            if _sgn(ga) == -sb:
                 root = _right_root(f, a, b, sb, lambda tau: float(rows[0] @ state(tau)) - offset)
             else:
                 root = a
@@ -319,21 +324,33 @@ def _expm_evaluators(M: np.ndarray, rows: np.ndarray, z: np.ndarray, h: float, o
     return f, state
 
 
+def _sgn(x: float) -> float:
+    """``np.sign`` of a Python float, without the ufunc call."""
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else (0.0 if x == 0.0 else x))
+
+
 def _series_evaluators(flow: ModeFlow, i: int, rows: np.ndarray, z: np.ndarray, h: float,
-                       offset: float, z_end: np.ndarray | None):
+                       offset: float, z_end: np.ndarray | None,
+                       known: tuple[list[float], list[float]] | None = None):
     """Guard ``f(tau, k)`` and ``state(tau)`` on one step from its Taylor series.
 
     At ``tau = 0`` and at the step end (``z_end``) the values are the rows
-    times the search's own states, exactly as in the search itself.
+    times the search's own states, exactly as in the search itself (``known``:
+    the search's values, else computed here the same way).
     """
     ser = flow.series
-    a = flow.guard_series[i] @ z  # row M^k z / k!
-    k = ser._k
-    c0 = a.tolist()[::-1]
-    c1 = (a[1:] * k[1:]).tolist()[::-1]
-    c2 = (a[2:] * (k[2:] * (k[2:] - 1))).tolist()[::-1]
+    a = (flow.guard_series[i] @ z).tolist()  # row M^k z / k!
+    # Derivative coefficients k a_k and k (k-1) a_k: exact integer factors, as in
+    # numpy's elementwise products.
+    c0 = a[::-1]
+    c1 = [a[k] * k for k in range(len(a) - 1, 0, -1)]
+    c2 = [a[k] * (k * (k - 1)) for k in range(len(a) - 1, 1, -1)]
     coeffs = (c0, c1, c2)
-    ends: dict[tuple[float, int], float] = {}
+    ends: dict[tuple[float, int], float] = {}  # f's values at the step ends
+    if known is not None and z_end is not None:
+        for tau, vals in ((0.0, known[0]), (h, known[1])):
+            for kk in range(3):
+                ends[(tau, kk)] = vals[kk]
     vecs: list[np.ndarray] = []
     memo: dict[float, np.ndarray] = {0.0: z} if z_end is None else {0.0: z, h: z_end}
 
@@ -349,11 +366,12 @@ def _series_evaluators(flow: ModeFlow, i: int, rows: np.ndarray, z: np.ndarray, 
         if tau == 0.0 or (tau == h and z_end is not None):
             v = ends.get((tau, kk))
             if v is None:
-                v = ends[(tau, kk)] = float(rows[kk] @ state(tau))
-        else:
-            v = 0.0
-            for c in coeffs[kk]:  # Horner
-                v = v * tau + c
+                v = float(rows[kk] @ state(tau))
+                v = ends[(tau, kk)] = v - offset if kk == 0 else v
+            return v
+        v = 0.0
+        for c in coeffs[kk]:  # Horner
+            v = v * tau + c
         return v - offset if kk == 0 else v
 
     return f, state

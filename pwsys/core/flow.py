@@ -141,6 +141,9 @@ class ModeInfo:
         if self.nu > 0:
             reach = min(reach, SERIES_REACH / self.nu)
         self.series_reach = reach if np.isfinite(reach) else 1.0
+        # Per guard: its rows (g, g', g'') and |row| (event refinement).
+        self.guard_rows = [(self.ladder[[i, self.n_guards + i, 2 * self.n_guards + i]],
+                            np.abs(G[i])) for i in range(self.n_guards)]
         self._M = M
         self._series: Series | None = None
         self._guard_series: np.ndarray | None = None
