@@ -13,7 +13,9 @@ any ``M`` (singular, defective, resonant). :class:`ModeFlow` caches, per mode,
   one matrix product;
 * a :class:`Series`: the Taylor coefficients ``M^k / k!`` of ``expm(M tau)``,
   valid up to the search step, so that an event refinement within one step
-  evaluates polynomials instead of matrix exponentials.
+  evaluates polynomials instead of matrix exponentials, and a propagation
+  over any span is a few step powers times one polynomial
+  (:meth:`ModeFlow.expm`; ``scipy.linalg.expm`` only beyond that).
 
 :func:`mode_flow` keeps the flows of a mode on the mode itself: a steady-state
 search simulates the same model many times, and the exponentials do not change.
