@@ -32,7 +32,7 @@ from scipy.linalg.lapack import dgeev as _geev
 
 from .model import Mode
 
-BLOCK = 32
+BLOCK = 64  # search steps per block: a forcing period (64 steps by default) in one
 SAMPLE_CHUNK = 128
 THETA = 0.5  # radians of the fastest mode per search step
 # Largest nu * tau (nu: norm of the balanced M) on which the Taylor series of
