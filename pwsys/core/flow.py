@@ -236,9 +236,10 @@ class ModeFlow:
         """``expm(M tau) = expm(M k h) expm(M r)``: cached step powers and the series.
 
         ``r = tau - k h`` lies in ``[0, h)``, within the series' reach (a
-        polynomial, no Pade approximant); at most :data:`_COMPOSE_STEPS` step
-        powers are multiplied on. Longer spans, or a step beyond the
-        series' reach, go to ``scipy.linalg.expm``.
+        polynomial, no Pade approximant); ``expm(M k h)`` is at most
+        :data:`_COMPOSE_STEPS` products with cached powers ``expm(M j h)``,
+        ``j <= BLOCK``. Longer spans, or a step beyond the series' reach, go
+        to ``scipy.linalg.expm``. Both are exact to rounding (see the tests).
         """
         h = self.h
         info = self.info
