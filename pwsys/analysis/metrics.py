@@ -91,6 +91,21 @@ def _signals(model: HybridModel) -> tuple[list[str], list[np.ndarray]]:
     return names, rows
 
 
+def _vander(x: np.ndarray, count: int) -> np.ndarray:
+    """``x[:, None] ** k`` for ``k = 0..count-1`` by running products.
+
+    A third of the cost of elementwise powers; each ``x^k`` is within ``k``
+    roundings of the power, far below what the decaying Taylor and Legendre
+    terms it weights can show.
+    """
+    out = np.empty((x.shape[0], count))
+    out[:, 0] = 1.0
+    if count > 1:
+        out[:, 1:] = x[:, None]
+        np.multiply.accumulate(out, axis=1, out=out)
+    return out
+
+
 def _chain(phi: np.ndarray, z: np.ndarray, count: int) -> np.ndarray:
     """``phi^k z`` for ``k = 0..count``, shape (count+1, N); blocks of exact powers."""
     out = np.empty((count + 1, z.shape[0]))
@@ -144,7 +159,10 @@ def segment_stats(model: HybridModel, segments: list[Segment], t0: float, t1: fl
     names, rows = _signals(model)
     n_sig = len(names)
     n = model.n
-    pieces: list[_Piece] = []
+    # Clip the segments; the sub-interval propagators of all segments of one mode
+    # come from one product (series powers times the stacked P[k]).
+    clipped: dict[int, list[tuple[int, float, float, np.ndarray, int, float]]] = {}
+    order = 0
     for seg in segments:
         a, b = max(seg.t0, t0), min(seg.t1, t1)
         if b <= a:
@@ -154,14 +172,26 @@ def segment_stats(model: HybridModel, segments: list[Segment], t0: float, t1: fl
         za = scipy.linalg.expm(mode.M * (a - seg.t0)) @ seg.z0 if a > seg.t0 else seg.z0
         tau = b - a
         n_sub = max(1, int(np.ceil(tau / info.series_reach * (1 - 1e-12))))
-        delta = tau / n_sub
-        offsets = np.append(0.5 * delta * (_X + 1.0), delta)
-        E = info.series.matrices(offsets)  # expm(M s) at the nodes and at the sub-interval end
-        starts = a + delta * np.arange(n_sub + 1)
-        starts[-1] = b
-        Zs = _chain(E[-1], za, n_sub)
-        Zn = np.matmul(E[:-1], Zs[:-1].T).transpose(2, 0, 1)  # (n_sub, NODES, N)
-        pieces.append(_Piece(seg.mode, starts, delta, Zs, Zn))
+        clipped.setdefault(seg.mode, []).append((order, a, b, za, n_sub, tau / n_sub))
+        order += 1
+    N = model.N
+    found: list[tuple[int, _Piece]] = []
+    for m, segs in clipped.items():
+        ser = mode_info(model.modes[m]).series
+        deltas = np.array([sg[5] for sg in segs])
+        offsets = np.empty((len(segs), NODES + 1))
+        offsets[:, :NODES] = (0.5 * deltas)[:, None] * (_X + 1.0)
+        offsets[:, NODES] = deltas
+        # expm(M s) at the nodes and at the sub-interval end, for every segment
+        E = (_vander(offsets.ravel(), ser.K + 1) @ ser.P.reshape(ser.K + 1, N * N)
+             ).reshape(len(segs), NODES + 1, N, N)
+        for (k, a, b, za, n_sub, delta), Ek in zip(segs, E, strict=True):
+            starts = a + delta * np.arange(n_sub + 1)
+            starts[-1] = b
+            Zs = _chain(Ek[-1], za, n_sub)
+            Zn = np.matmul(Ek[:-1], Zs[:-1].T).transpose(2, 0, 1)  # (n_sub, NODES, N)
+            found.append((k, _Piece(m, starts, delta, Zs, Zn)))
+    pieces = [p for _, p in sorted(found, key=lambda kp: kp[0])]  # in time order
     if not pieces:
         nan = float("nan")
         return {name: OutputStats(-np.inf, np.inf, nan, nan) for name in names}
@@ -178,7 +208,7 @@ def segment_stats(model: HybridModel, segments: list[Segment], t0: float, t1: fl
             ts_all += [tn, p.starts]
         Z = np.vstack(Zs_all)
         Z[:, n:] = model.generator.states(np.concatenate(ts_all))
-        Y = np.hstack([Z[:, :n], model.modes[m].outputs(Z)])
+        Y = np.hstack([Z[:, :n], model.modes[m].outputs_by_forms(Z)])
         at = 0
         for k in mine:
             p = pieces[k]
@@ -187,12 +217,13 @@ def segment_stats(model: HybridModel, segments: list[Segment], t0: float, t1: fl
             at += n_sub * NODES
             Ye_parts[k] = Y[at:at + n_sub + 1]
             at += n_sub + 1
-    integral = np.zeros(n_sig)
-    integral_sq = np.zeros(n_sig)
-    for p, Yn in zip(pieces, Yn_parts, strict=True):
-        integral += 0.5 * p.delta * np.einsum("i,jis->s", _W, Yn)
-        integral_sq += 0.5 * p.delta * np.einsum("i,jis->s", _W, Yn * Yn)
     Yn = np.concatenate(Yn_parts)  # (S, NODES, n_sig) over all sub-intervals
+    # Gauss-Legendre sums of every sub-interval at once: weights 0.5 delta w_i.
+    weights = np.concatenate([np.full(len(p.starts) - 1, 0.5 * p.delta) for p in pieces])
+    Wq = (weights[:, None] * _W).ravel()
+    Yflat = Yn.reshape(-1, n_sig)
+    integral = Wq @ Yflat
+    integral_sq = Wq @ (Yflat * Yflat)
     left = np.concatenate([ye[:-1] for ye in Ye_parts])  # (S, n_sig) sub-interval starts
     right = np.concatenate([ye[1:] for ye in Ye_parts])  # ... and ends (left limits)
     owner = np.concatenate([np.full(len(ye) - 1, k) for k, ye in enumerate(Ye_parts)])
@@ -213,20 +244,17 @@ def _extremes(model: HybridModel, rows: list[np.ndarray], pieces: list[_Piece],
     """Max and min of every signal: the samples, then the best sub-intervals polished."""
     S, _, n_sig = Yn.shape
     C = min(CANDIDATES, S)
-    best, subs, sigs, signs = [], [], [], []
-    for sign in (1.0, -1.0):
-        sub_best = np.maximum((sign * Yn).max(axis=1), np.maximum(sign * left, sign * right))
-        best.append(sub_best.max(axis=0))  # (n_sig,) the sampled extremum (ends included)
-        if C < S:
-            cand = np.argpartition(-sub_best, C - 1, axis=0)[:C]  # (C, n_sig)
-        else:
-            cand = np.broadcast_to(np.arange(S)[:, None], (S, n_sig))
-        subs.append(cand.ravel())
-        sigs.append(np.tile(np.arange(n_sig), C))
-        signs.append(np.full(C * n_sig, sign))
-    j = np.concatenate(subs)  # sub-interval of each candidate
-    sig = np.concatenate(sigs)
-    sgn = np.concatenate(signs)
+    # Both sides at once: maximise y (first half) and -y (second half).
+    sub_best = np.maximum(np.stack([Yn.max(axis=1), -Yn.min(axis=1)]),
+                          np.maximum(np.stack([left, -left]), np.stack([right, -right])))
+    best = sub_best.max(axis=1)  # (2, n_sig) the sampled extrema (ends included)
+    if C < S:
+        cand = np.argpartition(-sub_best, C - 1, axis=1)[:, :C]  # (2, C, n_sig)
+    else:
+        cand = np.broadcast_to(np.arange(S)[None, :, None], (2, S, n_sig))
+    j = cand.ravel()  # sub-interval of each candidate
+    sig = np.tile(np.arange(n_sig), 2 * C)
+    sgn = np.repeat(np.array([1.0, -1.0]), C * n_sig)
     vals = sgn[:, None] * Yn[j, :, sig]  # (n_c, NODES): maximise sign * y
     # Start from the best point of a fine grid of the interpolant; then Newton on p' = 0
     # with the interpolant's Taylor polynomial about that point (|u| <= one grid step).
@@ -240,7 +268,7 @@ def _extremes(model: HybridModel, rows: list[np.ndarray], pieces: list[_Piece],
     u_hi = np.minimum(_FINE_STEP, 1.0 - x_g)
     active = np.ones(len(j), dtype=bool)
     for _ in range(NEWTON):
-        U = u[:, None] ** _MPOW[:-1]
+        U = _vander(u, LOCAL_DEGREE)
         g1 = np.einsum("cm,cm->c", T1, U)
         g2 = np.einsum("cm,cm->c", T2, U[:, :-1])
         active &= g2 < 0  # a maximum of sign*y: Newton only where the curvature agrees
@@ -251,36 +279,37 @@ def _extremes(model: HybridModel, rows: list[np.ndarray], pieces: list[_Piece],
         active &= np.abs(u_new - u) > 1e-16
         u = u_new
     x = np.clip(x_g + u, -1.0, 1.0)
-    poly = np.einsum("cm,cm->c", T, u[:, None] ** _MPOW)
+    poly = np.einsum("cm,cm->c", T, _vander(u, LOCAL_DEGREE + 1))
     tail = np.max(np.abs(_TO_LEG[-2:] @ vals.T), axis=0)
     resolved = tail <= RESOLVED * np.max(np.abs(vals), axis=1)
-    value = np.full(len(j), -np.inf)
     # Exact values at the polished instants: affine signals through the exact state.
     n = model.n
-    own = owner[j]
-    for k_piece in np.unique(own):
-        p = pieces[k_piece]
-        mode = model.modes[p.mode]
-        sel = np.flatnonzero(own == k_piece)
-        jl = local[j[sel]]
-        s = 0.5 * p.delta * (x[sel] + 1.0)
-        ser = mode_info(mode).series
-        Z = np.einsum("ck,knc->cn", ser.powers(s), ser.P @ p.z_starts[jl].T)
-        Z[:, n:] = model.generator.states(p.starts[jl] + s)
-        Hs = rows[p.mode][sig[sel]]
-        affine = np.all(np.isfinite(Hs), axis=1)
-        exact = sgn[sel] * np.einsum("cn,cn->c", np.where(affine[:, None], Hs, 0.0), Z)
-        value[sel] = np.where(affine, exact, np.where(resolved[sel], poly[sel], -np.inf))
-        for c in np.flatnonzero(~affine & ~resolved[sel]):
-            value[sel[c]] = _bounded_search(model, p, int(jl[c]), int(sig[sel[c]]),
-                                            int(sgn[sel[c]]))
-    out = []
-    for k, sign in enumerate((1.0, -1.0)):
-        mine = sgn == sign
-        polished = np.full(n_sig, -np.inf)
-        np.maximum.at(polished, sig[mine], value[mine])
-        out.append(sign * np.maximum(best[k], polished))
-    return out[0], out[1]
+    # All candidates of one mode at once: expm(M s) from the series as one product
+    # (powers of s times the stacked P[k]), then each applied to its start state.
+    N = model.N
+    sub_mode = np.concatenate([np.full(len(p.starts) - 1, p.mode) for p in pieces])
+    sub_delta = np.concatenate([np.full(len(p.starts) - 1, p.delta) for p in pieces])
+    sub_t = np.concatenate([p.starts[:-1] for p in pieces])
+    sub_z = np.concatenate([p.z_starts[:-1] for p in pieces])
+    mode_c = sub_mode[j]
+    s = 0.5 * sub_delta[j] * (x + 1.0)
+    Z = np.empty((len(j), N))
+    for m in np.unique(mode_c).tolist():
+        sel = np.flatnonzero(mode_c == m)
+        ser = mode_info(model.modes[m]).series
+        E = (_vander(s[sel], ser.K + 1) @ ser.P.reshape(ser.K + 1, N * N)).reshape(len(sel), N, N)
+        Z[sel] = np.matmul(E, sub_z[j[sel], :, None])[:, :, 0]
+    Z[:, n:] = model.generator.states(sub_t[j] + s)
+    Hs = np.stack(rows)[mode_c, sig]
+    affine = np.all(np.isfinite(Hs), axis=1)
+    exact = sgn * np.einsum("cn,cn->c", np.where(affine[:, None], Hs, 0.0), Z)
+    value = np.where(affine, exact, np.where(resolved, poly, -np.inf))
+    for c in np.flatnonzero(~affine & ~resolved).tolist():
+        value[c] = _bounded_search(model, pieces[owner[j[c]]], int(local[j[c]]), int(sig[c]),
+                                   int(sgn[c]))
+    polished = value.reshape(2, C, n_sig).max(axis=1)  # candidates: side, rank, signal
+    out = np.maximum(best, polished)
+    return out[0], -out[1]
 
 
 def _bounded_search(model: HybridModel, p: _Piece, jl: int, i: int, sign: int) -> float:

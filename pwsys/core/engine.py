@@ -128,6 +128,21 @@ def sample_times(t0: float, t_end: float, dt_out: float | None) -> np.ndarray:
     return np.minimum(t0 + dt_out * np.arange(count), t_end)
 
 
+def _holds(rule: TransitionRule, z: np.ndarray) -> bool:
+    """Whether the condition of ``rule`` holds at ``z``.
+
+    An affine condition is its rows (``rows @ z >= 0``, ``> 0`` where
+    strict): one product instead of walking the expression.
+    """
+    rows = rule.condition_rows
+    if rows is None:
+        return bool(rule.condition(z))
+    for v, strict in zip((rows @ z).tolist(), rule.condition_strict.tolist(), strict=True):
+        if not (v > 0.0 if strict else v >= 0.0):
+            return False
+    return True
+
+
 class _Run:
     """State of one simulation; :func:`simulate` is its public face."""
 
@@ -200,8 +215,7 @@ class _Run:
                 continue
             if rule.condition is None:
                 return rule, c, None
-            ok = bool(rule.condition(c.z))
-            if ok:
+            if _holds(rule, c.z):
                 return rule, c, True
         return None
 
@@ -258,7 +272,7 @@ class _Run:
         z_new = rule.reset @ z if rule.reset is not None else z.copy()
         z_new[model.n:] = model.generator.state(t)
         self.saltation(rule, z, z_new, immediate, t)
-        if not np.all(np.isfinite(z_new)):
+        if not np.isfinite(z_new).all():
             raise SimulationError(f"state is not finite after transition {rule.name} "
                                   f"at t={t:.12g}")
         guard = source.guards[rule.guard]
@@ -311,7 +325,7 @@ class _Run:
                 continue
             if rule.condition is None:
                 return rule, None
-            if bool(rule.condition(z)):
+            if _holds(rule, z):
                 return rule, True
         return None
 
@@ -384,7 +398,7 @@ class _Run:
                         self.emit_samples(m, t, z, self.t_end, closed=True)
                     self.segment(m, t, self.t_end, z)
                     t, z = self.t_end, z_end
-                    if not np.all(np.isfinite(z)):
+                    if not np.isfinite(z).all():
                         status = "diverged"
                         message = (f"the state is not finite at t={t:.12g}: the flow of mode "
                                    f"{model.modes[m].name} diverges")
@@ -467,14 +481,15 @@ class _Run:
             return self._zeno_message(k, tr[-1].t)
         if len(tr) < 12:
             return ""
-        times = np.array([x.t for x in tr[-12:]])
-        gaps = np.diff(times)
-        if np.any(gaps <= 0):
+        # Plain floats: twelve numbers, checked after every transition.
+        times = [x.t for x in tr[-12:]]
+        gaps = [b - a for a, b in zip(times[:-1], times[1:], strict=True)]
+        if min(gaps) <= 0:
             return ""
-        ratios = gaps[1:] / gaps[:-1]
+        ratios = [b / a for a, b in zip(gaps[:-1], gaps[1:], strict=True)]
         span = max(1.0, self.t_end - tr[0].t)
-        if np.all(ratios < 0.995) and gaps[-1] < 1e-6 * span:
-            r = float(ratios.max())
+        if max(ratios) < 0.995 and gaps[-1] < 1e-6 * span:
+            r = max(ratios)
             limit = times[-1] + gaps[-1] * r / (1 - r)
             return self._zeno_message(12, limit)
         return ""

@@ -20,6 +20,7 @@ sign points out through the guard's direction.
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,6 +64,9 @@ def entry_signs(flow: ModeFlow, z: np.ndarray, t: float) -> tuple[np.ndarray, np
     scale = (flow.entry_scales @ np.abs(z)).reshape(order + 1, n_g)
     tol = 64 * EPS * scale
     tol[0] += np.abs(d[1]) * 1e-13 * max(1.0, abs(t))
+    big0 = np.abs(d[0]) > tol[0]
+    if big0.all():  # the usual entry: no guard at zero, each takes its own sign
+        return np.sign(d[0]), ~big0
     big = np.abs(d) > tol
     at_zero = ~big[0]
     first = np.argmax(big, axis=0)  # the first derivative clear of rounding (0: g itself)
@@ -128,28 +132,27 @@ def search(flow: ModeFlow, t_a: float, z_a: np.ndarray, t_end: float,
             # The final step is shorter: recompute its end exactly.
             Z[-1] = flow.propagate(z_b if steps == 1 else Z[-2], t_end - taus[-2])
             taus[-1] = t_end
-        if not np.all(np.isfinite(Z[-1])):
+        if not np.isfinite(Z[-1]).all():
             raise SimulationError(f"the state is not finite by t={taus[-1]:.12g}: the flow of "
                                   f"mode {flow.mode.name} diverges")
         V = np.empty((steps + 1, 3 * n_g))
         V[0] = vals_b
         np.subtract(Z @ ladder_t, shift, out=V[1:])
-        flags = _flag_steps(V, n_g, taus, cur)
-        if flags is not None:
-            g = V[:, :n_g]
-            for j in np.flatnonzero(flags.any(axis=1)):
-                z_j = z_b if j == 0 else Z[j - 1]
-                found = []
-                for i in np.flatnonzero(flags[j]):
-                    s_start = cur[i] if j == 0 else _sign(g[j, i], cur[i])
-                    hit = _first_crossing(flow, i, z_j, taus[j], taus[j + 1] - taus[j],
-                                          s_start, directions[i], off[i], Z[j])
-                    if hit is not None:
-                        found.append(hit)
-                if found:
-                    found.sort(key=lambda c: c.t)
-                    tol = 1e-12 * max(1.0, abs(found[0].t))
-                    return [c for c in found if c.t <= found[0].t + tol]
+        g = V[:, :n_g]
+        for j, guards in _flag_steps(V, n_g, taus, cur):
+            z_j = z_b if j == 0 else Z[j - 1]
+            found = []
+            for i in guards:
+                s_start = cur[i] if j == 0 else _sign(g[j, i], cur[i])
+                hit = _first_crossing(flow, i, z_j, taus[j], taus[j + 1] - taus[j],
+                                      s_start, directions[i], off[i], Z[j],
+                                      (V[j, i::n_g].tolist(), V[j + 1, i::n_g].tolist()))
+                if hit is not None:
+                    found.append(hit)
+            if found:
+                found.sort(key=lambda c: c.t)
+                tol = 1e-12 * max(1.0, abs(found[0].t))
+                return [c for c in found if c.t <= found[0].t + tol]
         # No event in this block: advance, keeping the tracked signs.
         last = V[-1, :n_g]
         cur = np.where(last != 0.0, np.sign(last), cur)
@@ -164,18 +167,58 @@ def _sign(value: float, fallback: float) -> float:
 
 
 def _flag_steps(V: np.ndarray, n_g: int, taus: np.ndarray, cur: np.ndarray
-                ) -> np.ndarray | None:
-    """Steps (rows) on which a guard (column) might cross: shape (steps, n_g), None if none.
+                ) -> Iterator[tuple[int, list[int]]]:
+    """Steps on which a guard might cross, in order: ``(step, [guard, ...])``.
 
     ``V`` holds ``[g, g', g'']`` of every guard at the step ends, shape (steps+1, 3 n_g).
+    The rule is :func:`_flag_steps_dense`'s; without a guard at zero on the
+    block (the usual case) it is applied in scalar arithmetic to the steps
+    where something changes sign, lazily: the search stops at the first
+    step with a crossing, so later steps are not examined.
     """
     S = np.sign(V)
     sg = S[:, :n_g]
     sg[0] = np.where(cur != 0, cur, sg[0])
     change = S[:-1] * S[1:] < 0  # sign changes of g (tracked sign at the start), g', g''
-    zeros = (sg[1:] == 0).any()
-    if not zeros and not change.any():
-        return None  # the common case: nothing changes sign on this block
+    if (sg[1:] == 0).any():
+        flags = _flag_steps_dense(V, n_g, taus, S, change, True)
+        if flags is not None:
+            for j in np.flatnonzero(flags.any(axis=1)).tolist():
+                yield j, np.flatnonzero(flags[j]).tolist()
+        return
+    rows = np.flatnonzero(change.any(axis=1)).tolist()
+    if not rows:
+        return  # the common case: nothing changes sign on this block
+    A = np.abs(V).tolist()
+    ch = change[rows].tolist()
+    for j, c in zip(rows, ch, strict=True):
+        a, b = A[j], A[j + 1]
+        h = float(taus[j + 1] - taus[j])
+        hit = []
+        for i in range(n_g):
+            cross, turn, inflect = c[i], c[n_g + i], c[2 * n_g + i]
+            if not (cross or turn or inflect):
+                continue
+            ag_a, ag_b = a[i], b[i]
+            a1_a, a1_b = a[n_g + i], b[n_g + i]
+            a2_a, a2_b = a[2 * n_g + i], b[2 * n_g + i]
+            reach = ag_a <= a1_a * h * 1.01 and ag_b <= a1_b * h * 1.01
+            reach1 = a1_a <= a2_a * h * 1.01 and a1_b <= a2_b * h * 1.01
+            g_small = ag_a <= (a1_a + a2_a * h) * h * 1.01
+            if cross or (turn and (reach or inflect)) or (inflect and reach1 and g_small):
+                hit.append(i)
+        if hit:
+            yield j, hit
+
+
+def _flag_steps_dense(V: np.ndarray, n_g: int, taus: np.ndarray, S: np.ndarray,
+                      change: np.ndarray, zeros: bool) -> np.ndarray | None:
+    """The flag rule on whole arrays: shape (steps, n_g), None if nothing is flagged.
+
+    ``S`` is ``sign(V)`` with the tracked signs in its first row, ``change``
+    the sign changes between consecutive rows.
+    """
+    sg = S[:, :n_g]
     # Sign change of g (zeros carry the previous sign: a touch is not a crossing).
     if zeros:
         idx = np.where(sg != 0, np.arange(len(sg))[:, None], 0)
@@ -201,7 +244,8 @@ def _flag_steps(V: np.ndarray, n_g: int, taus: np.ndarray, cur: np.ndarray
 
 def _first_crossing(flow: ModeFlow, i: int, z: np.ndarray, t0: float, h: float,
                     s_start: float, wanted: set[int], offset: float = 0.0,
-                    z_end: np.ndarray | None = None) -> Crossing | None:
+                    z_end: np.ndarray | None = None,
+                    known: tuple[list[float], list[float]] | None = None) -> Crossing | None:
     """First crossing of guard ``i - offset`` on ``[t0, t0+h]`` in a wanted direction.
 
     ``z_end`` is the search's own state at the step end: reusing it keeps the
@@ -213,12 +257,15 @@ def _first_crossing(flow: ModeFlow, i: int, z: np.ndarray, t0: float, h: float,
     ``g(tau) = sum_k (row M^k z / k!) tau^k``: every evaluation of the root
     search is a polynomial, not a matrix exponential. A mode whose series
     does not converge fast on a step falls back to ``expm``.
+
+    ``known`` holds ``[g - offset, g', g'']`` at the step start and end as the
+    search computed them (with ``z_end``): the step is judged on the very
+    values that flagged it.
     """
-    n_g = flow.n_guards
-    rows = flow.ladder[[i, n_g + i, 2 * n_g + i]]
+    rows, abs_row = flow.info.guard_rows[i]
     ser = flow.series
     if ser is not None and h <= ser.tau_max * (1 + 1e-9):
-        f, state = _series_evaluators(flow, i, rows, z, h, offset, z_end)
+        f, state = _series_evaluators(flow, i, rows, z, h, offset, z_end, known)
     else:
         f, state = _expm_evaluators(flow.M, rows, z, h, offset, z_end)
 
@@ -235,16 +282,16 @@ def _first_crossing(flow: ModeFlow, i: int, z: np.ndarray, t0: float, h: float,
             extrema.add(cuts[-1])
         cuts.append(b)
     # An extremum within rounding of zero is a touch (grazing), not two crossings.
-    touch = 64 * EPS * float(np.abs(rows[0]) @ np.abs(z)) + abs(offset) * 4 * EPS
+    touch = 64 * EPS * float(abs_row @ np.abs(z)) + abs(offset) * 4 * EPS
     cs = s_start
     ga = f(0.0, 0)
     for a, b in zip(cuts[:-1], cuts[1:], strict=True):
         gb = f(b, 0)
-        sb = np.sign(gb)
+        sb = _sgn(gb)
         if abs(gb) <= touch and (b in extrema or abs(f(b, 1)) * h <= touch):
             sb = cs
         if sb != 0 and cs != 0 and sb != cs:
-            if np.sign(ga) == -sb:
+            if _sgn(ga) == -sb:
                 root = _right_root(f, a, b, sb, lambda tau: float(rows[0] @ state(tau)) - offset)
             else:
                 root = a
@@ -277,21 +324,33 @@ def _expm_evaluators(M: np.ndarray, rows: np.ndarray, z: np.ndarray, h: float, o
     return f, state
 
 
+def _sgn(x: float) -> float:
+    """``np.sign`` of a Python float, without the ufunc call."""
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else (0.0 if x == 0.0 else x))
+
+
 def _series_evaluators(flow: ModeFlow, i: int, rows: np.ndarray, z: np.ndarray, h: float,
-                       offset: float, z_end: np.ndarray | None):
+                       offset: float, z_end: np.ndarray | None,
+                       known: tuple[list[float], list[float]] | None = None):
     """Guard ``f(tau, k)`` and ``state(tau)`` on one step from its Taylor series.
 
     At ``tau = 0`` and at the step end (``z_end``) the values are the rows
-    times the search's own states, exactly as in the search itself.
+    times the search's own states, exactly as in the search itself (``known``:
+    the search's values, else computed here the same way).
     """
     ser = flow.series
-    a = flow.guard_series[i] @ z  # row M^k z / k!
-    k = ser._k
-    c0 = a.tolist()[::-1]
-    c1 = (a[1:] * k[1:]).tolist()[::-1]
-    c2 = (a[2:] * (k[2:] * (k[2:] - 1))).tolist()[::-1]
+    a = (flow.guard_series[i] @ z).tolist()  # row M^k z / k!
+    # Derivative coefficients k a_k and k (k-1) a_k: exact integer factors, as in
+    # numpy's elementwise products.
+    c0 = a[::-1]
+    c1 = [a[k] * k for k in range(len(a) - 1, 0, -1)]
+    c2 = [a[k] * (k * (k - 1)) for k in range(len(a) - 1, 1, -1)]
     coeffs = (c0, c1, c2)
-    ends: dict[tuple[float, int], float] = {}
+    ends: dict[tuple[float, int], float] = {}  # f's values at the step ends
+    if known is not None and z_end is not None:
+        for tau, vals in ((0.0, known[0]), (h, known[1])):
+            for kk in range(3):
+                ends[(tau, kk)] = vals[kk]
     vecs: list[np.ndarray] = []
     memo: dict[float, np.ndarray] = {0.0: z} if z_end is None else {0.0: z, h: z_end}
 
@@ -307,11 +366,12 @@ def _series_evaluators(flow: ModeFlow, i: int, rows: np.ndarray, z: np.ndarray, 
         if tau == 0.0 or (tau == h and z_end is not None):
             v = ends.get((tau, kk))
             if v is None:
-                v = ends[(tau, kk)] = float(rows[kk] @ state(tau))
-        else:
-            v = 0.0
-            for c in coeffs[kk]:  # Horner
-                v = v * tau + c
+                v = float(rows[kk] @ state(tau))
+                v = ends[(tau, kk)] = v - offset if kk == 0 else v
+            return v
+        v = 0.0
+        for c in coeffs[kk]:  # Horner
+            v = v * tau + c
         return v - offset if kk == 0 else v
 
     return f, state

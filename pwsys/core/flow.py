@@ -13,7 +13,9 @@ any ``M`` (singular, defective, resonant). :class:`ModeFlow` caches, per mode,
   one matrix product;
 * a :class:`Series`: the Taylor coefficients ``M^k / k!`` of ``expm(M tau)``,
   valid up to the search step, so that an event refinement within one step
-  evaluates polynomials instead of matrix exponentials.
+  evaluates polynomials instead of matrix exponentials, and a propagation
+  over any span is a few step powers times one polynomial
+  (:meth:`ModeFlow.expm`; ``scipy.linalg.expm`` only beyond that).
 
 :func:`mode_flow` keeps the flows of a mode on the mode itself: a steady-state
 search simulates the same model many times, and the exponentials do not change.
@@ -25,10 +27,12 @@ import math
 
 import numpy as np
 import scipy.linalg
+from scipy.linalg.lapack import dgebal as _gebal
+from scipy.linalg.lapack import dgeev as _geev
 
 from .model import Mode
 
-BLOCK = 32
+BLOCK = 64  # search steps per block: a forcing period (64 steps by default) in one
 SAMPLE_CHUNK = 128
 THETA = 0.5  # radians of the fastest mode per search step
 # Largest nu * tau (nu: norm of the balanced M) on which the Taylor series of
@@ -37,6 +41,7 @@ SERIES_REACH = 4.0
 SERIES_TAIL = 2.0 ** -64  # bound on the neglected tail, relative to |z| (balanced norm)
 _FLOW_CACHE = "_pwsys_flows"  # attribute of a Mode holding its flows
 _FLOW_CACHE_SIZE = 8
+_COMPOSE_STEPS = 4  # blocks of step powers ModeFlow.expm multiplies at most
 
 
 def balanced_norm(M: np.ndarray) -> float:
@@ -49,8 +54,20 @@ def balanced_norm(M: np.ndarray) -> float:
     """
     if M.size == 0 or not np.any(M):
         return 0.0
-    B = scipy.linalg.matrix_balance(M, permute=False)[0]
-    return float(np.linalg.norm(B, np.inf))
+    # LAPACK's gebal directly: what scipy.linalg.matrix_balance(M, permute=False)[0]
+    # returns, without its wrapper's cost (it was a tenth of building a flow).
+    B = _gebal(np.asarray(M, dtype=float), scale=1, permute=0)[0]
+    return float(np.maximum.reduce(np.add.reduce(np.abs(B), axis=1)))
+
+
+def spectral_radius(M: np.ndarray) -> float:
+    """Largest eigenvalue modulus of ``M`` (LAPACK's geev, as ``np.linalg.eigvals``)."""
+    if M.size == 0:
+        return 0.0
+    wr, wi, _, _, info = _geev(M, compute_vl=0, compute_vr=0)
+    if info != 0:  # let numpy raise its LinAlgError (or succeed where this did not)
+        return float(np.max(np.abs(np.linalg.eigvals(M))))
+    return float(np.maximum.reduce(np.abs(wr + 1j * wi)))
 
 
 class Series:
@@ -89,7 +106,9 @@ class Series:
 
     def matrices(self, taus: np.ndarray) -> np.ndarray:
         """``expm(M tau)`` for every ``tau`` in ``taus``: shape (len(taus), N, N)."""
-        return np.tensordot(self.powers(taus), self.P, axes=(1, 0))
+        K1, N = self.P.shape[0], self.P.shape[1]
+        # tensordot(powers, P, 1) as one plain matrix product (no tensordot wrapper).
+        return (self.powers(taus) @ self.P.reshape(K1, N * N)).reshape(-1, N, N)
 
 
 class ModeInfo:
@@ -101,7 +120,7 @@ class ModeInfo:
     def __init__(self, mode: Mode):
         M = mode.M
         N = M.shape[0]
-        self.rho = float(np.max(np.abs(np.linalg.eigvals(M)))) if N else 0.0
+        self.rho = spectral_radius(M)
         self.nu = balanced_norm(M)
         G = np.array([g.row for g in mode.guards]).reshape(len(mode.guards), N)
         self.n_guards = G.shape[0]
@@ -124,6 +143,9 @@ class ModeInfo:
         if self.nu > 0:
             reach = min(reach, SERIES_REACH / self.nu)
         self.series_reach = reach if np.isfinite(reach) else 1.0
+        # Per guard: its rows (g, g', g'') and |row| (event refinement).
+        self.guard_rows = [(self.ladder[[i, self.n_guards + i, 2 * self.n_guards + i]],
+                            np.abs(G[i])) for i in range(self.n_guards)]
         self._M = M
         self._series: Series | None = None
         self._guard_series: np.ndarray | None = None
@@ -207,7 +229,35 @@ class ModeFlow:
         if E is None:
             if len(self._expm_memo) >= 4:
                 self._expm_memo.pop(next(iter(self._expm_memo)))
-            E = self._expm_memo[tau] = scipy.linalg.expm(self.M * tau)
+            E = self._expm_memo[tau] = self._compose(tau)
+        return E
+
+    def _compose(self, tau: float) -> np.ndarray:
+        """``expm(M tau) = expm(M k h) expm(M r)``: cached step powers and the series.
+
+        ``r = tau - k h`` lies in ``[0, h)``, within the series' reach (a
+        polynomial, no Pade approximant); ``expm(M k h)`` is at most
+        :data:`_COMPOSE_STEPS` products with cached powers ``expm(M j h)``,
+        ``j <= BLOCK``. Longer spans, or a step beyond the series' reach, go
+        to ``scipy.linalg.expm``. Both are exact to rounding (see the tests).
+        """
+        h = self.h
+        info = self.info
+        if not (0.0 <= tau <= _COMPOSE_STEPS * BLOCK * h) or h > info.series_reach:
+            return scipy.linalg.expm(self.M * tau)
+        k = int(tau / h)
+        r = tau - k * h
+        if r < 0.0:  # tau / h rounded up to an integer
+            k -= 1
+            r = tau - k * h
+        elif r >= h:
+            k += 1
+            r = tau - k * h
+        E = info.series.matrices(np.array([max(r, 0.0)]))[0]
+        while k > 0:
+            c = min(k, BLOCK)
+            E = self.powers[c - 1] @ E
+            k -= c
         return E
 
     def propagate(self, z: np.ndarray, tau: float) -> np.ndarray:
