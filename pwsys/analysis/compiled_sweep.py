@@ -212,19 +212,7 @@ class _Rows:
         table = res.stats[lo:hi].copy()
         table[:, 2] /= T
         table[:, 3] = np.sqrt(np.maximum(table[:, 3] / T, 0.0))
-        # Floquet multipliers: eigenvalues of the active block, one batched call per
-        # active set (a chunk usually has one).
-        act = res.act[lo:hi]
-        stable = np.ones(hi - lo, dtype=bool)
-        todo = np.ones(hi - lo, dtype=bool)
-        while todo.any():
-            pattern = act[int(np.argmax(todo))]
-            pick = todo & (act == pattern).all(axis=1)
-            todo &= ~pick
-            idx = np.flatnonzero(pattern)
-            if idx.size:
-                block = res.jac[lo:hi][pick][:, idx][:, :, idx]
-                stable[pick] = (np.abs(np.linalg.eigvals(block)) < 1.0).all(axis=1)
+        stable = _stable(res.jac[lo:hi], res.act[lo:hi])
         self.names = list(st.state_names) + list(st.output_names)
         self.mode_names = list(st.mode_names)
         self.stable = stable.tolist()
@@ -234,6 +222,22 @@ class _Rows:
         self.n_tr = res.n_tr[lo:hi].astype(float).tolist()
         self.entries = res.entries[lo:hi].astype(float).tolist()
         self.share = res.share[lo:hi].tolist()
+
+
+def _stable(jac: np.ndarray, act: np.ndarray) -> np.ndarray:
+    """Whether every Floquet multiplier (eigenvalue of the active block of each period map's
+    Jacobian) lies inside the unit circle: one batched call per active set."""
+    stable = np.ones(len(act), dtype=bool)
+    todo = np.ones(len(act), dtype=bool)
+    while todo.any():
+        pattern = act[int(np.argmax(todo))]
+        pick = (act == pattern).all(axis=1)
+        todo &= ~pick
+        idx = np.flatnonzero(pattern)
+        if idx.size:
+            block = (jac if pick.all() else jac[pick])[:, idx][:, :, idx]
+            stable[pick] = (np.abs(np.linalg.eigvals(block)) < 1.0).all(axis=1)
+    return stable
 
 
 def _point_from_arrays(rows: _Rows, j: int, value: float) -> Any:

@@ -26,7 +26,11 @@ OK, FALLBACK = 0, 1
 EPS = np.finfo(np.float64).eps
 XTOL = 1e-14
 TAYLOR = 30  # most series terms within one step (fewer where the step allows)
-GAUSS_X, GAUSS_W = np.polynomial.legendre.leggauss(8)  # per-step quadrature of the metrics
+# The metrics' quadrature: 10 Gauss-Legendre nodes on steps of two search steps (one
+# radian of the fastest mode). Squares of quadratic signals reach four times that rate:
+# the rule's error bound there is ~1e-18 of the integrand, i.e. exact to rounding.
+GAUSS_X, GAUSS_W = np.polynomial.legendre.leggauss(10)
+METRIC_STEPS = 2  # search steps per metrics step
 
 
 # ----------------------------------------------------------------- small algebra
@@ -403,9 +407,22 @@ def _prepare_mode(M, H, T, PHI, NODES, READY, m):
                     for j in range(N):
                         Tm[k, i, j] += a * Tm[k - 1, p, j]
     h = H[m]
-    for q in range(GAUSS_X.shape[0]):
-        _expm_taylor_into(Tm, 0.5 * h * (1.0 + GAUSS_X[q]), NODES[m, q])
     _expm_taylor_into(Tm, h, PHI[m])
+    # Nodes of a metrics step (2 h): the series holds up to h, beyond it E(tau/2)^2.
+    nq = GAUSS_X.shape[0]
+    half = np.empty((N, N))
+    for q in range(nq + 1):
+        tau = h * (1.0 + GAUSS_X[q]) if q < nq else 2.0 * h
+        if tau <= h:
+            _expm_taylor_into(Tm, tau, NODES[m, q])
+        else:
+            _expm_taylor_into(Tm, 0.5 * tau, half)
+            for i in range(N):
+                for j in range(N):
+                    acc = 0.0
+                    for p in range(N):
+                        acc += half[i, p] * half[p, j]
+                    NODES[m, q, i, j] = acc
     READY[m] = True
 
 
@@ -900,10 +917,11 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
     """Max, min, time integral and integral of the square of every signal over ``[t_lo, t_hi]``.
 
     ``sig`` holds per mode and signal the kind (0 affine row, 1 quadratic
-    form), the rows ``H`` and forms ``Q``, and the series length of the
-    polish. Integrals: 8-point Gauss-Legendre on every search step
-    (band-limited integrands on steps of at most half a radian of the fastest
-    mode: exact to rounding). Extrema: samples at the nodes and both ends of
+    form), the rows ``H`` and forms ``Q``, the series length of the polish and
+    the signals as sparse terms. Integrals: 10-point Gauss-Legendre on steps of
+    two search steps (band-limited integrands on steps of at most one radian
+    of the fastest mode, four for the square of a quadratic signal: exact to
+    rounding). Extrema: samples at the nodes and both ends of
     every step (left limits at events count). A local extremum of a signal's
     sample sequence within a segment is a candidate (the signal's own
     extremum lies between the neighbouring samples); the three best of each
@@ -938,6 +956,8 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
     thr_hi = np.full(n_sig, -np.inf)  # the worst of the three kept (a sample must beat it)
     thr_lo = np.full(n_sig, np.inf)
     V = np.empty((T.shape[1], N))
+    V2 = np.empty((T.shape[1], N))
+    z_mid = np.empty(N)
     z = np.empty(N)
     ZT = np.empty((N, ns))
     Y = np.empty(ns)
@@ -950,8 +970,9 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
             continue
         m = seg_mode[s]
         _prepare_mode(M, H, T, PHI, NODES, READY, m)
-        h = H[m]
-        _propagate(PHI[m], T[m], h, seg_z[s], a - seg_t[s, 0], z)
+        h_s = H[m]  # the search step: the Taylor series is exact up to it
+        h = METRIC_STEPS * h_s
+        _propagate(PHI[m], T[m], h_s, seg_z[s], a - seg_t[s, 0], z)
         _gen_state(OMEGAS, a, z, n)
         tau_total = b - a
         k_steps = max(1, int(np.ceil(tau_total / h - 1e-12)))
@@ -977,18 +998,28 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
                 for r_ in range(N):
                     acc = 0.0
                     for c_ in range(N):
-                        acc += PHI[m, r_, c_] * z[c_]
+                        acc += NODES[m, nq, r_, c_] * z[c_]
                     ZT[r_, nq + 1] = acc
             else:
+                # A shorter step: the series about its start up to h_s, then about z(h_s).
                 _taylor(M[m], z, V)
+                second = False
                 for q in range(ns):
                     if q == nq:
                         continue
                     tau = tq[q]
+                    W = V
+                    if tau > h_s:
+                        if not second:
+                            _horner_vec(V, h_s, z_mid)
+                            _taylor(M[m], z_mid, V2)
+                            second = True
+                        W = V2
+                        tau -= h_s
                     for r_ in range(N):
-                        acc = V[V.shape[0] - 1, r_]
-                        for k_ in range(V.shape[0] - 2, -1, -1):
-                            acc = acc * tau + V[k_, r_]
+                        acc = W[W.shape[0] - 1, r_]
+                        for k_ in range(W.shape[0] - 2, -1, -1):
+                            acc = acc * tau + W[k_, r_]
                         ZT[r_, q] = acc
             for c_ in range(N):
                 ZT[c_, nq] = z[c_]
@@ -1064,8 +1095,8 @@ def metrics(pm, sig, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
     poly = np.empty(KL)
     for i in range(n_sig):
         # A sampled extremum far below the best cannot hide the maximum: between samples
-        # (at most 0.19 h apart, h half a radian of the fastest mode) a band-limited signal
-        # rises by well under 1% of its range.
+        # (at most 0.15 rad of the fastest mode apart) a band-limited signal rises by well
+        # under 1% of its range.
         top, bot = out[0, i], out[1, i]
         if top == bot:
             continue  # constant (a held state): the samples are exact
@@ -1317,7 +1348,7 @@ def point_pack(M, G, n_guards, rows, quads, resets, cond_rows, omegas, n, rule_p
     # Filled per mode on its first visit (_prepare_mode).
     T = np.empty((nm, K, N, N))
     PHI = np.empty((nm, N, N))
-    NODES = np.empty((nm, GAUSS_X.shape[0], N, N))
+    NODES = np.empty((nm, GAUSS_X.shape[0] + 1, N, N))
     READY = np.zeros(nm, dtype=np.bool_)
     pm = (M, H, PHI, T, L, n_guards, rule_ptr, rule_guard, rule_direction, rule_target,
           resets, cond_ptr, cond_rows, cond_strict, want, G, omegas, n, NODES, READY)
