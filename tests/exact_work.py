@@ -34,11 +34,12 @@ def exact_work(hm, run) -> float:
 
 def reference_stats(hm, segments, t0: float, t1: float) -> dict:
     """Mean/rms by Gauss-Legendre (24 nodes per radian) and max/min by a dense grid
-    (0.05 rad) polished with bounded scalar searches, all on ``expm`` of each segment."""
+    (0.05 rad) whose every local extremum is polished with bounded scalar searches, all on
+    ``expm`` of each segment."""
     names = list(hm.state_names) + list(hm.output_names)
     nodes, weights = np.polynomial.legendre.leggauss(24)
     integ, integ2 = np.zeros(len(names)), np.zeros(len(names))
-    cands: list[tuple[float, float, object, float, float, int]] = []
+    cands: list[tuple[float, float, object, float, float, int, tuple[int, ...]]] = []
 
     def signals(mode, seg, ts):
         Z = np.array([expm(mode.M * (t - seg.t0)) @ seg.z0 for t in ts])
@@ -61,17 +62,28 @@ def reference_stats(hm, segments, t0: float, t1: float) -> dict:
         grid = np.linspace(a, b, max(3, int(np.ceil((b - a) * rho / 0.05)) + 1))
         Y = signals(mode, seg, grid)
         for i in range(len(names)):
-            for k in {int(np.argmax(Y[:, i])), int(np.argmin(Y[:, i])), 0, len(grid) - 1}:
+            # The local extrema of the grid (a square touching zero between grid points
+            # can lie lower than the grid's own minimum), and both ends.
+            # Those within 1% of the segment's range of its best grid value: on a grid of
+            # 0.05 rad a band-limited signal misses its peaks by far less.
+            y = Y[:, i]
+            band = 0.01 * (y.max() - y.min())
+            peaks = np.flatnonzero((y[1:-1] > y[:-2]) & (y[1:-1] >= y[2:])
+                                   & (y[1:-1] >= y.max() - band)) + 1
+            dips = np.flatnonzero((y[1:-1] < y[:-2]) & (y[1:-1] <= y[2:])
+                                  & (y[1:-1] <= y.min() + band)) + 1
+            for k, signs in [(0, (1, -1)), (len(grid) - 1, (1, -1))] + \
+                    [(k, (1,)) for k in peaks.tolist()] + [(k, (-1,)) for k in dips.tolist()]:
                 cands.append((Y[k, i], grid[max(k - 1, 0)], seg, grid[min(k + 1, len(grid) - 1)],
-                              float(Y[k, i]), i))
+                              float(Y[k, i]), i, signs))
     out = {}
     for i, name in enumerate(names):
         best = {1: -np.inf, -1: np.inf}
-        for _, lo, seg, hi, val, j in cands:
+        for _, lo, seg, hi, val, j, signs in cands:
             if j != i:
                 continue
             mode = hm.modes[seg.mode]
-            for sign in (1, -1):
+            for sign in signs:
                 def f(t, seg=seg, mode=mode, sign=sign, i=i):
                     return -sign * signals(mode, seg, np.array([t]))[0, i]
                 r = minimize_scalar(f, bounds=(lo, hi), method="bounded",

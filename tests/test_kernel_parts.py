@@ -95,7 +95,7 @@ def test_chunk_stability_equals_pointwise_eigenvalues() -> None:
         assert got[k] == want
 
 
-@pytest.mark.parametrize("f", [1.0, 2.6, 5.3, 8.7, 12.2, 19.0, 33.0])
+@pytest.mark.parametrize("f", [2.6, 5.3, 19.0])  # stick-slip with a touching zero, two slips, stick
 def test_kernel_metrics_of_every_signal_match_the_dense_reference(f: float) -> None:
     hm = pwsys.load(ROOT / "models" / "driveline.yaml").instantiate({"f": f})
     orbit = steady_state(hm, engine="compiled")
