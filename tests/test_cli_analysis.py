@@ -140,9 +140,9 @@ def test_sweep_json_is_byte_identical_for_any_number_of_workers(capsys, tmp_path
 def test_sweep_resume_after_interrupt(capsys, tmp_path: Path, monkeypatch) -> None:
     import pwsys.analysis.sweep as sweep_mod
 
-    full = tmp_path / "full.json"
+    full = tmp_path / "full.json"  # 40 values: two chunks (the checkpoint's unit)
     rc, _, _ = run(capsys, "sweep", DRIVELINE, "--param", "f", "--range", "3", "25",
-                   "--num", "20", "--json", str(full))
+                   "--num", "40", "--json", str(full))
     assert rc == 0
     real = sweep_mod.run_chunk
     calls = {"n": 0}
@@ -156,24 +156,24 @@ def test_sweep_resume_after_interrupt(capsys, tmp_path: Path, monkeypatch) -> No
     monkeypatch.setattr(sweep_mod, "run_chunk", flaky)
     part = tmp_path / "part.json"
     rc, _, err = run(capsys, "sweep", DRIVELINE, "--param", "f", "--range", "3", "25",
-                     "--num", "20", "--json", str(part))
+                     "--num", "40", "--json", str(part))
     assert rc == 130 and "--resume" in err and not part.exists()
     ckpt = tmp_path / "part.json.partial.jsonl"
     assert ckpt.exists() and len(ckpt.read_text().splitlines()) == 2  # header + 1 chunk
     monkeypatch.setattr(sweep_mod, "run_chunk", real)
     calls["n"] = 0
     rc, _, err = run(capsys, "sweep", DRIVELINE, "--param", "f", "--range", "3", "25",
-                     "--num", "20", "--json", str(part), "--resume")
+                     "--num", "40", "--json", str(part), "--resume")
     assert rc == 0, err
     assert part.read_bytes() == full.read_bytes()
     assert not ckpt.exists()
     # A checkpoint of another sweep is refused.
     rc, _, _ = run(capsys, "sweep", DRIVELINE, "--param", "f", "--range", "3", "25",
-                   "--num", "20", "--json", str(part))
+                   "--num", "40", "--json", str(part))
     bad = tmp_path / "other.jsonl"
     bad.write_text('{"pwsys_sweep_checkpoint": 1, "parameter": "Tsf"}\n')
     rc, _, err = run(capsys, "sweep", DRIVELINE, "--param", "f", "--range", "3", "25",
-                     "--num", "20", "--checkpoint", str(bad), "--resume")
+                     "--num", "40", "--checkpoint", str(bad), "--resume")
     assert rc == 2 and "another sweep" in err
 
 

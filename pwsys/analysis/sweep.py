@@ -166,7 +166,7 @@ def run_chunk(text: str, file: str, parameter: str, values: Sequence[float],
     return out
 
 
-CHUNK = 16  # values per chunk: fixed, so results do not depend on the number of workers
+CHUNK = 32  # values per chunk: fixed, so results do not depend on the number of workers
 
 
 def sweep(text: str, file: str, parameter: str, values: Sequence[float], *,
