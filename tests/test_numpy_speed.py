@@ -217,3 +217,21 @@ def test_flow_cache_follows_the_mode_matrix() -> None:
     b = mode_flow(mode, 0.01)
     assert b is not a
     assert np.array_equal(b.powers[0], scipy.linalg.expm(mode.M * b.h))
+
+
+def test_search_step_bound_is_the_run_span_over_64() -> None:
+    """SimOptions.h_max: the default bound is (t_end - t0) / 64 from the run's start,
+    also for a mode first entered late in the run (one flow per mode and run span)."""
+    hm = pwsys.load(ROOT / "models" / "driveline.yaml").instantiate({"f": 7.0})
+    t0, t_end = 0.3, 0.3 + 1 / 7.0  # short: the span, not the spectrum, bounds the step
+    traj = pwsys.simulate(hm, t_end, t0=t0, dt_out=1e-2)
+    late = {tr.target for tr in traj.transitions if tr.t > t0 + 0.02}
+    assert late  # some mode is entered well after the start
+    for m, mode in enumerate(hm.modes):
+        info = mode_info(mode)
+        if m not in {seg.mode for seg in traj.segments}:
+            continue
+        expected = min((t_end - t0) / 64.0, 0.5 / np.max(np.abs(np.linalg.eigvals(mode.M))))
+        assert len(info.flows) == 1
+        (h,) = info.flows
+        assert h == pytest.approx(expected, rel=1e-12)

@@ -55,8 +55,9 @@ class SimOptions:
     max_wall : float or None
         Wall-clock bound of the run in seconds (status ``"timeout"``); None: no bound.
     h_max : float or None
-        Upper bound of the event-search step (default ``(t_end - t0) / 64``;
-        the step is also bounded by the fastest eigenvalue of each mode).
+        Upper bound of the event-search step (default ``(t_end - t0) / 64``,
+        from the run's start, whenever a mode is entered; the step is also
+        bounded by the fastest eigenvalue of each mode).
     """
 
     max_events: int = 1_000_000
@@ -156,6 +157,7 @@ class _Run:
         self.options = options
         self.observer = observer
         self.flows: dict[int, ModeFlow] = {}
+        self.t_start = 0.0  # the run's start time, set by run()
         self.transitions: list[Transition] = []
         self.chunks_t: list[np.ndarray] = []
         self.chunks_x: list[np.ndarray] = []
@@ -171,7 +173,10 @@ class _Run:
     def flow(self, m: int, t0: float) -> ModeFlow:
         f = self.flows.get(m)
         if f is None:
-            h_max = self.options.h_max or max((self.t_end - t0) / 64.0, 1e-12)
+            # The default bound is the run's span over 64 (SimOptions), not the time left
+            # at the mode's first entry: every run of a shooting search (same t0, t_end)
+            # then asks for the same step, and the mode's cached flow serves them all.
+            h_max = self.options.h_max or max((self.t_end - self.t_start) / 64.0, 1e-12)
             f = self.flows[m] = mode_flow(self.model.modes[m], h_max)
         return f
 
@@ -332,6 +337,7 @@ class _Run:
     # -------------------------------------------------------------------- run
     def run(self, t0: float, x0: np.ndarray, m: int) -> Trajectory:
         model, opts = self.model, self.options
+        self.t_start = t0
         z = model.augment(t0, x0)
         t = t0
         if self.observer is not None:
