@@ -216,7 +216,8 @@ def test_flow_cache_follows_the_mode_matrix() -> None:
     mode.M[1, 2] *= 1.5  # changed in place: the cache must not serve the old flow
     b = mode_flow(mode, 0.01)
     assert b is not a
-    assert np.array_equal(b.powers[0], scipy.linalg.expm(mode.M * b.h))
+    ref = scipy.linalg.expm(mode.M * b.h)
+    assert np.max(np.abs(b.powers[0] - ref)) <= 1e-13 * np.max(np.abs(ref))
 
 
 def test_search_step_bound_is_the_run_span_over_64() -> None:

@@ -196,7 +196,12 @@ class ModeFlow:
         self.rho = rho
         self.h = min(h_max, THETA / rho) if rho > 0 else h_max
         powers = np.empty((BLOCK, N, N))
-        powers[0] = scipy.linalg.expm(self.M * self.h)
+        if self.h <= info.series_reach:
+            # Within the series' reach its sum is expm(M h) to rounding (tail below
+            # SERIES_TAIL), and the series is built anyway for event refinement.
+            powers[0] = info.series.matrices(np.array([self.h]))[0]
+        else:
+            powers[0] = scipy.linalg.expm(self.M * self.h)
         done = 1
         while done < BLOCK:  # by doubling: phi^(k+1+done) = phi^(k+1) phi^done
             c = min(done, BLOCK - done)
