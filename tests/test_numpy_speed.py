@@ -236,35 +236,3 @@ def test_search_step_bound_is_the_run_span_over_64() -> None:
         assert len(info.flows) == 1
         (h,) = info.flows
         assert h == pytest.approx(expected, rel=1e-12)
-
-
-def test_brentq_is_scipys_iteration() -> None:
-    """events.brentq against scipy.optimize.brentq: the same root, bit for bit, on
-    random polynomials (the Horner evaluations of event refinement), both tolerances."""
-    rng = np.random.default_rng(7)
-    count = 0
-    for trial in range(400):
-        deg = int(rng.integers(1, 12))
-        c = rng.normal(size=deg + 1) * 10.0 ** rng.uniform(-8, 8)
-        h = 10.0 ** rng.uniform(-6, 0)
-        c[-1] -= np.polyval(c, rng.uniform(0.0, h))  # a root inside [0, h]
-
-        def f(tau: float, k: int, c=c) -> float:
-            v = 0.0
-            for a in c:
-                v = v * tau + a
-            return v - k
-
-        xs = np.linspace(0.0, h, 9)
-        vals = [f(x, 0) for x in xs]
-        pairs = [(a, b) for a, b, fa, fb in zip(xs[:-1], xs[1:], vals[:-1], vals[1:],
-                                                strict=True) if fa * fb < 0]
-        for a, b in pairs:
-            for kw in ({"xtol": 1e-14}, {"xtol": 1e-14, "rtol": 4 * EPS}, {}):
-                assert events.brentq(f, a, b, args=(0,), **kw) == brentq(f, a, b, args=(0,),
-                                                                          **kw), trial
-            count += 1
-    assert count >= 400
-    with pytest.raises(ValueError):
-        events.brentq(lambda x: x * x + 1.0, -1.0, 1.0)
-    assert events.brentq(lambda x: x - 0.25, 0.25, 1.0) == 0.25

@@ -9,9 +9,8 @@ steps are pruned with a slope bound and otherwise split at the zeros of
 ``g''`` and ``g'`` into pieces on which ``g`` is monotone, so a dip below zero
 and back inside one step (a double crossing) is found too.
 
-Refinement: Brent's method (:func:`brentq`, scipy's algorithm step for step)
-on ``g(tau) = row @ expm(M tau) z``, i.e. on the exact solution, to an
-absolute time tolerance of ~1e-14 s.
+Refinement: ``scipy.optimize.brentq`` on ``g(tau) = row @ expm(M tau) z``,
+i.e. on the exact solution, to an absolute time tolerance of ~1e-14 s.
 
 Entry: a guard that is (numerically) zero when its mode is entered takes the
 sign of its first non-zero time derivative; it fires at once only if that
@@ -20,13 +19,13 @@ sign points out through the guard's direction.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+from scipy.optimize import brentq
 
 from ..errors import SimulationError
 from .flow import BLOCK, ModeFlow
@@ -73,65 +72,6 @@ def entry_signs(flow: ModeFlow, z: np.ndarray, t: float) -> tuple[np.ndarray, np
     first = np.argmax(big, axis=0)  # the first derivative clear of rounding (0: g itself)
     signs = np.where(big.any(axis=0), np.sign(d[first, np.arange(n_g)]), 0.0)
     return signs, at_zero
-
-
-def brentq(f, a: float, b: float, args: tuple = (), xtol: float = 2e-12,
-           rtol: float = 4 * EPS, maxiter: int = 100) -> float:
-    """Root of ``f(x, *args)`` in ``[a, b]`` by Brent's method.
-
-    The iteration of ``scipy.optimize.brentq`` (its C ``brentq``), step for step,
-    so the root is the same float; in plain Python, because on a Horner
-    polynomial the cost of scipy's wrapper (argument checks, the callback
-    shim) is several times that of the iteration itself.
-
-    Raises
-    ------
-    ValueError
-        If ``f(a)`` and ``f(b)`` do not differ in sign, or ``f`` returns NaN.
-    RuntimeError
-        If ``maxiter`` iterations do not converge.
-    """
-    xpre, xcur = float(a), float(b)
-    fpre, fcur = f(xpre, *args), f(xcur, *args)
-    if fpre != fpre or fcur != fcur:
-        raise ValueError("the function value is NaN")
-    if fpre == 0:
-        return xpre
-    if fcur == 0:
-        return xcur
-    if math.copysign(1.0, fpre) == math.copysign(1.0, fcur):
-        raise ValueError("f(a) and f(b) must have different signs")
-    xblk = fblk = spre = scur = 0.0
-    for _ in range(maxiter):
-        if fpre != 0 and fcur != 0 and math.copysign(1.0, fpre) != math.copysign(1.0, fcur):
-            xblk, fblk = xpre, fpre
-            spre = scur = xcur - xpre
-        if abs(fblk) < abs(fcur):
-            xpre, xcur, xblk = xcur, xblk, xcur
-            fpre, fcur, fblk = fcur, fblk, fcur
-        delta = (xtol + rtol * abs(xcur)) / 2
-        sbis = (xblk - xcur) / 2
-        if fcur == 0 or abs(sbis) < delta:
-            return xcur
-        if abs(spre) > delta and abs(fcur) < abs(fpre):
-            if xpre == xblk:  # interpolate
-                stry = -fcur * (xcur - xpre) / (fcur - fpre)
-            else:  # extrapolate (inverse quadratic)
-                dpre = (fpre - fcur) / (xpre - xcur)
-                dblk = (fblk - fcur) / (xblk - xcur)
-                stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
-            if 2 * abs(stry) < min(abs(spre), 3 * abs(sbis) - delta):
-                spre, scur = scur, stry  # a good short step
-            else:
-                spre = scur = sbis
-        else:
-            spre = scur = sbis
-        xpre, fpre = xcur, fcur
-        xcur += scur if abs(scur) > delta else (delta if sbis > 0 else -delta)
-        fcur = f(xcur, *args)
-        if fcur != fcur:
-            raise ValueError("the function value is NaN")
-    raise RuntimeError(f"brentq: no convergence in {maxiter} iterations")
 
 
 class Deadline(Exception):
