@@ -454,15 +454,6 @@ def setup(M, G, n_guards):
 
 
 @njit(cache=True)
-def balanced_norms(M):
-    """:func:`balanced_norm` of every mode."""
-    out = np.empty(M.shape[0])
-    for i in range(M.shape[0]):
-        out[i] = balanced_norm(M[i])
-    return out
-
-
-@njit(cache=True)
 def balanced_norm(M):
     """1-norm of ``M`` after diagonal (power-of-two) balancing, Osborne's iteration."""
     N = M.shape[0]
