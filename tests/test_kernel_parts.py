@@ -82,13 +82,15 @@ def test_sparse_signal_terms_equal_the_dense_forms(seed: int) -> None:
 
 def test_chunk_stability_equals_pointwise_eigenvalues() -> None:
     rng = np.random.default_rng(7)
-    K, n = 9, 4
+    K, n = 10, 4
     jac = rng.normal(size=(K, n, n)) * 0.6
     act = np.ones((K, n), dtype=bool)
     act[3:6, 0] = False  # a second active set (a held state in some orbits)
     act[7] = False  # nothing active
+    jac[9, 1, 2] = np.nan  # a broken map has no multipliers: not stable
     got = _stable(jac, act)
-    for k in range(K):
+    assert not got[9]
+    for k in range(K - 1):
         idx = np.flatnonzero(act[k])
         want = bool(np.all(np.abs(np.linalg.eigvals(jac[k][np.ix_(idx, idx)])) < 1.0)) \
             if idx.size else True

@@ -229,9 +229,12 @@ def _stable(jac: np.ndarray, act: np.ndarray) -> np.ndarray:
     Jacobian) lies inside the unit circle: one batched call per active set."""
     stable = np.ones(len(act), dtype=bool)
     todo = np.ones(len(act), dtype=bool)
+    broken = ~np.isfinite(jac).all(axis=(1, 2))  # no multipliers to speak of: not stable
+    stable[broken] = False
+    todo[broken] = False
     while todo.any():
         pattern = act[int(np.argmax(todo))]
-        pick = (act == pattern).all(axis=1)
+        pick = todo & (act == pattern).all(axis=1)
         todo &= ~pick
         idx = np.flatnonzero(pattern)
         if idx.size:
