@@ -106,12 +106,8 @@ def _horner(c, tau):
 @njit(cache=True)
 def _expm_taylor(T, tau):
     """``expm(M tau) = sum_k T_k tau^k`` (``T_k = M^k / k!``), for ``tau <= h``."""
-    K, N, _ = T.shape
-    E = T[K - 1].copy()
-    for k in range(K - 2, -1, -1):
-        for i in range(N):
-            for j in range(N):
-                E[i, j] = E[i, j] * tau + T[k, i, j]
+    E = np.empty(T.shape[1:])
+    _expm_taylor_into(T, tau, E)
     return E
 
 
@@ -513,7 +509,7 @@ def _search(M, P, T, L, ng, h, t_a, z_a, t_end, signs, want, offsets,
     cur, prev, z_b, z_n, zc, Vt, coef, v_b, v_n = ws
     for i in range(ng):
         cur[i] = signs[i]
-        prev[i] = signs[i] if signs[i] != 0.0 else 0.0
+        prev[i] = signs[i]
     for q in range(N):
         z_b[q] = z_a[q]
     for q in range(3 * ng):
