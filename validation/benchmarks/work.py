@@ -37,6 +37,10 @@ class Settings:
 
     quick: bool = False
     repeat: int = 5  # timed runs per row of (a) and (b)
+    # The compiled rows take tens of ms: one pause of this shared machine or one full
+    # garbage collection (~0.1 s with a sympy-sized heap) is a large share of a run, so
+    # they take more runs for a median that says what a run costs.
+    fast_repeat: int = 15
     f: float = 7.0
     num: int = 200  # sweep points (b)
     stride: int = 10  # the hand-written approaches run every stride-th sweep value
@@ -53,7 +57,7 @@ class Settings:
 
 
 FULL = Settings()
-QUICK = Settings(quick=True, repeat=2, num=20, stride=10, scaling_points=(20,),
+QUICK = Settings(quick=True, repeat=2, fast_repeat=2, num=20, stride=10, scaling_points=(20,),
                  scaling_repeat=1, scaling_budget=5.0, numpy_scaling_max=20, rk45_periods=1,
                  pwsys_smooth=False, compile_timing=False, deadline=30.0)
 
@@ -120,7 +124,7 @@ def single(b: Bench) -> dict[str, Any]:
     if b.compiled_note:
         rows.append(row("pwsys, compiled path", "pwsys_compiled", None, note=b.compiled_note))
     else:
-        t_c, oc = timed(lambda: b.pwsys_steady(f, "compiled"), s.repeat)
+        t_c, oc = timed(lambda: b.pwsys_steady(f, "compiled"), s.fast_repeat)
         rows.append(row("pwsys, compiled path", "pwsys_compiled", t_c,
                         d2_max=oc.outputs["delta2"].max, engine=oc.engine,
                         note="after one warm-up call (compile time: see below)"))
@@ -209,8 +213,10 @@ def sweep_work(b: Bench, single_res: dict[str, Any]) -> dict[str, Any]:
         rows.append(row("pwsys, compiled path", "pwsys_compiled", None, note=b.compiled_note))
         res_c = None
     else:
-        progress(f"(b) {s.num}-point sweep: pwsys compiled x{s.repeat}")
-        t_c, res_c = timed(lambda: b.pwsys_sweep(values, "compiled"), s.repeat, warmup=False)
+        progress(f"(b) {s.num}-point sweep: pwsys compiled x{s.fast_repeat}")
+        # One untimed run first: it loads the sweep entry point from the JIT cache (the
+        # cold and warm start are timed on their own, in fresh processes).
+        t_c, res_c = timed(lambda: b.pwsys_sweep(values, "compiled"), s.fast_repeat)
         rows.append(_sweep_row("pwsys, compiled path", "pwsys_compiled", t_c, res_c, s.num))
     exact = {float(p.value): p for p in res_np.points}
     points: list[dict[str, Any]] = [{"f": float(f)} for f in subset]
