@@ -92,6 +92,38 @@ def test_pure_stick_orbit_matches_eq9() -> None:
     assert orbit.stable
 
 
+@pytest.mark.parametrize("f_prev, f", [(24.0, 25.0), (18.0, 30.0)])
+def test_pure_stick_guess_lands_on_the_fixed_point(f_prev: float, f: float) -> None:
+    """From a neighbouring pure-stick orbit the first period map only confirms: the guess
+    is moved to the affine stick map's fixed point, which is the eq (9) solution."""
+    p = DRIVELINE.defaults
+    prev = steady_state(DRIVELINE.instantiate({"f": f_prev}), engine="numpy")
+    assert prev.transitions_per_period == 0
+    orbit = steady_state(DRIVELINE.instantiate({"f": f}), guess=prev, engine="numpy")
+    assert orbit.converged and orbit.iterations == 1 and orbit.residual <= 1e-13
+    I1, I2, I3, C, K, Tm, Tp = (p[k] for k in ("I1", "I2", "I3", "C", "K", "Tm", "Tp"))
+    Ieq = I3 * (I1 + I2) / (I1 + I2 + I3)
+    w = 2 * np.pi * f
+    amp = Tp * I3 / (I1 + I2 + I3) / np.hypot(K - Ieq * w**2, C * w)
+    assert orbit.outputs["delta2"].max == pytest.approx(Tm / K + amp, rel=1e-10)
+    cold = steady_state(DRIVELINE.instantiate({"f": f}), engine="numpy")
+    act = [orbit.state_names.index(s) for s in cold.active_states]
+    assert np.allclose(orbit.x0[act], cold.x0[act], rtol=1e-10, atol=1e-12)
+
+
+def test_pure_stick_guess_into_stick_slip_still_converges() -> None:
+    """The fixed point of the stick map is only a start when the new orbit slips."""
+    prev = steady_state(DRIVELINE.instantiate({"f": 1.8}), engine="numpy")
+    assert prev.transitions_per_period == 0
+    orbit = steady_state(DRIVELINE.instantiate({"f": 2.0}), guess=prev, engine="numpy")
+    cold = steady_state(DRIVELINE.instantiate({"f": 2.0}), engine="numpy")
+    assert orbit.converged and orbit.transitions_per_period == cold.transitions_per_period > 0
+    # Same orbit; delta1 (held in stick, outside the periodicity condition) is free.
+    act = [orbit.state_names.index(s) for s in cold.active_states]
+    assert np.allclose(orbit.x0[act], cold.x0[act], rtol=1e-8, atol=1e-10)
+    assert orbit.outputs["delta2"].max == pytest.approx(cold.outputs["delta2"].max, rel=1e-10)
+
+
 def _orbit(**params: float):
     orbit = steady_state(DRIVELINE.instantiate(params))
     assert orbit.converged, orbit.message

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..core.compiled import CompiledModelKernel, KernelRun, kernel_support
 from ..core.engine import SimOptions, simulate
+from ..core.flow import mode_flow
 from ..core.model import HybridModel
 from ..core.threads import single_threaded_blas
 from ..core.trajectory import Trajectory, Transition
@@ -214,6 +215,36 @@ class _Shooter:
                 moving |= tr.state_after != tr.state_before
         return moving & ~self.cyclic
 
+    def single_mode_step(self, x: np.ndarray, mode: int) -> np.ndarray:
+        """One Newton step on the period map of ``mode`` alone, without an event search.
+
+        For a guess whose orbit stayed in one mode (e.g. a sweep's previous point,
+        sticking throughout) the map is affine, ``x -> E x + c`` with ``E =
+        expm(M T)``: the step lands on its fixed point, and if the new orbit also
+        stays in the mode the first period map only confirms it. Otherwise Newton
+        goes on from there as from any guess. The flow is the one the period map
+        will use (same step bound), so nothing is computed twice.
+        """
+        model = self.model
+        n = model.n
+        md = model.modes[mode]
+        act = np.any(md.M[:n] != 0, axis=1) & ~self.cyclic
+        if not act.any():
+            return x
+        z = np.empty(model.N)
+        z[:n] = x
+        z[n:] = model.generator.state(self.t0)
+        E = mode_flow(md, self.options.h_max or max(self.T / 64.0, 1e-12)).expm(self.T)
+        idx = np.flatnonzero(act)
+        r = E[idx] @ z - x[idx]
+        A = E[np.ix_(idx, idx)] - np.eye(idx.size)
+        dx = np.linalg.lstsq(A, -r, rcond=None)[0]
+        if not np.all(np.isfinite(dx)):
+            return x
+        out = x.copy()
+        out[act] += dx
+        return out
+
     def residual(self, x: np.ndarray, run: Trajectory | KernelRun, act: np.ndarray) -> float:
         r = run.final_state[act] - x[act]
         return float(np.linalg.norm(r) / (1.0 + np.linalg.norm(x[act])))
@@ -328,6 +359,8 @@ def _steady_state(model: HybridModel, n_max: int, tol: float,
     if isinstance(guess, PeriodicOrbit):
         x, m = guess.x0.copy(), model.mode_index(guess.mode0)
         warm = 0
+        if kernel is None and guess.periods == 1 and not guess.transitions:
+            x = sh.single_mode_step(x, m)
     elif guess is not None:
         x = np.asarray(guess[0], dtype=float).copy()
         m = model.mode_index(guess[1]) if isinstance(guess[1], str) else int(guess[1])
