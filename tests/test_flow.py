@@ -80,3 +80,26 @@ def test_samples_at_requested_times_and_shapes() -> None:
     assert run.x.shape == (5, 2) and run.mode.shape == (5,)
     exact = 2.0 * times * np.sin(3 * times) / 6
     assert np.allclose(run["x"], exact, atol=1e-13)
+
+
+def test_series_matches_scipy_expm_on_badly_scaled_matrices() -> None:
+    """The Taylor series (its powers built by doubling) is expm to rounding within its
+    reach, for matrices of any size and with mixed units (diagonal similarity 1e+-3)."""
+    import scipy.linalg
+
+    from pwsys.core.flow import SERIES_REACH, THETA, Series, balanced_norm
+
+    rng = np.random.default_rng(1)
+    worst = 0.0
+    for _ in range(200):
+        n = int(rng.integers(2, 9))
+        D = np.diag(10.0 ** rng.uniform(-3, 3, n))
+        M = D @ rng.normal(size=(n, n)) @ np.linalg.inv(D) * 10.0 ** rng.uniform(-3, 9)
+        rho = float(np.max(np.abs(np.linalg.eigvals(M))))
+        reach = min(THETA / rho, SERIES_REACH / balanced_norm(M))
+        ser = Series(M, reach)
+        for t in (reach, 0.37 * reach):
+            ref = scipy.linalg.expm(M * t)
+            got = ser.matrices(np.array([t]))[0]
+            worst = max(worst, float(np.abs(got - ref).max() / max(np.abs(ref).max(), 1.0)))
+    assert worst <= 1e-13

@@ -82,6 +82,44 @@ def test_sweep_serial_matches_single_steady_states() -> None:
                                                            rel=1e-9)
 
 
+def test_numpy_sweep_with_predictors_matches_cold_steady_states() -> None:
+    """Through stick-slip (secant predictor) and into pure stick (the single-mode step),
+    the numpy path's continuation lands on the orbits found from rest."""
+    values = np.linspace(6.0, 17.0, 12)
+    res = sweep(TEXT, str(PATH), "f", values, engine="numpy")
+    assert all(p.converged and p.engine == "numpy" for p in res.points)
+    assert {p.transitions_per_period for p in res.points} >= {0.0, 2.0, 6.0}
+    for p in res.points[::2]:
+        single = steady_state(DRIVELINE.instantiate({"f": p.value}), engine="numpy")
+        assert p.transitions_per_period == single.transitions_per_period
+        for key in ("delta2", "Tf"):
+            for stat in ("max", "min", "rms"):
+                assert p.outputs[key][stat] == pytest.approx(
+                    getattr(single.outputs[key], stat), rel=1e-9, abs=1e-12), (p.value, key)
+
+
+def test_secant_predictor_only_between_orbits_of_one_structure() -> None:
+    from types import SimpleNamespace
+
+    from pwsys.analysis.sweep import _predict
+
+    def orbit(x, ntr, mode="stick"):
+        return SimpleNamespace(x0=np.array(x, dtype=float), transitions=[None] * ntr,
+                               mode0=mode, periods=1)
+
+    values = [1.0, 1.5, 2.5]
+    a, b = orbit([1.0, 2.0], 2), orbit([2.0, 1.0], 2)
+    x, m = _predict((b, a, 1), values, 2, {"stick": 0, "slip": 1}.__getitem__)
+    assert m == 0 and np.allclose(x, [4.0, -1.0])  # exact for x linear in the value
+    c = orbit([2.0, 1.0], 4)
+    assert _predict((c, a, 1), values, 2, lambda s: 0) is c  # other structure: last orbit
+    d = orbit([2.0, 1.0], 2, "slip")
+    assert _predict((d, a, 1), values, 2, lambda s: 0) is d
+    e = orbit([2.0, 1.0], 0)
+    assert _predict((e, a, 1), values, 2, lambda s: 0) is e  # one mode: steady_state's step
+    assert _predict(None, values, 2, lambda s: 0) is None
+
+
 def test_sweep_with_local_processes_equals_serial() -> None:
     values = np.linspace(3.0, 30.0, 12)
     serial = sweep(TEXT, str(PATH), "f", values, fixed={"Tsf": 300})

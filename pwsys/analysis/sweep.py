@@ -148,7 +148,8 @@ def run_chunk(text: str, file: str, parameter: str, values: Sequence[float],
                 raise hm
             if method:
                 hm.solver["method"] = method
-            orbit = steady_state(hm, n_max=n_max, tol=tol, guess=guess,
+            orbit = steady_state(hm, n_max=n_max, tol=tol,
+                                 guess=_predict(guess, values, i, hm.mode_index),
                                  options=SimOptions(max_events=200_000), engine=engine)
         except PwsysError as exc:
             out.append(SweepPoint.failed(v, str(exc)))
@@ -160,10 +161,34 @@ def run_chunk(text: str, file: str, parameter: str, values: Sequence[float],
             guess = None
             continue
         out.append(SweepPoint.from_orbit(v, orbit))
-        guess = orbit if orbit.converged else None
+        guess = (orbit, guess[0] if guess else None, i) if orbit.converged else None
     if progress:
         progress(len(values))
     return out
+
+
+def _predict(last: tuple[Any, Any, int] | None, values: Sequence[float], i: int,
+             mode_index: Callable[[str], int]) -> Any:
+    """Newton's start at ``values[i]`` from the chunk's last orbits ``(orbit, previous, k)``.
+
+    An orbit that stayed in one mode is passed on as it is (``steady_state`` moves it
+    to that mode's fixed point); after two orbits of the same structure (start mode,
+    transitions per period, period) at consecutive points, their secant
+    extrapolation in the swept value, as the compiled kernel does; else the last one.
+    """
+    if last is None:
+        return None
+    orbit, prev, k = last
+    if prev is None or not orbit.transitions or k != i - 1 or i < 2:
+        return orbit
+    same = (prev.mode0 == orbit.mode0 and prev.periods == orbit.periods
+            and len(prev.transitions) == len(orbit.transitions))
+    dv = float(values[i - 1]) - float(values[i - 2])
+    if not same or dv == 0.0:
+        return orbit
+    r = (float(values[i]) - float(values[i - 1])) / dv
+    x = orbit.x0 + r * (orbit.x0 - prev.x0)
+    return x, mode_index(orbit.mode0)
 
 
 CHUNK = 32  # values per chunk: fixed, so results do not depend on the number of workers

@@ -91,8 +91,21 @@ class Series:
         N = M.shape[0]
         P = np.empty((K + 1, N, N))
         P[0] = np.eye(N)
-        for k in range(1, K + 1):
-            P[k] = (P[k - 1] @ M) / k
+        if K:
+            # Powers of A = M tau_max (terms bounded by e^x in the balanced norm, so no
+            # overflow) by doubling, A^(j+d) = A^j A^d: log2(K) batched products instead
+            # of K small ones (a series was a third of building a mode's flow).
+            s = tau_max if tau_max > 0 and math.isfinite(tau_max) else 1.0
+            P[1] = M * s
+            done = 1
+            while done < K:
+                c = min(done, K - done)
+                np.matmul(P[1:1 + c], P[done], out=P[done + 1:done + 1 + c])
+                done += c
+            # M^k / k! = A^k c_k with c_k = prod_{j<=k} 1 / (j s): a running product that
+            # stays within range whenever M^k / k! does.
+            c = np.multiply.accumulate(1.0 / (np.arange(1, K + 1, dtype=float) * s))
+            P[1:] *= c[:, None, None]
         self.P = P
         self._k = np.arange(K + 1, dtype=float)
 
