@@ -6,7 +6,9 @@
   rows against the expression closures, on every bundled model;
 * the LAPACK calls of the flow data against numpy / scipy's public functions;
 * ``ModeFlow.expm`` (step powers times the Taylor series) against ``scipy.linalg.expm``;
-* the scalar step flags of the event search against the whole-array rule.
+* the scalar step flags of the event search against the whole-array rule;
+* orbit metrics (``segment_stats``, candidates pruned by a curvature bound) against
+  the dense reference of ``tests/exact_work.py`` and against polishing everything.
 """
 
 from __future__ import annotations
@@ -17,9 +19,13 @@ import numpy as np
 import pytest
 import scipy.linalg
 import sympy as sp
+from exact_work import reference_stats
 from test_numpy_speed import _random_mode
 
 import pwsys
+from pwsys.analysis import metrics
+from pwsys.analysis.metrics import segment_stats
+from pwsys.analysis.periodic import steady_state
 from pwsys.core import events
 from pwsys.core.engine import _holds
 from pwsys.core.flow import BLOCK, ModeFlow, balanced_norm, spectral_radius
@@ -192,3 +198,71 @@ def test_scalar_step_flags_match_the_array_rule() -> None:
         assert got == _flags_reference(V.copy(), n_g, taus, cur)
         checked += bool(got)
     assert checked > 100
+
+
+def _period_run(hm):
+    """The numpy steady state of ``hm`` and one period of it as exact segments."""
+    orbit = steady_state(hm, engine="numpy")
+    assert orbit.converged
+    run = pwsys.simulate(hm, orbit.t0 + orbit.period, t0=orbit.t0, x0=orbit.x0,
+                         mode=orbit.mode0, t_out=np.array([orbit.t0 + orbit.period]))
+    return orbit, run
+
+
+def _driveline_with_kink():
+    """The driveline with an output that is neither affine nor a quadratic form:
+    ``|delta2_dot|``, whose minima are kinks (the bounded-search fallback)."""
+    text = (ROOT / "models" / "driveline.yaml").read_text()
+    text = text.replace("  Gamma: Gamma\n", "  Gamma: Gamma\n  speed_abs: abs(delta2_dot)\n", 1)
+    assert "speed_abs" in text
+    return pwsys.loads(text, "driveline_kink.yaml")
+
+
+@pytest.mark.parametrize(("kink", "f"), [(False, 1.2), (False, 20.0), (False, 2.6),
+                                         (False, 7.0), (True, 7.0), (True, 20.0)])
+def test_segment_stats_match_the_dense_reference(kink: bool, f: float) -> None:
+    """segment_stats (pruned candidates) against the dense reference of exact_work, in
+    pure stick and stick-slip, with quadratic outputs and with a kinked one."""
+    cm = _driveline_with_kink() if kink else pwsys.load(ROOT / "models" / "driveline.yaml")
+    hm = cm.instantiate({"f": f})
+    if kink:
+        assert any(hm.n + k not in {hm.n + q for q, _ in m.output_quads}
+                   for m in hm.modes for k, _ in m.output_funcs)
+    orbit, run = _period_run(hm)
+    stats = segment_stats(hm, run.segments, orbit.t0, orbit.t0 + orbit.period)
+    ref = reference_stats(hm, run.segments, orbit.t0, orbit.t0 + orbit.period)
+    for name, (mx, mn, mean, rms) in ref.items():
+        st = stats[name]
+        scale = max(abs(mx), abs(mn), 1e-300)
+        pairs = [(st.max, mx)]
+        if name == "speed_abs":
+            # At a kink the reference's searches stop short of the minimum (and
+            # Gauss-Legendre is exact for neither mean nor rms): one-sided, below.
+            assert st.min >= 0.0
+        else:
+            pairs += [(st.min, mn), (st.mean, mean), (st.rms, rms)]
+        for got, want in pairs:
+            assert abs(got - want) <= 1e-9 * scale, (name, got, want)
+        assert st.max >= mx - 1e-12 * scale and st.min <= mn + 1e-12 * scale
+
+
+@pytest.mark.parametrize("f", [1.2, 2.6, 5.3, 7.0, 9.6, 12.0, 35.0])
+def test_pruned_candidates_lose_nothing(monkeypatch: pytest.MonkeyPatch, f: float) -> None:
+    """Polishing only the sub-intervals the curvature bound lets through gives what
+    polishing every sub-interval of every signal gives (to rounding)."""
+    hm = pwsys.load(ROOT / "models" / "driveline.yaml").instantiate({"f": f})
+    orbit, run = _period_run(hm)
+    span = (run.segments, orbit.t0, orbit.t0 + orbit.period)
+    pruned = segment_stats(hm, *span)
+    keep = metrics._candidates
+
+    def every(table, subs, C):
+        best, j, _, _ = keep(table, subs, C)
+        return (best, *np.nonzero(np.ones((subs.Y.shape[1], 2, subs.Y.shape[2]), bool)))
+
+    monkeypatch.setattr(metrics, "_candidates", every)
+    full = segment_stats(hm, *span)
+    for name, st in pruned.items():
+        size = max(abs(full[name].max), abs(full[name].min), 1e-300)
+        assert abs(st.max - full[name].max) <= 1e-14 * size, name
+        assert abs(st.min - full[name].min) <= 1e-14 * size, name

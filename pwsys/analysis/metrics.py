@@ -8,42 +8,55 @@ such a sub-interval every signal is an entire function whose Legendre
 coefficients decay like ``(rho delta / 4)^j / j!`` (``2 rho`` for a quadratic
 output), so
 
-* the states at :data:`NODES` Gauss-Legendre nodes per sub-interval come from
-  the Taylor series of the exact flow (:class:`pwsys.core.flow.Series`), one
-  matrix product for all nodes;
+* the states at the start, the :data:`NODES` Gauss-Legendre nodes and the end
+  of every sub-interval come from the Taylor series of the exact flow
+  (:class:`pwsys.core.flow.Series`): one product per mode for the propagators
+  of all its segments, the sub-interval starts by doubling (``z_{j+d} =
+  expm(M d delta) z_j``, each start at most ``log2`` products from the
+  segment's), and one product for all the points;
 * mean and rms are Gauss-Legendre sums over the nodes: exact to rounding for
   affine outputs (``y^2`` has exponents up to ``2 rho``) and for quadratic
   ones (energy, power: up to ``4 rho``), which the former Simpson rule was not;
-* max and min: the best sub-intervals of each signal are polished on the
+* max and min: a sub-interval is polished only if it may hold a value above
+  the best sample of the whole interval. Between two neighbouring samples (the
+  ends are samples: left limits at events, where an output may jump) a signal
+  exceeds the larger one by at most ``h^2/8 max|y''|``, and ``|y''|`` is
+  bounded by the interpolant's Legendre coefficients (``|P_k''| <= P_k''(1)``
+  on ``[-1, 1]``), plus the last two coefficients as a margin for what lies
+  beyond the interpolant's degree; a sub-interval whose best sample plus that
+  bound is not above the overall best cannot change the result (a signal
+  constant there has no candidate at all). The candidates are polished on the
   degree ``NODES-1`` interpolant of the node values (Newton on its
   derivative), and the state at the polished instant is evaluated exactly
   (affine signals) or, when the interpolant resolves the signal, the
-  interpolant's value is taken (non-affine); a signal the interpolant does
-  not resolve (a kink: ``abs``, ``min``) falls back to a bounded scalar
-  search on the exact flow. Both ends of each segment (left limits at
-  events: an output may jump there) are among the samples.
+  interpolant's value is taken (non-affine); where the interpolant does not
+  resolve a signal (a kink: ``abs``, ``min``) the bound says nothing, and the
+  :data:`CANDIDATES` such sub-intervals with the best samples fall back to a
+  bounded scalar search on the exact flow.
 """
 
 from __future__ import annotations
 
 import math
+from bisect import bisect_left
+from collections.abc import Callable
 from dataclasses import dataclass
+from itertools import accumulate
 
 import numpy as np
 import scipy.linalg
 from numpy.polynomial import legendre as leg
 from scipy.optimize import minimize_scalar
 
-from ..core.flow import mode_info
+from ..core.flow import Series, mode_info
 from ..core.model import HybridModel
 from ..core.trajectory import Segment
 
 NODES = 16  # Gauss-Legendre nodes per sub-interval
-CANDIDATES = 4  # best sub-intervals polished, per signal and side
+CANDIDATES = 4  # best sub-intervals polished per signal and side where a kink may be
 NEWTON = 4  # Newton steps on the interpolant, from the best of FINE grid points (quadratic)
 FINE = 129
 RESOLVED = 1e-12  # last Legendre coefficients below this (relative): the signal is smooth
-_POWER_CHUNK = 32
 
 _X, _W = leg.leggauss(NODES)
 # Legendre coefficients of the interpolant from node values (discrete orthogonality).
@@ -58,6 +71,29 @@ _LOCAL = np.stack([leg.legvander(_FINE_X, NODES - 1 - m) @ leg.legder(_TO_LEG, m
 _MPOW = np.arange(LOCAL_DEGREE + 1, dtype=float)
 _M1 = _MPOW[1:]
 _M2 = _MPOW[2:] * (_MPOW[2:] - 1)
+# Sample points of a sub-interval as fractions of its length: start, nodes, end.
+_SAMPLES = np.concatenate([[0.0], 0.5 * (_X + 1.0), [1.0]])
+POINTS = NODES + 2
+# The largest excess of a sub-interval's maximum over its samples, per Legendre
+# coefficient of the interpolant: h^2/8 P_k''(1), h the widest gap between samples
+# in x (|P_k''| <= P_k''(1) = (k-1) k (k+1) (k+2) / 8 on [-1, 1]).
+_GAP = float(np.max(np.diff(np.concatenate([[-1.0], _X, [1.0]]))))
+_K = np.arange(NODES, dtype=float)
+_CURVATURE = _GAP**2 / 8 * ((_K - 1) * _K * (_K + 1) * (_K + 2) / 8)
+# ... plus a margin for the part of y beyond the interpolant's degree: the last two
+# coefficients, whose decay (1/j! and faster) bounds what follows them.
+_CURVATURE[-2:] += 1.0
+# Per fine grid point g: node values -> the Taylor coefficients about x_g of p
+# (LOCAL_DEGREE+1 rows), of p' and of -p'' (LOCAL_DEGREE rows each, the last one zero).
+_TAYLOR = np.zeros((FINE, 3 * LOCAL_DEGREE + 1, NODES))
+_TAYLOR[:, :LOCAL_DEGREE + 1] = _LOCAL
+_TAYLOR[:, LOCAL_DEGREE + 1:2 * LOCAL_DEGREE + 1] = _LOCAL[:, 1:] * _M1[:, None]
+_TAYLOR[:, 2 * LOCAL_DEGREE + 1:3 * LOCAL_DEGREE] = -_LOCAL[:, 2:] * _M2[:, None]
+_U_LO = np.maximum(-_FINE_STEP, -1.0 - _FINE_X)  # Newton stays within a grid step
+_U_HI = np.minimum(_FINE_STEP, 1.0 - _FINE_X)  # ... and within the sub-interval
+_POW = np.arange(LOCAL_DEGREE + 1, dtype=float)[:, None]
+_SIGNS = np.array([1.0, -1.0])  # side 0 maximises y, side 1 maximises -y
+_TABLE = "_pwsys_metrics_signals"  # attribute of a HybridModel holding its signal table
 
 
 @dataclass(frozen=True)
@@ -73,67 +109,181 @@ class OutputStats:
         return {"max": self.max, "min": self.min, "mean": self.mean, "rms": self.rms}
 
 
-def _signals(model: HybridModel) -> tuple[list[str], list[np.ndarray]]:
-    """Names and per-mode rows (n_sig, N) of states and outputs.
+@dataclass(frozen=True)
+class _SignalTable:
+    """States and outputs of a model on ``z``, mode by mode: ``y = rows z`` (affine),
+    ``y = z^T Q z`` (quadratic forms) or an expression closure (anything else)."""
+
+    names: list[str]
+    rows: np.ndarray  # (n_modes, n_sig, N): affine rows (states: identity), zero otherwise
+    affine: np.ndarray  # (n_modes, n_sig) bool
+    closure: np.ndarray  # (n_modes, n_sig) bool: neither affine nor a form (may have kinks)
+    # Per mode: the signals that are forms and their Q^T side by side, (n_q N, N).
+    forms: tuple[tuple[np.ndarray, np.ndarray], ...]
+    closures: tuple[tuple[tuple[int, Callable[[np.ndarray], np.ndarray]], ...], ...]
+
+
+def _signal_table(model: HybridModel) -> _SignalTable:
+    """The :class:`_SignalTable` of ``model``, cached on the model.
 
     The row of an output computed by a function (not affine in the state) is
-    NaN, whatever placeholder the model holds for it.
+    zero, whatever placeholder the model holds for it. The cache is kept with
+    the model's mode tuple (compared by identity) and the bytes of every mode's
+    output rows, so rows changed in place are not served stale.
     """
-    n, N = model.n, model.N
-    eye = np.eye(n, N)
-    names = list(model.state_names) + list(model.output_names)
-    rows = []
-    for m in model.modes:
-        H = np.vstack([eye, m.output_rows])
+    key = tuple(m.output_rows.tobytes() for m in model.modes)
+    hit = model.__dict__.get(_TABLE)
+    if hit is not None and hit[0] is model.modes and hit[1] == key:
+        return hit[2]
+    n, N, nm = model.n, model.N, len(model.modes)
+    rows = np.zeros((nm, n + len(model.output_names), N))
+    rows[:, :n] = np.eye(n, N)
+    closure = np.zeros(rows.shape[:2], dtype=bool)
+    forms, closures = [], []
+    for i, m in enumerate(model.modes):
+        rows[i, n:] = m.output_rows
         for k, _ in m.output_funcs:
-            H[n + k] = np.nan
-        rows.append(H)
-    return names, rows
+            rows[i, n + k] = np.nan
+            closure[i, n + k] = True
+        for k, _ in m.output_quads:
+            closure[i, n + k] = False
+        idx = np.array([n + k for k, _ in m.output_quads], dtype=np.intp)
+        Qt = np.concatenate([Q.T for _, Q in m.output_quads]) if idx.size else np.zeros((0, N))
+        forms.append((idx, Qt))
+        closures.append(tuple((n + k, fn) for k, fn in m.output_funcs if closure[i, n + k]))
+    affine = np.all(np.isfinite(rows), axis=2)
+    rows[~affine] = 0.0
+    table = _SignalTable(list(model.state_names) + list(model.output_names), rows, affine,
+                         closure, tuple(forms), tuple(closures))
+    object.__setattr__(model, _TABLE, (model.modes, key, table))
+    return table
 
 
-def _vander(x: np.ndarray, count: int) -> np.ndarray:
-    """``x[:, None] ** k`` for ``k = 0..count-1`` by running products.
+def _vander_t(x: np.ndarray, count: int) -> np.ndarray:
+    """``x[None, :] ** k`` for ``k = 0..count-1``, shape (count, len(x)), by running products.
 
-    A third of the cost of elementwise powers; each ``x^k`` is within ``k``
-    roundings of the power, far below what the decaying Taylor and Legendre
-    terms it weights can show.
+    Each ``x^k`` is within ``k`` roundings of the power, far below what the
+    decaying Taylor and Legendre terms it weights can show; row by row, each
+    product is one vectorised multiplication.
     """
-    out = np.empty((x.shape[0], count))
-    out[:, 0] = 1.0
+    out = np.empty((count, x.shape[0]))
+    out[0] = 1.0
     if count > 1:
-        out[:, 1:] = x[:, None]
-        np.multiply.accumulate(out, axis=1, out=out)
+        out[1:] = x
+        np.multiply.accumulate(out, axis=0, out=out)
     return out
 
 
-def _chain(phi: np.ndarray, z: np.ndarray, count: int) -> np.ndarray:
-    """``phi^k z`` for ``k = 0..count``, shape (count+1, N); blocks of exact powers."""
-    out = np.empty((count + 1, z.shape[0]))
-    out[0] = z
-    if count <= 8:
-        for k in range(count):
-            out[k + 1] = phi @ out[k]
-        return out
-    B = min(_POWER_CHUNK, count)
-    pw = np.empty((B,) + phi.shape)
-    pw[0] = phi
-    for k in range(1, B):
-        pw[k] = phi @ pw[k - 1]
-    for start in range(0, count, B):
-        c = min(B, count - start)
-        out[start + 1:start + 1 + c] = pw[:c] @ out[start]
+def _starts(phi: np.ndarray, z0: np.ndarray, count: int) -> np.ndarray:
+    """``phi[i]^j z0[i]`` for ``j = 0..count-1``, shape (k, N, count), by doubling.
+
+    ``z_{j+d} = phi^d z_j`` for ``j < d`` with ``d`` a power of two: ``log2(count)``
+    products for every segment at once, and each state at most that many
+    products (of squared ``phi``) away from ``z0``.
+    """
+    k, N = z0.shape
+    out = np.empty((k, N, count))
+    out[:, :, 0] = z0
+    power, done = phi, 1
+    while done < count:
+        c = min(done, count - done)
+        np.matmul(power, out[:, :, :c], out=out[:, :, done:done + c])
+        done += c
+        if done < count:
+            power = power @ power
     return out
 
 
 @dataclass
-class _Piece:
-    """One clipped segment cut into sub-intervals."""
+class _Subs:
+    """Every sub-interval of the clipped segments, grouped by mode."""
 
-    mode: int
-    starts: np.ndarray  # (n_sub+1,) sub-interval ends in time
-    delta: float
-    z_starts: np.ndarray  # (n_sub+1, N) states at the sub-interval ends
-    z_nodes: np.ndarray  # (n_sub, NODES, N)
+    modes: list[int]  # the modes met, in the order of their groups
+    cut: list[int]  # group g is sub-intervals cut[g]:cut[g+1]
+    series: list[Series]  # the Taylor series of each group's mode
+    mode: np.ndarray  # (S,) mode of each sub-interval
+    t: np.ndarray  # (S,) start times
+    delta: np.ndarray  # (S,) lengths
+    Z: np.ndarray  # (POINTS, S, N) states at _SAMPLES (the end: a left limit)
+    Y: np.ndarray  # (POINTS, S, n_sig) signals there
+
+
+def _clip(model: HybridModel, segments: list[Segment], t0: float, t1: float
+          ) -> tuple[list[int], list[tuple[int, float, float, np.ndarray, int]]]:
+    """The modes met and the segments' parts within ``[t0, t1]``, grouped by mode: group
+    (an index into the modes met), start, end, start state, number of sub-intervals."""
+    parts: list[tuple[int, float, float, np.ndarray, int]] = []
+    reach: dict[int, tuple[int, float]] = {}
+    for seg in segments:
+        a, b = max(seg.t0, t0), min(seg.t1, t1)
+        if b <= a:
+            continue
+        mode = model.modes[seg.mode]
+        if seg.mode not in reach:
+            reach[seg.mode] = (len(reach), mode_info(mode).series_reach)
+        g, r = reach[seg.mode]
+        za = scipy.linalg.expm(mode.M * (a - seg.t0)) @ seg.z0 if a > seg.t0 else seg.z0
+        parts.append((g, a, b, za, max(1, math.ceil((b - a) / r * (1 - 1e-12)))))
+    parts.sort(key=lambda p: p[0])
+    return list(reach), parts
+
+
+def _subintervals(model: HybridModel, table: _SignalTable, segments: list[Segment],
+                  t0: float, t1: float) -> _Subs | None:
+    """All sub-intervals of the segments' parts within ``[t0, t1]`` (None: there are none)."""
+    modes, parts = _clip(model, segments, t0, t1)
+    if not parts:
+        return None
+    N, n = model.N, model.n
+    k = len(parts)
+    counts = [p[4] for p in parts]
+    a = np.array([p[1] for p in parts])
+    b = np.array([p[2] for p in parts])
+    n_sub = np.array(counts)
+    delta = (b - a) / n_sub
+    # expm(M s) at the samples of a sub-interval, for every segment: one product per mode
+    sers = [mode_info(model.modes[m]).series for m in modes]
+    V = _vander_t((delta[:, None] * _SAMPLES).ravel(), max(s.K for s in sers) + 1)
+    E = np.empty((k * POINTS, N * N))
+    groups = [p[0] for p in parts]
+    seg_cut = [bisect_left(groups, g) for g in range(len(modes) + 1)]
+    for g, ser in enumerate(sers):
+        r0, r1 = POINTS * seg_cut[g], POINTS * seg_cut[g + 1]
+        np.matmul(V[:ser.K + 1, r0:r1].T, ser.P.reshape(ser.K + 1, N * N), out=E[r0:r1])
+    E = E.reshape(k, POINTS, N, N)
+    J = max(counts)
+    Zs = _starts(E[:, -1], np.array([p[3] for p in parts]), J)  # phi = expm(M delta)
+    valid = np.arange(J) < n_sub[:, None]  # (k, J): the sub-intervals that exist
+    Z = np.matmul(E.reshape(k, POINTS * N, N), Zs).reshape(k, POINTS, N, J
+                                                          ).transpose(1, 0, 3, 2)[:, valid]
+    T = (a[:, None] + delta[:, None] * (np.arange(J) + _SAMPLES[:, None, None]))[:, valid]
+    ends = list(accumulate(counts))
+    T[-1, [e - 1 for e in ends]] = b  # each segment's last sample is its end
+    Z.reshape(-1, N)[:, n:] = model.generator.states(T.ravel())  # the exact input states
+    cut = [0] + [ends[c - 1] for c in seg_cut[1:]]
+    return _Subs(modes, cut, sers, np.repeat(modes, np.diff(cut)), T[0],
+                 np.repeat(delta, n_sub), Z, _signals_at(table, modes, cut, Z))
+
+
+def _signals_at(table: _SignalTable, modes: list[int], cut: list[int], Z: np.ndarray
+                ) -> np.ndarray:
+    """Every signal at the states ``Z`` (POINTS, S, N), mode group by mode group."""
+    N = Z.shape[2]
+    Y = np.empty(Z.shape[:2] + (table.rows.shape[1],))
+    for g, m in enumerate(modes):
+        s0, s1 = cut[g], cut[g + 1]
+        Zm = Z[:, s0:s1]
+        Y[:, s0:s1] = Zm @ table.rows[m].T
+        idx, Qt = table.forms[m]
+        if idx.size or table.closures[m]:
+            Zt = Zm.reshape(-1, N).T  # (N, points): the long axis last
+        if idx.size:
+            # z^T Q z for every form at once: (Q^T z) . z, summed over the state.
+            q = np.einsum("qnk,nk->qk", (Qt @ Zt).reshape(idx.size, N, -1), Zt)
+            Y[:, s0:s1, idx] = q.T.reshape(POINTS, s1 - s0, idx.size)
+        for i, fn in table.closures[m]:
+            Y[:, s0:s1, i] = np.broadcast_to(fn(Zt), Zt.shape[1]).reshape(POINTS, s1 - s0)
+    return Y
 
 
 def segment_stats(model: HybridModel, segments: list[Segment], t0: float, t1: float
@@ -156,177 +306,153 @@ def segment_stats(model: HybridModel, segments: list[Segment], t0: float, t1: fl
     dict of OutputStats
         By state or output name.
     """
-    names, rows = _signals(model)
-    n_sig = len(names)
-    n = model.n
-    # Clip the segments; the sub-interval propagators of all segments of one mode
-    # come from one product (series powers times the stacked P[k]).
-    clipped: dict[int, list[tuple[int, float, float, np.ndarray, int, float]]] = {}
-    order = 0
-    for seg in segments:
-        a, b = max(seg.t0, t0), min(seg.t1, t1)
-        if b <= a:
-            continue
-        mode = model.modes[seg.mode]
-        info = mode_info(mode)
-        za = scipy.linalg.expm(mode.M * (a - seg.t0)) @ seg.z0 if a > seg.t0 else seg.z0
-        tau = b - a
-        n_sub = max(1, int(np.ceil(tau / info.series_reach * (1 - 1e-12))))
-        clipped.setdefault(seg.mode, []).append((order, a, b, za, n_sub, tau / n_sub))
-        order += 1
-    N = model.N
-    found: list[tuple[int, _Piece]] = []
-    for m, segs in clipped.items():
-        ser = mode_info(model.modes[m]).series
-        deltas = np.array([sg[5] for sg in segs])
-        offsets = np.empty((len(segs), NODES + 1))
-        offsets[:, :NODES] = (0.5 * deltas)[:, None] * (_X + 1.0)
-        offsets[:, NODES] = deltas
-        # expm(M s) at the nodes and at the sub-interval end, for every segment
-        E = (_vander(offsets.ravel(), ser.K + 1) @ ser.P.reshape(ser.K + 1, N * N)
-             ).reshape(len(segs), NODES + 1, N, N)
-        for (k, a, b, za, n_sub, delta), Ek in zip(segs, E, strict=True):
-            starts = a + delta * np.arange(n_sub + 1)
-            starts[-1] = b
-            Zs = _chain(Ek[-1], za, n_sub)
-            Zn = np.matmul(Ek[:-1], Zs[:-1].T).transpose(2, 0, 1)  # (n_sub, NODES, N)
-            found.append((k, _Piece(m, starts, delta, Zs, Zn)))
-    pieces = [p for _, p in sorted(found, key=lambda kp: kp[0])]  # in time order
-    if not pieces:
+    table = _signal_table(model)
+    subs = _subintervals(model, table, segments, t0, t1)
+    if subs is None:
         nan = float("nan")
-        return {name: OutputStats(-np.inf, np.inf, nan, nan) for name in names}
-    # All signals at all points, one output evaluation per mode.
-    Yn_parts: list[np.ndarray] = [np.empty(0)] * len(pieces)
-    Ye_parts: list[np.ndarray] = [np.empty(0)] * len(pieces)
-    for m in sorted({p.mode for p in pieces}):
-        mine = [k for k, p in enumerate(pieces) if p.mode == m]
-        Zs_all, ts_all = [], []
-        for k in mine:
-            p = pieces[k]
-            tn = (p.starts[:-1, None] + 0.5 * p.delta * (_X + 1.0)).ravel()
-            Zs_all += [p.z_nodes.reshape(-1, model.N), p.z_starts]
-            ts_all += [tn, p.starts]
-        Z = np.vstack(Zs_all)
-        Z[:, n:] = model.generator.states(np.concatenate(ts_all))
-        Y = np.hstack([Z[:, :n], model.modes[m].outputs_by_forms(Z)])
-        at = 0
-        for k in mine:
-            p = pieces[k]
-            n_sub = len(p.starts) - 1
-            Yn_parts[k] = Y[at:at + n_sub * NODES].reshape(n_sub, NODES, n_sig)
-            at += n_sub * NODES
-            Ye_parts[k] = Y[at:at + n_sub + 1]
-            at += n_sub + 1
-    Yn = np.concatenate(Yn_parts)  # (S, NODES, n_sig) over all sub-intervals
+        return {name: OutputStats(-np.inf, np.inf, nan, nan) for name in table.names}
     # Gauss-Legendre sums of every sub-interval at once: weights 0.5 delta w_i.
-    weights = np.concatenate([np.full(len(p.starts) - 1, 0.5 * p.delta) for p in pieces])
-    Wq = (weights[:, None] * _W).ravel()
-    Yflat = Yn.reshape(-1, n_sig)
-    integral = Wq @ Yflat
-    integral_sq = Wq @ (Yflat * Yflat)
-    left = np.concatenate([ye[:-1] for ye in Ye_parts])  # (S, n_sig) sub-interval starts
-    right = np.concatenate([ye[1:] for ye in Ye_parts])  # ... and ends (left limits)
-    owner = np.concatenate([np.full(len(ye) - 1, k) for k, ye in enumerate(Ye_parts)])
-    local = np.concatenate([np.arange(len(ye) - 1) for ye in Ye_parts])
-    span = t1 - t0
-    hi, lo = _extremes(model, rows, pieces, Yn, left, right, owner, local)
-    out = {}
-    for i, name in enumerate(names):
-        mean = integral[i] / span
-        rms = float(np.sqrt(max(integral_sq[i] / span, 0.0)))
-        out[name] = OutputStats(float(hi[i]), float(lo[i]), float(mean), rms)
-    return out
+    Yn = subs.Y[1:-1].reshape(-1, subs.Y.shape[2])
+    Wq = ((0.5 / (t1 - t0)) * _W[:, None] * subs.delta).ravel()
+    mean = (Wq @ Yn).tolist()
+    ms = (Wq @ (Yn * Yn)).tolist()
+    hi, lo = _extremes(model, table, subs)
+    return {name: OutputStats(hi[i], lo[i], mean[i], math.sqrt(max(ms[i], 0.0)))
+            for i, name in enumerate(table.names)}
 
 
-def _extremes(model: HybridModel, rows: list[np.ndarray], pieces: list[_Piece],
-              Yn: np.ndarray, left: np.ndarray, right: np.ndarray, owner: np.ndarray,
-              local: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Max and min of every signal: the samples, then the best sub-intervals polished."""
-    S, _, n_sig = Yn.shape
-    C = min(CANDIDATES, S)
-    # Both sides at once: maximise y (first half) and -y (second half).
-    sub_best = np.maximum(np.stack([Yn.max(axis=1), -Yn.min(axis=1)]),
-                          np.maximum(np.stack([left, -left]), np.stack([right, -right])))
-    best = sub_best.max(axis=1)  # (2, n_sig) the sampled extrema (ends included)
-    if C < S:
-        cand = np.argpartition(-sub_best, C - 1, axis=1)[:, :C]  # (2, C, n_sig)
-    else:
-        cand = np.broadcast_to(np.arange(S)[None, :, None], (2, S, n_sig))
-    j = cand.ravel()  # sub-interval of each candidate
-    sig = np.tile(np.arange(n_sig), 2 * C)
-    sgn = np.repeat(np.array([1.0, -1.0]), C * n_sig)
-    vals = sgn[:, None] * Yn[j, :, sig]  # (n_c, NODES): maximise sign * y
-    # Start from the best point of a fine grid of the interpolant; then Newton on p' = 0
-    # with the interpolant's Taylor polynomial about that point (|u| <= one grid step).
-    g_idx = np.argmax(vals @ _FINE.T, axis=1)
-    T = np.einsum("cmi,ci->cm", _LOCAL[g_idx], vals)  # p^(m)(x_g) / m!
-    T1 = T[:, 1:] * _M1
-    T2 = T[:, 2:] * _M2
-    u = np.zeros(len(j))
-    x_g = _FINE_X[g_idx]
-    u_lo = np.maximum(-_FINE_STEP, -1.0 - x_g)  # stay within the sub-interval
-    u_hi = np.minimum(_FINE_STEP, 1.0 - x_g)
-    active = np.ones(len(j), dtype=bool)
-    for _ in range(NEWTON):
-        U = _vander(u, LOCAL_DEGREE)
-        g1 = np.einsum("cm,cm->c", T1, U)
-        g2 = np.einsum("cm,cm->c", T2, U[:, :-1])
-        active &= g2 < 0  # a maximum of sign*y: Newton only where the curvature agrees
-        if not active.any():
-            break
-        step = np.where(active, -g1 / np.where(active, g2, 1.0), 0.0)
-        u_new = np.clip(u + step, u_lo, u_hi)
-        active &= np.abs(u_new - u) > 1e-16
-        u = u_new
-    x = np.clip(x_g + u, -1.0, 1.0)
-    poly = np.einsum("cm,cm->c", T, _vander(u, LOCAL_DEGREE + 1))
-    tail = np.max(np.abs(_TO_LEG[-2:] @ vals.T), axis=0)
-    resolved = tail <= RESOLVED * np.max(np.abs(vals), axis=1)
+def _candidates(table: _SignalTable, subs: _Subs, C: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The samples' extrema and the sub-intervals that may exceed them.
+
+    Returns the best samples (2, n_sig) (side 0: max of y, side 1: max of -y) and,
+    per candidate, its sub-interval, side and signal, sorted by sub-interval.
+    """
+    Y = subs.Y
+    sub_best = np.stack([Y.max(axis=0), -Y.min(axis=0)], axis=1)  # (S, 2, n_sig)
+    best = sub_best.max(axis=0)
+    # Between neighbouring samples h apart the interpolant p exceeds the larger by at
+    # most h^2/8 max|p''| <= h^2/8 sum_k |c_k| P_k''(1), the same bound for y and -y.
+    # For an affine or quadratic signal p is y to far below rounding (the coefficients
+    # beyond NODES decay like 1/j!), so a sub-interval where best sample + bound is
+    # not above the overall best sample holds no value above it: polishing it cannot
+    # change the result. (A constant signal has c_k = 0 exactly: no candidate at all.)
+    reach = (_CURVATURE @ np.abs(C)).reshape(Y.shape[1:])  # (S, n_sig)
+    cand = sub_best + reach[:, None, :] > best
+    if any(table.closures[m] for m in subs.modes):
+        # A closure (abs, min, ...) may have a kink, where p says nothing about y: on
+        # sub-intervals the interpolant does not resolve, the former rule (the
+        # CANDIDATES best samples of each signal and side; a bounded search there).
+        tail = np.abs(C[-2:]).max(axis=0).reshape(reach.shape)
+        unresolved = ~(tail <= RESOLVED * np.abs(Y[1:-1]).max(axis=0))
+        unresolved &= table.closure[subs.mode]
+        if unresolved.any():
+            S = len(sub_best)
+            top = np.zeros(sub_best.shape, dtype=bool)
+            if CANDIDATES < S:
+                rank = np.argpartition(-sub_best, CANDIDATES - 1, axis=0)[:CANDIDATES]
+                np.put_along_axis(top, rank, True, axis=0)
+            else:
+                top[:] = True
+            cand = (cand & ~unresolved[:, None, :]) | (top & unresolved[:, None, :])
+    j, side, sig = np.nonzero(cand)
+    return best, j, side, sig
+
+
+def _extremes(model: HybridModel, table: _SignalTable, subs: _Subs
+              ) -> tuple[list[float], list[float]]:
+    """Max and min of every signal: the samples, then the candidate sub-intervals polished."""
+    Yn = subs.Y[1:-1]  # (NODES, S, n_sig)
+    # Legendre coefficients of every interpolant, from y minus its first node value:
+    # the same coefficients but c_0, without the rounding noise of a large offset.
+    C = _TO_LEG @ (Yn - Yn[0]).reshape(NODES, -1)  # (NODES, S n_sig)
+    best, j, side, sig = _candidates(table, subs, C)
+    if j.size:
+        best = best.copy()
+        np.maximum.at(best, (side, sig), _polished(model, table, subs, C, j, side, sig))
+    return best[0].tolist(), (-best[1]).tolist()
+
+
+def _polished(model: HybridModel, table: _SignalTable, subs: _Subs, C: np.ndarray,
+              j: np.ndarray, side: np.ndarray, sig: np.ndarray) -> np.ndarray:
+    """``sign * y`` at the maximum of each candidate (sub-interval ``j``, signal ``sig``)."""
+    sgn = _SIGNS[side]
+    vals = subs.Y[1:-1, j, sig] * sgn  # (NODES, n_c): maximise sign * y
+    x, poly = _polish(vals)
+    mode_c = subs.mode[j]
+    affine = table.affine[mode_c, sig]
     # Exact values at the polished instants: affine signals through the exact state.
-    n = model.n
-    # All candidates of one mode at once: expm(M s) from the series as one product
-    # (powers of s times the stacked P[k]), then each applied to its start state.
+    # The candidates are sorted by sub-interval, hence grouped by mode: per mode,
+    # sum_k s^k (P[k] z) from the series, all candidates at once.
+    s = 0.5 * subs.delta[j] * (x + 1.0)
     N = model.N
-    sub_mode = np.concatenate([np.full(len(p.starts) - 1, p.mode) for p in pieces])
-    sub_delta = np.concatenate([np.full(len(p.starts) - 1, p.delta) for p in pieces])
-    sub_t = np.concatenate([p.starts[:-1] for p in pieces])
-    sub_z = np.concatenate([p.z_starts[:-1] for p in pieces])
-    mode_c = sub_mode[j]
-    s = 0.5 * sub_delta[j] * (x + 1.0)
-    Z = np.empty((len(j), N))
-    for m in np.unique(mode_c).tolist():
-        sel = np.flatnonzero(mode_c == m)
-        ser = mode_info(model.modes[m]).series
-        E = (_vander(s[sel], ser.K + 1) @ ser.P.reshape(ser.K + 1, N * N)).reshape(len(sel), N, N)
-        Z[sel] = np.matmul(E, sub_z[j[sel], :, None])[:, :, 0]
-    Z[:, n:] = model.generator.states(sub_t[j] + s)
-    Hs = np.stack(rows)[mode_c, sig]
-    affine = np.all(np.isfinite(Hs), axis=1)
-    exact = sgn * np.einsum("cn,cn->c", np.where(affine[:, None], Hs, 0.0), Z)
+    z = subs.Z[0, j].T  # (N, n_c) start states
+    Z = np.empty_like(z)
+    cut = np.searchsorted(j, subs.cut).tolist()
+    for g, ser in enumerate(subs.series):
+        c0, c1 = cut[g], cut[g + 1]
+        if c1 > c0:
+            PZ = (ser.P.reshape(-1, N) @ z[:, c0:c1]).reshape(ser.K + 1, N, c1 - c0)
+            Z[:, c0:c1] = np.einsum("knc,kc->nc", PZ, _vander_t(s[c0:c1], ser.K + 1))
+    Z[model.n:] = model.generator.states(subs.t[j] + s).T
+    exact = sgn * np.einsum("cn,nc->c", table.rows[mode_c, sig], Z)
+    if affine.all():
+        return exact
+    # Non-affine: the interpolant's value where it resolves the signal, else a search.
+    tail = np.abs(C[-2:, j * subs.Y.shape[2] + sig]).max(axis=0)
+    resolved = tail <= RESOLVED * np.abs(vals).max(axis=0)
     value = np.where(affine, exact, np.where(resolved, poly, -np.inf))
     for c in np.flatnonzero(~affine & ~resolved).tolist():
-        value[c] = _bounded_search(model, pieces[owner[j[c]]], int(local[j[c]]), int(sig[c]),
-                                   int(sgn[c]))
-    polished = value.reshape(2, C, n_sig).max(axis=1)  # candidates: side, rank, signal
-    out = np.maximum(best, polished)
-    return out[0], -out[1]
+        k = int(j[c])
+        value[c] = _bounded_search(model, int(mode_c[c]), float(subs.t[k]), subs.Z[0, k],
+                                   float(subs.delta[k]), int(sig[c]), int(sgn[c]))
+    return value
 
 
-def _bounded_search(model: HybridModel, p: _Piece, jl: int, i: int, sign: int) -> float:
-    """``sign * y_i`` maximised on one sub-interval by a bounded scalar search (non-smooth y)."""
-    mode = model.modes[p.mode]
+def _polish(vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Maximum of the interpolant of each column of node values: where (x) and how high.
+
+    Start from the best point of a fine grid of the interpolant; then Newton on
+    ``p' = 0`` with the interpolant's Taylor polynomial about that point (``|u|``
+    at most one grid step), only where the curvature says maximum.
+    """
+    g_idx = np.argmax(_FINE @ vals, axis=0)
+    # Taylor coefficients of p, p' and -p'' about x_g: one product for all.
+    A = np.einsum("cmi,ic->mc", _TAYLOR[g_idx], vals)
+    T = A[:LOCAL_DEGREE + 1]
+    D = A[LOCAL_DEGREE + 1:].reshape(2, LOCAL_DEGREE, -1)
+    u_lo, u_hi = _U_LO[g_idx], _U_HI[g_idx]
+    u = np.zeros(len(g_idx))
+    g1, g2 = D[:, 0]  # at u = 0 the powers of u are 1, 0, 0, ...: no product
+    for it in range(NEWTON):
+        if it:
+            g1, g2 = np.einsum("dmc,mc->dc", D, u ** _POW[:-1])
+        # A maximum of sign*y: Newton only where the curvature agrees (-p'' > 0);
+        # elsewhere the step is zero, so such a point stays where it is.
+        step = np.divide(g1, g2, out=np.zeros_like(g1), where=g2 > 0)
+        u = np.minimum(np.maximum(u + step, u_lo), u_hi)
+    x = np.minimum(np.maximum(_FINE_X[g_idx] + u, -1.0), 1.0)
+    poly = np.einsum("mc,mc->c", T, u ** _POW)
+    return x, poly
+
+
+def _bounded_search(model: HybridModel, m: int, t: float, z: np.ndarray, delta: float,
+                    i: int, sign: int) -> float:
+    """``sign * y_i`` maximised on ``[t, t + delta]`` (start state ``z``, mode ``m``) by a
+    bounded scalar search (non-smooth y)."""
+    mode = model.modes[m]
     ser = mode_info(mode).series
-    V = ser.vectors(p.z_starts[jl])
+    V = ser.vectors(z)
     n = model.n
 
     def signal(s: float) -> float:
-        z = ser.powers(s) @ V
-        z[n:] = model.generator.state(p.starts[jl] + s)
-        y = z[i] if i < n else mode.outputs(z[None, :])[0, i - n]
+        zs = ser.powers(s) @ V
+        zs[n:] = model.generator.state(t + s)
+        y = zs[i] if i < n else mode.outputs(zs[None, :])[0, i - n]
         return float(sign * y)
 
-    res = minimize_scalar(lambda s: -signal(s), bounds=(0.0, p.delta), method="bounded",
-                          options={"xatol": 1e-13 * max(1.0, abs(p.starts[jl + 1]))})
+    res = minimize_scalar(lambda s: -signal(s), bounds=(0.0, delta), method="bounded",
+                          options={"xatol": 1e-13 * max(1.0, abs(t + delta))})
     return -float(res.fun)
 
 
