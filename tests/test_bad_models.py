@@ -363,10 +363,16 @@ def test_alias_amplified_model_is_bounded(tmp_path: Path):
     path = tmp_path / "amplified.yaml"
     path.write_text(text.replace("    transitions:\n" + old, new), encoding="utf-8")
     assert path.stat().st_size < 100_000
+    # The bound is relative to a normal check in the same conditions (interpreter start
+    # and imports take seconds on a loaded machine); an unbounded expansion takes minutes.
+    base = run_subprocess("check", str(GOOD), cwd=tmp_path)
+    assert base.rc == 0, base.err
+    limit = 3.0 * base.seconds + 3.0
     try:
-        res = run_subprocess("check", str(path), cwd=tmp_path, timeout=6)
+        res = run_subprocess("check", str(path), cwd=tmp_path, timeout=limit)
     except subprocess.TimeoutExpired:
-        pytest.fail("`pwsys check` of a 100 KB file ran longer than 6 s")
+        pytest.fail(f"`pwsys check` of a 100 KB file ran longer than {limit:.1f} s "
+                    f"(a normal check: {base.seconds:.1f} s)")
     assert res.rc in (0, 2) and "Traceback" not in res.err
 
 
