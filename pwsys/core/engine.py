@@ -271,11 +271,13 @@ class _Run:
         self.jacobian = S @ self.jacobian
 
     def fire(self, rule: TransitionRule, t: float, z: np.ndarray, immediate: bool,
-             cond: bool | None) -> np.ndarray:
+             cond: bool | None, inputs: np.ndarray | None = None) -> np.ndarray:
+        """Take transition ``rule`` at ``t`` from ``z``; ``inputs``: the generator state at
+        ``t`` if the caller has it."""
         model = self.model
         source = model.modes[rule.source]
         z_new = rule.reset @ z if rule.reset is not None else z.copy()
-        z_new[model.n:] = model.generator.state(t)
+        z_new[model.n:] = model.generator.state(t) if inputs is None else inputs
         self.saltation(rule, z, z_new, immediate, t)
         if not np.isfinite(z_new).all():
             raise SimulationError(f"state is not finite after transition {rule.name} "
@@ -427,10 +429,11 @@ class _Run:
                     continue
                 rule, crossing, cond = choice
                 z_pre = crossing.z.copy()
-                z_pre[model.n:] = model.generator.state(t_ev)
+                inputs = model.generator.state(t_ev)
+                z_pre[model.n:] = inputs
                 same_instant = same_instant + 1 if t_ev == t else 1
                 t = t_ev
-                z = self.fire(rule, t, z_pre, False, cond)
+                z = self.fire(rule, t, z_pre, False, cond, inputs)
                 crossed = (mode.guards[crossing.guard].row, crossing.direction)
                 back = (m, t, crossed)
                 m = rule.target

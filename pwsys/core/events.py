@@ -124,6 +124,10 @@ def search(flow: ModeFlow, t_a: float, z_a: np.ndarray, t_end: float,
             raise Deadline(t_b)
         steps = min(BLOCK, int(np.ceil((t_end - t_b) / h - 1e-12)))
         steps = max(steps, 1)
+        if steps > 1 and t_a + h * (done + steps) > t_end:
+            # The last step is a partial one: leave it to a block of its own, so that its
+            # exact end (a separate exponential) is computed only if no crossing comes first.
+            steps -= 1
         taus = t_a + h * (done + np.arange(steps + 1))
         taus[0] = t_b
         last_full = taus[-1] <= t_end
@@ -340,12 +344,17 @@ def _series_evaluators(flow: ModeFlow, i: int, rows: np.ndarray, z: np.ndarray, 
     """
     ser = flow.series
     a = (flow.guard_series[i] @ z).tolist()  # row M^k z / k!
-    # Derivative coefficients k a_k and k (k-1) a_k: exact integer factors, as in
-    # numpy's elementwise products.
-    c0 = a[::-1]
-    c1 = [a[k] * k for k in range(len(a) - 1, 0, -1)]
-    c2 = [a[k] * (k * (k - 1)) for k in range(len(a) - 1, 1, -1)]
-    coeffs = (c0, c1, c2)
+    # Derivative coefficients k a_k and k (k-1) a_k (exact integer factors, as in
+    # numpy's elementwise products), built only if a derivative is asked inside the
+    # step: the usual crossing needs only g there (the ends' values are known).
+    coeffs: list[list[float] | None] = [a[::-1], None, None]
+
+    def _coeffs(kk: int) -> list[float]:
+        c = coeffs[kk]
+        if c is None:
+            c = coeffs[kk] = ([a[k] * k for k in range(len(a) - 1, 0, -1)] if kk == 1 else
+                              [a[k] * (k * (k - 1)) for k in range(len(a) - 1, 1, -1)])
+        return c
     ends: dict[tuple[float, int], float] = {}  # f's values at the step ends
     if known is not None and z_end is not None:
         for tau, vals in ((0.0, known[0]), (h, known[1])):
@@ -370,7 +379,7 @@ def _series_evaluators(flow: ModeFlow, i: int, rows: np.ndarray, z: np.ndarray, 
                 v = ends[(tau, kk)] = v - offset if kk == 0 else v
             return v
         v = 0.0
-        for c in coeffs[kk]:  # Horner
+        for c in coeffs[0] if kk == 0 else _coeffs(kk):  # Horner
             v = v * tau + c
         return v - offset if kk == 0 else v
 
