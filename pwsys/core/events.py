@@ -62,11 +62,15 @@ def entry_signs(flow: ModeFlow, z: np.ndarray, t: float) -> tuple[np.ndarray, np
     # |G| |M|^k |z|; all orders at once (flow.entry_rows stacks G M^k).
     d = (flow.entry_rows @ z).reshape(order + 1, n_g)
     scale = (flow.entry_scales @ np.abs(z)).reshape(order + 1, n_g)
+    # The usual entry, no guard at zero (each takes its own sign), in scalar arithmetic:
+    # the same operations as the array rule below, without a dozen tiny array calls.
+    d0, d1, s0 = d[0].tolist(), d[1].tolist(), scale[0].tolist()
+    late = max(1.0, abs(t))
+    if all(abs(g) > 64 * EPS * s + abs(g1) * 1e-13 * late
+           for g, g1, s in zip(d0, d1, s0, strict=True)):
+        return np.sign(d[0]), np.zeros(n_g, dtype=bool)
     tol = 64 * EPS * scale
-    tol[0] += np.abs(d[1]) * 1e-13 * max(1.0, abs(t))
-    big0 = np.abs(d[0]) > tol[0]
-    if big0.all():  # the usual entry: no guard at zero, each takes its own sign
-        return np.sign(d[0]), ~big0
+    tol[0] += np.abs(d[1]) * 1e-13 * late
     big = np.abs(d) > tol
     at_zero = ~big[0]
     first = np.argmax(big, axis=0)  # the first derivative clear of rounding (0: g itself)
@@ -184,7 +188,7 @@ def _flag_steps(V: np.ndarray, n_g: int, taus: np.ndarray, cur: np.ndarray
     sg = S[:, :n_g]
     sg[0] = np.where(cur != 0, cur, sg[0])
     change = S[:-1] * S[1:] < 0  # sign changes of g (tracked sign at the start), g', g''
-    if (sg[1:] == 0).any():
+    if not sg[1:].all():  # a guard exactly at zero at some step end
         flags = _flag_steps_dense(V, n_g, taus, S, change, True)
         if flags is not None:
             for j in np.flatnonzero(flags.any(axis=1)).tolist():
