@@ -92,8 +92,8 @@ class Series:
         P = np.empty((K + 1, N, N))
         P[0] = np.eye(N)
         if K:
-            # Powers of A = M tau_max (terms bounded by e^x in the balanced norm, so no
-            # overflow) by doubling, A^(j+d) = A^j A^d: log2(K) batched products instead
+            # Powers of A = M tau_max (balanced norm x <= SERIES_REACH, so A^k stays
+            # moderate) by doubling, A^(j+d) = A^j A^d: log2(K) batched products instead
             # of K small ones (a series was a third of building a mode's flow).
             s = tau_max if tau_max > 0 and math.isfinite(tau_max) else 1.0
             P[1] = M * s
