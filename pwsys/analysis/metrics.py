@@ -30,9 +30,10 @@ output), so
   derivative), and the state at the polished instant is evaluated exactly
   (affine signals) or, when the interpolant resolves the signal, the
   interpolant's value is taken (non-affine); where the interpolant does not
-  resolve a signal (a kink: ``abs``, ``min``) the bound says nothing, and the
-  :data:`CANDIDATES` such sub-intervals with the best samples fall back to a
-  bounded scalar search on the exact flow.
+  resolve a signal (a kink: ``abs``, ``min``) the bound says nothing: there the
+  former rule holds, those of the :data:`CANDIDATES` sub-intervals with the best
+  samples (per signal and side) that are unresolved get a bounded scalar search
+  on the exact flow.
 """
 
 from __future__ import annotations
@@ -129,9 +130,10 @@ def _signal_table(model: HybridModel) -> _SignalTable:
     The row of an output computed by a function (not affine in the state) is
     zero, whatever placeholder the model holds for it. The cache is kept with
     the model's mode tuple (compared by identity) and the bytes of every mode's
-    output rows, so rows changed in place are not served stale.
+    output rows and quadratic forms, so arrays changed in place are not served stale.
     """
-    key = tuple(m.output_rows.tobytes() for m in model.modes)
+    key = tuple(m.output_rows.tobytes() + b"".join(Q.tobytes() for _, Q in m.output_quads)
+                for m in model.modes)
     hit = model.__dict__.get(_TABLE)
     if hit is not None and hit[0] is model.modes and hit[1] == key:
         return hit[2]
@@ -259,7 +261,8 @@ def _subintervals(model: HybridModel, table: _SignalTable, segments: list[Segmen
     T = (a[:, None] + delta[:, None] * (np.arange(J) + _SAMPLES[:, None, None]))[:, valid]
     ends = list(accumulate(counts))
     T[-1, [e - 1 for e in ends]] = b  # each segment's last sample is its end
-    Z.reshape(-1, N)[:, n:] = model.generator.states(T.ravel())  # the exact input states
+    # The exact input states (Z is not contiguous here: assign through its own shape).
+    Z[:, :, n:] = model.generator.states(T.ravel()).reshape(T.shape + (N - n,))
     cut = [0] + [ends[c - 1] for c in seg_cut[1:]]
     return _Subs(modes, cut, sers, np.repeat(modes, np.diff(cut)), T[0],
                  np.repeat(delta, n_sub), Z, _signals_at(table, modes, cut, Z))

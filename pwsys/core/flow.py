@@ -102,8 +102,9 @@ class Series:
                 c = min(done, K - done)
                 np.matmul(P[1:1 + c], P[done], out=P[done + 1:done + 1 + c])
                 done += c
-            # M^k / k! = A^k c_k with c_k = prod_{j<=k} 1 / (j s): a running product that
-            # stays within range whenever M^k / k! does.
+            # M^k / k! = A^k c_k with c_k = prod_{j<=k} 1 / (j s), a running product (in
+            # range for M from 1e-8 to 1e8 with mixed units: the same as the former
+            # recurrence, see tests/test_flow.py).
             c = np.multiply.accumulate(1.0 / (np.arange(1, K + 1, dtype=float) * s))
             P[1:] *= c[:, None, None]
         self.P = P
