@@ -109,14 +109,14 @@ def test_secant_predictor_only_between_orbits_of_one_structure() -> None:
 
     values = [1.0, 1.5, 2.5]
     a, b = orbit([1.0, 2.0], 2), orbit([2.0, 1.0], 2)
-    x, m = _predict((b, a, 1), values, 2, {"stick": 0, "slip": 1}.__getitem__)
+    x, m = _predict((b, a), values, 2, {"stick": 0, "slip": 1}.__getitem__)
     assert m == 0 and np.allclose(x, [4.0, -1.0])  # exact for x linear in the value
     c = orbit([2.0, 1.0], 4)
-    assert _predict((c, a, 1), values, 2, lambda s: 0) is c  # other structure: last orbit
+    assert _predict((c, a), values, 2, lambda s: 0) is c  # other structure: last orbit
     d = orbit([2.0, 1.0], 2, "slip")
-    assert _predict((d, a, 1), values, 2, lambda s: 0) is d
+    assert _predict((d, a), values, 2, lambda s: 0) is d
     e = orbit([2.0, 1.0], 0)
-    assert _predict((e, a, 1), values, 2, lambda s: 0) is e  # one mode: steady_state's step
+    assert _predict((e, a), values, 2, lambda s: 0) is e  # one mode: steady_state's step
     assert _predict(None, values, 2, lambda s: 0) is None
 
 

@@ -161,15 +161,17 @@ def run_chunk(text: str, file: str, parameter: str, values: Sequence[float],
             guess = None
             continue
         out.append(SweepPoint.from_orbit(v, orbit))
-        guess = (orbit, guess[0] if guess else None, i) if orbit.converged else None
+        # The chain restarts after any point without an orbit, so `previous` is values[i-1].
+        guess = (orbit, guess[0] if guess else None) if orbit.converged else None
     if progress:
         progress(len(values))
     return out
 
 
-def _predict(last: tuple[Any, Any, int] | None, values: Sequence[float], i: int,
+def _predict(last: tuple[Any, Any] | None, values: Sequence[float], i: int,
              mode_index: Callable[[str], int]) -> Any:
-    """Newton's start at ``values[i]`` from the chunk's last orbits ``(orbit, previous, k)``.
+    """Newton's start at ``values[i]`` from the orbits at ``values[i-1]`` and ``values[i-2]``
+    (``(orbit, previous)``; ``previous`` None where there is none).
 
     An orbit that stayed in one mode is passed on as it is (``steady_state`` moves it
     to that mode's fixed point); after two orbits of the same structure (start mode,
@@ -178,8 +180,8 @@ def _predict(last: tuple[Any, Any, int] | None, values: Sequence[float], i: int,
     """
     if last is None:
         return None
-    orbit, prev, k = last
-    if prev is None or not orbit.transitions or k != i - 1 or i < 2:
+    orbit, prev = last
+    if prev is None or not orbit.transitions:
         return orbit
     same = (prev.mode0 == orbit.mode0 and prev.periods == orbit.periods
             and len(prev.transitions) == len(orbit.transitions))
