@@ -101,22 +101,32 @@ def test_numpy_sweep_with_predictors_matches_cold_steady_states() -> None:
 def test_secant_predictor_only_between_orbits_of_one_structure() -> None:
     from types import SimpleNamespace
 
+    from pwsys.analysis.periodic import OrbitGuess
     from pwsys.analysis.sweep import _predict
 
-    def orbit(x, ntr, mode="stick"):
-        return SimpleNamespace(x0=np.array(x, dtype=float), transitions=[None] * ntr,
-                               mode0=mode, periods=1)
+    def orbit(x, times, mode="stick", path=("stick", "slip", "stick"), period=1.0):
+        trs = [SimpleNamespace(t=t, source=path[k], target=path[k + 1],
+                               name=f"{path[k]}->{path[k + 1]}") for k, t in enumerate(times)]
+        return SimpleNamespace(x0=np.array(x, dtype=float), transitions=trs, mode0=mode,
+                               periods=1, t0=0.0, forcing_period=period)
 
     values = [1.0, 1.5, 2.5]
-    a, b = orbit([1.0, 2.0], 2), orbit([2.0, 1.0], 2)
-    x, m = _predict((b, a), values, 2, {"stick": 0, "slip": 1}.__getitem__)
-    assert m == 0 and np.allclose(x, [4.0, -1.0])  # exact for x linear in the value
-    c = orbit([2.0, 1.0], 4)
+    a, b = orbit([1.0, 2.0], [0.2, 0.6]), orbit([2.0, 1.0], [0.3, 0.5], period=2.0)
+    g = _predict((b, a), values, 2, {"stick": 0, "slip": 1}.__getitem__)
+    assert isinstance(g, OrbitGuess) and g.mode0 == "stick" and g.periods == 1
+    assert np.allclose(g.x0, [4.0, -1.0])  # exact for x linear in the value
+    # Phases (fractions of each orbit's own period) extrapolated the same way.
+    assert np.allclose(g.phases, [0.15 + 2 * (0.15 - 0.2), 0.25 + 2 * (0.25 - 0.6)])
+    assert g.transitions == tuple(b.transitions)
+    c = orbit([2.0, 1.0], [0.1, 0.2, 0.3, 0.4], path=("stick", "slip", "stick", "slip",
+                                                      "stick"))
     assert _predict((c, a), values, 2, lambda s: 0) is c  # other structure: last orbit
-    d = orbit([2.0, 1.0], 2, "slip")
-    assert _predict((d, a), values, 2, lambda s: 0) is d
-    e = orbit([2.0, 1.0], 0)
-    assert _predict((e, a), values, 2, lambda s: 0) is e  # one mode: steady_state's step
+    d = orbit([2.0, 1.0], [0.3, 0.5], path=("stick", "back", "stick"))
+    assert _predict((d, a), values, 2, lambda s: 0) is d  # same count, other transitions
+    e = orbit([2.0, 1.0], [0.3, 0.5], "slip", path=("slip", "stick", "slip"))
+    assert _predict((e, a), values, 2, lambda s: 0) is e
+    f = orbit([2.0, 1.0], [])
+    assert _predict((f, a), values, 2, lambda s: 0) is f  # one mode: steady_state's step
     assert _predict(None, values, 2, lambda s: 0) is None
 
 

@@ -12,6 +12,7 @@ plain integration, period by period, with period-n detection up to ``n_max``.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
@@ -20,12 +21,12 @@ import numpy as np
 
 from ..core.compiled import CompiledModelKernel, KernelRun, kernel_support
 from ..core.engine import SimOptions, simulate
-from ..core.flow import mode_flow
 from ..core.model import HybridModel
 from ..core.threads import single_threaded_blas
 from ..core.trajectory import Trajectory, Transition
 from ..errors import SimulationError
 from .metrics import OutputStats, mode_fractions, segment_stats
+from .sequence import rules_of, solve_sequence
 
 
 @dataclass
@@ -134,6 +135,46 @@ class PeriodicOrbit:
         }
 
 
+@dataclass(frozen=True)
+class OrbitGuess:
+    """A start for the steady-state search, with the structure of the orbit expected.
+
+    What a sweep predicts for its next point from the orbits before it.
+
+    Attributes
+    ----------
+    x0 : ndarray
+        Guess of the state at the forcing phase ``t0``.
+    mode0 : str
+        The mode at ``t0``.
+    transitions : tuple of Transition
+        The transitions of one period expected, in order (a nearby orbit's).
+    phases : tuple of float
+        Their expected times as fractions of the period after ``t0``.
+    periods : int
+        ``n`` of the period-n orbit expected.
+    """
+
+    x0: np.ndarray
+    mode0: str
+    transitions: tuple[Transition, ...] = ()
+    phases: tuple[float, ...] = ()
+    periods: int = 1
+
+
+def event_phases(orbit: PeriodicOrbit) -> tuple[float, ...]:
+    """Times of the orbit's transitions as fractions of its period after ``t0``."""
+    span = (orbit.periods or 1) * orbit.forcing_period
+    return tuple((tr.t - orbit.t0) / span for tr in orbit.transitions)
+
+
+def _structure(guess: PeriodicOrbit | OrbitGuess
+               ) -> tuple[Sequence[Transition], Sequence[float]]:
+    if isinstance(guess, OrbitGuess):
+        return guess.transitions, guess.phases
+    return guess.transitions, event_phases(guess)
+
+
 ENGINES = ("auto", "compiled", "numpy")
 
 
@@ -215,35 +256,28 @@ class _Shooter:
                 moving |= tr.state_after != tr.state_before
         return moving & ~self.cyclic
 
-    def single_mode_step(self, x: np.ndarray, mode: int) -> np.ndarray:
-        """One Newton step on the period map of ``mode`` alone, without an event search.
+    def sequence_step(self, x: np.ndarray, mode: int, transitions: Sequence[Transition],
+                      phases: Sequence[float], n: int = 1) -> np.ndarray:
+        """A start on the orbit with the guess's sequence of transitions, without a search.
 
-        For a guess whose orbit stayed in one mode (e.g. a sweep's previous point,
-        sticking throughout) the map is affine, ``x -> E x + c`` with ``E =
-        expm(M T)``: the step lands on its fixed point, and if the new orbit also
-        stays in the mode the first period map only confirms it. Otherwise Newton
-        goes on from there as from any guess. The flow is the one the period map
-        will use (same step bound), so nothing is computed twice.
+        For a guess that carries the structure of the orbit expected (a sweep's
+        previous point: its transitions, and their phases in the ``n`` periods), Newton
+        on the fixed-sequence system of :mod:`.sequence` (start state and event
+        times as unknowns, one exponential per segment) moves ``x`` onto that
+        orbit; if it still exists, the first period map only confirms it.
+        An orbit in one mode is the special case of no transitions: the mode's
+        affine period map, solved in one step. If the system has no root
+        nearby (the structure changed), ``x`` is returned as it was and Newton
+        on the period map starts from it as from any guess.
         """
-        model = self.model
-        n = model.n
-        md = model.modes[mode]
-        act = np.any(md.M[:n] != 0, axis=1) & ~self.cyclic
-        if not act.any():
+        rules = rules_of(self.model, mode, transitions)
+        if rules is None:
             return x
-        z = np.empty(model.N)
-        z[:n] = x
-        z[n:] = model.generator.state(self.t0)
-        E = mode_flow(md, self.options.h_max or max(self.T / 64.0, 1e-12)).expm(self.T)
-        idx = np.flatnonzero(act)
-        r = E[idx] @ z - x[idx]
-        A = E[np.ix_(idx, idx)] - np.eye(idx.size)
-        dx = np.linalg.lstsq(A, -r, rcond=None)[0]
-        if not np.all(np.isfinite(dx)):
-            return x
-        out = x.copy()
-        out[act] += dx
-        return out
+        span = n * self.T
+        times = self.t0 + np.asarray(phases, dtype=float) * span
+        root = solve_sequence(self.model, x, mode, rules, times, self.t0, span,
+                              self.options.h_max or max(self.T / 64.0, 1e-12), self.cyclic)
+        return x if root is None else root[0]
 
     def residual(self, x: np.ndarray, run: Trajectory | KernelRun, act: np.ndarray) -> float:
         r = run.final_state[act] - x[act]
@@ -256,6 +290,10 @@ class _Shooter:
         history: list[float] = []
         run = None
         res = float("inf")
+        # The numpy path tries once to jump onto the orbit of the structure the first map
+        # shows, when that is not the structure the start was solved for (a sweep point
+        # where a transition appears or goes): a search-free solve instead of maps.
+        refresh = self.kernel is None
         for it in range(1, max_iter + 1):
             try:
                 run = self.map(x, mode, n, sensitivity=True)
@@ -273,6 +311,14 @@ class _Shooter:
             history.append(res)
             if len(history) >= 4 and res > 0.5 * min(history[:-3]):
                 return False, x, mode, run, it, res  # not converging
+            if refresh and isinstance(run, Trajectory):
+                refresh = False
+                span = n * self.T
+                y = self.sequence_step(x, mode, run.transitions,
+                                       [(tr.t - self.t0) / span for tr in run.transitions], n)
+                if y is not x:
+                    x = y
+                    continue
             J = run.jacobian[np.ix_(act, act)] - np.eye(int(act.sum()))
             r = run.final_state[act] - x[act]
             dx = np.linalg.lstsq(J, -r, rcond=None)[0]
@@ -284,7 +330,7 @@ class _Shooter:
 
 
 def steady_state(model: HybridModel, *, n_max: int = 8, tol: float = 1e-10,
-                 guess: PeriodicOrbit | tuple[np.ndarray, str | int] | None = None,
+                 guess: PeriodicOrbit | OrbitGuess | tuple[np.ndarray, str | int] | None = None,
                  warmup_periods: int = 2, max_periods: int = 400, max_newton: int = 12,
                  options: SimOptions | None = None, engine: str = "auto") -> PeriodicOrbit:
     """Periodic steady state of a harmonically forced model.
@@ -297,9 +343,13 @@ def steady_state(model: HybridModel, *, n_max: int = 8, tol: float = 1e-10,
         Largest ``n`` of a period-n orbit searched for.
     tol : float
         Relative residual ``|P^n(x) - x| / (1 + |x|)`` accepted as periodic.
-    guess : PeriodicOrbit or (x0, mode), optional
+    guess : PeriodicOrbit, OrbitGuess or (x0, mode), optional
         Start (continuation in a sweep); default: the model's initial state
-        after ``warmup_periods`` forcing periods.
+        after ``warmup_periods`` forcing periods. An orbit or an
+        :class:`OrbitGuess` also gives the sequence of transitions expected: on
+        the numpy path the start is first moved onto the orbit of that
+        sequence (:mod:`pwsys.analysis.sequence`), which the first period map
+        then only has to confirm.
     max_periods : int
         Bound on plain integration when Newton does not converge.
     max_newton : int
@@ -349,18 +399,18 @@ def _kernel_for(model: HybridModel, engine: str) -> CompiledModelKernel | None:
 
 
 def _steady_state(model: HybridModel, n_max: int, tol: float,
-                  guess: PeriodicOrbit | tuple[np.ndarray, str | int] | None,
+                  guess: PeriodicOrbit | OrbitGuess | tuple[np.ndarray, str | int] | None,
                   warmup_periods: int, max_periods: int, max_newton: int,
                   options: SimOptions, kernel: CompiledModelKernel | None = None
                   ) -> PeriodicOrbit:
     T = forcing_period(model)
     t0 = model.t0
     sh = _Shooter(model, t0, T, tol, options, kernel)
-    if isinstance(guess, PeriodicOrbit):
+    if isinstance(guess, PeriodicOrbit | OrbitGuess):
         x, m = guess.x0.copy(), model.mode_index(guess.mode0)
         warm = 0
-        if kernel is None and guess.periods == 1 and not guess.transitions:
-            x = sh.single_mode_step(x, m)
+        if kernel is None and guess.periods == 1:
+            x = sh.sequence_step(x, m, *_structure(guess))
     elif guess is not None:
         x = np.asarray(guess[0], dtype=float).copy()
         m = model.mode_index(guess[1]) if isinstance(guess[1], str) else int(guess[1])

@@ -21,7 +21,7 @@ import numpy as np
 from ..core.engine import SimOptions
 from ..errors import PwsysError
 from .checkpoint import Checkpoint
-from .periodic import PeriodicOrbit, steady_state
+from .periodic import OrbitGuess, PeriodicOrbit, event_phases, steady_state
 
 
 @dataclass
@@ -173,10 +173,12 @@ def _predict(last: tuple[Any, Any] | None, values: Sequence[float], i: int,
     """Newton's start at ``values[i]`` from the orbits at ``values[i-1]`` and ``values[i-2]``
     (``(orbit, previous)``; ``previous`` None where there is none).
 
-    An orbit that stayed in one mode is passed on as it is (``steady_state`` moves it
-    to that mode's fixed point); after two orbits of the same structure (start mode,
-    transitions per period, period) at consecutive points, their secant
-    extrapolation in the swept value, as the compiled kernel does; else the last one.
+    After two orbits of the same structure (start mode, period, and the same
+    transitions in the same order) at consecutive points: their secant
+    extrapolation in the swept value, of the start state and of the event
+    phases, as an :class:`OrbitGuess` with that structure. Else the last orbit
+    as it is. ``steady_state`` moves either onto the orbit of the structure
+    carried (``mode_index`` is unused; kept for callers).
     """
     if last is None:
         return None
@@ -184,13 +186,19 @@ def _predict(last: tuple[Any, Any] | None, values: Sequence[float], i: int,
     if prev is None or not orbit.transitions:
         return orbit
     same = (prev.mode0 == orbit.mode0 and prev.periods == orbit.periods
-            and len(prev.transitions) == len(orbit.transitions))
+            and _sequence(prev) == _sequence(orbit))
     dv = float(values[i - 1]) - float(values[i - 2])
     if not same or dv == 0.0:
         return orbit
     r = (float(values[i]) - float(values[i - 1])) / dv
     x = orbit.x0 + r * (orbit.x0 - prev.x0)
-    return x, mode_index(orbit.mode0)
+    ph, ph_prev = np.array(event_phases(orbit)), np.array(event_phases(prev))
+    return OrbitGuess(x0=x, mode0=orbit.mode0, transitions=tuple(orbit.transitions),
+                      phases=tuple((ph + r * (ph - ph_prev)).tolist()), periods=orbit.periods)
+
+
+def _sequence(orbit: Any) -> list[tuple[str, str, str]]:
+    return [(tr.source, tr.name, tr.target) for tr in orbit.transitions]
 
 
 CHUNK = 32  # values per chunk: fixed, so results do not depend on the number of workers
