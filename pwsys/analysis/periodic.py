@@ -290,10 +290,11 @@ class _Shooter:
         history: list[float] = []
         run = None
         res = float("inf")
-        # The numpy path tries once to jump onto the orbit of the structure the first map
-        # shows, when that is not the structure the start was solved for (a sweep point
-        # where a transition appears or goes): a search-free solve instead of maps.
-        refresh = self.kernel is None
+        # The numpy path tries to jump onto the orbit of the structure a map shows, when
+        # that is not a structure already tried (a sweep point where a transition appears
+        # or goes): a search-free solve instead of maps. A few tries at most.
+        tried: set[tuple[str, ...]] = set()
+        refresh = 3 if self.kernel is None else 0
         for it in range(1, max_iter + 1):
             try:
                 run = self.map(x, mode, n, sensitivity=True)
@@ -311,8 +312,10 @@ class _Shooter:
             history.append(res)
             if len(history) >= 4 and res > 0.5 * min(history[:-3]):
                 return False, x, mode, run, it, res  # not converging
-            if refresh and isinstance(run, Trajectory):
-                refresh = False
+            seq = tuple(tr.name for tr in run.transitions)
+            if refresh and isinstance(run, Trajectory) and seq not in tried:
+                refresh -= 1
+                tried.add(seq)
                 span = n * self.T
                 y = self.sequence_step(x, mode, run.transitions,
                                        [(tr.t - self.t0) / span for tr in run.transitions], n)

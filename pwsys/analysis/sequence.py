@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg.lapack import dgesv as _gesv
 
 from ..core.flow import mode_flow
 from ..core.model import HybridModel, TransitionRule
@@ -116,6 +117,7 @@ def solve_sequence(model: HybridModel, x: np.ndarray, mode0: int,
     flows = [mode_flow(model.modes[m], h_max) for m in modes]
     Ms = [model.modes[m].M for m in modes]
     guards = [model.modes[r.source].guards[r.guard].row for r in rules]
+    resets = [r.reset for r in rules]
     u0 = model.generator.state(t0)
     x = np.asarray(x, dtype=float).copy()
     t = np.asarray(times, dtype=float).copy()
@@ -125,48 +127,49 @@ def solve_sequence(model: HybridModel, x: np.ndarray, mode0: int,
     eye[act, np.arange(na)] = 1.0
     last_step = np.inf
     for _ in range(MAX_ITER):
-        edges = np.concatenate(([t0], t, [t_end]))
-        taus = np.diff(edges)
-        if not np.all(taus > 0):
+        # Tiny arrays: the bookkeeping in Python floats, the algebra in numpy.
+        edges = [t0, *t.tolist(), t_end]
+        taus = [b - a for a, b in zip(edges[:-1], edges[1:], strict=True)]
+        if min(taus) <= 0.0:
             return None
         F = np.empty(p)
         J = np.empty((p, p))
         w = np.concatenate((x, u0))
         D = eye.copy()
         for j in range(k + 1):
-            Phi = flows[j].expm(float(taus[j]))
+            Phi = flows[j].expm(taus[j])
             zm = Phi @ w
             Dm = Phi @ D
             Mz = Ms[j] @ zm
-            if j < k:
-                Dm[:, na + j] += Mz  # the segment ends at t_j
             if j > 0:
-                Dm[:, na + j - 1] -= Mz  # ... and starts at t_{j-1}
+                Dm[:, na + j - 1] -= Mz  # the segment starts at t_{j-1} ...
             if j < k:
+                Dm[:, na + j] += Mz  # ... and ends at t_j
                 F[j] = guards[j] @ zm
                 J[j] = guards[j] @ Dm
-                R = rules[j].reset
+                R = resets[j]
                 w, D = (zm, Dm) if R is None else (R @ zm, R @ Dm)
             else:
                 F[k:] = zm[act] - x[act]
                 J[k:] = Dm[act] - eye[act]
-        if not np.all(np.isfinite(J)) or not np.all(np.isfinite(F)):
-            return None
-        try:
-            step = np.linalg.solve(J, -F)
-        except np.linalg.LinAlgError:
-            return None
+        _, _, step, info = _gesv(J, -F)
+        if info != 0:
+            return None  # singular: no isolated root of this structure here
         x[act] += step[:na]
+        if k == 0:
+            # One mode: the period map is affine and the step lands on its fixed point.
+            return (x, t) if np.isfinite(step).all() else None
         t += step[na:]
-        size = max(float(np.max(np.abs(step[:na]))) / (1.0 + float(np.max(np.abs(x[act])))),
-                   float(np.max(np.abs(step[na:]), initial=0.0)) / span)
-        if not np.isfinite(size):
+        mag = np.abs(step)
+        size = max(float(mag[:na].max()) / (1.0 + float(np.abs(x[act]).max())),
+                   float(mag[na:].max()) / span)
+        if not size < np.inf:  # also NaN
             return None
         if size <= STEP_TOL:
-            if k and not (t0 < t[0] and np.all(np.diff(t) > 0) and t[-1] < t_end):
+            if not (t0 < t[0] and np.all(np.diff(t) > 0) and t[-1] < t_end):
                 return None
             return x, t
-        if size > 4 * last_step and last_step < np.inf:
+        if size > 4 * last_step:
             return None  # diverging: the structure is not the one of the guess
         last_step = size
     return None
