@@ -111,13 +111,16 @@ def test_secant_predictor_only_between_orbits_of_one_structure() -> None:
                                periods=1, t0=0.0, forcing_period=period)
 
     values = [1.0, 1.5, 2.5]
-    a, b = orbit([1.0, 2.0], [0.2, 0.6]), orbit([2.0, 1.0], [0.3, 0.5], period=2.0)
+    a, b = orbit([1.0, 2.0], [0.2, 0.6]), orbit([2.0, 1.0], [0.6, 1.3], period=2.0)
     g = _predict((b, a), values, 2, {"stick": 0, "slip": 1}.__getitem__)
     assert isinstance(g, OrbitGuess) and g.mode0 == "stick" and g.periods == 1
     assert np.allclose(g.x0, [4.0, -1.0])  # exact for x linear in the value
     # Phases (fractions of each orbit's own period) extrapolated the same way.
-    assert np.allclose(g.phases, [0.15 + 2 * (0.15 - 0.2), 0.25 + 2 * (0.25 - 0.6)])
+    assert np.allclose(g.phases, [0.3 + 2 * (0.3 - 0.2), 0.65 + 2 * (0.65 - 0.6)])
     assert g.transitions == tuple(b.transitions)
+    # Extrapolated phases out of order or out of the period: the last orbit's own.
+    b2 = orbit([2.0, 1.0], [0.3, 0.5], period=2.0)
+    assert np.allclose(_predict((b2, a), values, 2, lambda s: 0).phases, [0.15, 0.25])
     c = orbit([2.0, 1.0], [0.1, 0.2, 0.3, 0.4], path=("stick", "slip", "stick", "slip",
                                                       "stick"))
     assert _predict((c, a), values, 2, lambda s: 0) is c  # other structure: last orbit

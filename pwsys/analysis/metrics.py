@@ -324,6 +324,10 @@ def segment_stats(model: HybridModel, segments: list[Segment], t0: float, t1: fl
             for i, name in enumerate(table.names)}
 
 
+def segment_stats_many(items):  # placeholder until the batched version lands
+    return [segment_stats(*it) for it in items]
+
+
 def _candidates(table: _SignalTable, subs: _Subs, C: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The samples' extrema and the sub-intervals that may exceed them.

@@ -23,9 +23,9 @@ from ..core.compiled import CompiledModelKernel, KernelRun, kernel_support
 from ..core.engine import SimOptions, simulate
 from ..core.model import HybridModel
 from ..core.threads import single_threaded_blas
-from ..core.trajectory import Trajectory, Transition
+from ..core.trajectory import Segment, Trajectory, Transition
 from ..errors import SimulationError
-from .metrics import OutputStats, mode_fractions, segment_stats
+from .metrics import OutputStats, mode_fractions, segment_stats, segment_stats_many
 from .sequence import rules_of, solve_sequence
 
 
@@ -57,7 +57,10 @@ class PeriodicOrbit:
     transitions : list of Transition
         The transitions over one orbit.
     outputs : dict of OutputStats
-        Max, min, mean and rms of every state and output over the orbit.
+        Max, min, mean and rms of every state and output over the orbit
+        (empty if ``steady_state(..., stats=False)``: see :func:`fill_statistics`).
+    segments : list of Segment
+        The orbit's exact flow pieces over its span (``nT``).
     mode_fraction : dict
         Time fraction of the orbit spent in each mode.
     """
@@ -83,6 +86,7 @@ class PeriodicOrbit:
     state_names: tuple[str, ...] = ()
     message: str = ""
     engine: str = "numpy"  # which path computed it: "compiled", "numpy" or "smooth"
+    segments: list[Segment] = field(default_factory=list, repr=False)
 
     @property
     def period(self) -> float | None:
@@ -223,6 +227,8 @@ class _Shooter:
         self.kernel = kernel
         self.maps = 0
         self.fallbacks = 0  # kernel runs handed to the numpy engine
+        self.stats = True  # False: orbit statistics left to fill_statistics (numpy path)
+        self._moving: dict[int, np.ndarray] = {}  # per mode: the states its flow changes
 
     def map(self, x: np.ndarray, mode: int, n: int, sensitivity: bool
             ) -> Trajectory | KernelRun:
@@ -247,7 +253,11 @@ class _Shooter:
         visited = run.visited_modes() if kernel_run else {seg.mode for seg in run.segments}
         moving = np.zeros(self.model.n, dtype=bool)
         for m in visited:
-            moving |= np.any(self.model.modes[m].M[: self.model.n] != 0, axis=1)
+            rows = self._moving.get(m)
+            if rows is None:
+                rows = self._moving[m] = np.any(self.model.modes[m].M[: self.model.n] != 0,
+                                                axis=1)
+            moving |= rows
         # States that only resets change count too.
         if kernel_run:
             moving |= run.reset_moves()
@@ -335,7 +345,8 @@ class _Shooter:
 def steady_state(model: HybridModel, *, n_max: int = 8, tol: float = 1e-10,
                  guess: PeriodicOrbit | OrbitGuess | tuple[np.ndarray, str | int] | None = None,
                  warmup_periods: int = 2, max_periods: int = 400, max_newton: int = 12,
-                 options: SimOptions | None = None, engine: str = "auto") -> PeriodicOrbit:
+                 options: SimOptions | None = None, engine: str = "auto",
+                 stats: bool = True) -> PeriodicOrbit:
     """Periodic steady state of a harmonically forced model.
 
     Parameters
@@ -361,6 +372,10 @@ def steady_state(model: HybridModel, *, n_max: int = 8, tol: float = 1e-10,
         ``"compiled"``: the numba kernel (an error if the model is outside what
         it covers); ``"numpy"``: the reference implementation; ``"auto"``: the
         kernel where it applies, else numpy. ``orbit.engine`` says which ran.
+    stats : bool
+        False: the numpy path leaves ``orbit.outputs`` empty, for
+        :func:`fill_statistics` to compute many orbits' statistics in one batch
+        (a sweep's chunk); the other paths fill them anyway.
 
     Returns
     -------
@@ -382,7 +397,8 @@ def steady_state(model: HybridModel, *, n_max: int = 8, tol: float = 1e-10,
             orbit.engine = "smooth"
             return orbit
         return _steady_state(model, n_max, tol, guess, warmup_periods, max_periods,
-                             max_newton, options or SimOptions(), _kernel_for(model, engine))
+                             max_newton, options or SimOptions(), _kernel_for(model, engine),
+                             stats)
 
 
 def _kernel_for(model: HybridModel, engine: str) -> CompiledModelKernel | None:
@@ -404,11 +420,12 @@ def _kernel_for(model: HybridModel, engine: str) -> CompiledModelKernel | None:
 def _steady_state(model: HybridModel, n_max: int, tol: float,
                   guess: PeriodicOrbit | OrbitGuess | tuple[np.ndarray, str | int] | None,
                   warmup_periods: int, max_periods: int, max_newton: int,
-                  options: SimOptions, kernel: CompiledModelKernel | None = None
-                  ) -> PeriodicOrbit:
+                  options: SimOptions, kernel: CompiledModelKernel | None = None,
+                  stats: bool = True) -> PeriodicOrbit:
     T = forcing_period(model)
     t0 = model.t0
     sh = _Shooter(model, t0, T, tol, options, kernel)
+    sh.stats = stats
     if isinstance(guess, PeriodicOrbit | OrbitGuess):
         x, m = guess.x0.copy(), model.mode_index(guess.mode0)
         warm = 0
@@ -484,8 +501,10 @@ def _orbit(model: HybridModel, sh: _Shooter, x: np.ndarray, m: int, n: int | Non
         table = sh.kernel.stats(run, sh.t0, sh.t0 + span)
         names = list(model.state_names) + list(model.output_names)
         stats = {name: OutputStats(*map(float, table[:, i])) for i, name in enumerate(names)}
-    else:
+    elif sh.stats:
         stats = segment_stats(model, run.segments, sh.t0, sh.t0 + span)
+    else:
+        stats = {}
     fractions = mode_fractions(model, run.segments, sh.t0, sh.t0 + span)
     act = sh.active(run)
     converged = method != "none"
@@ -503,8 +522,24 @@ def _orbit(model: HybridModel, sh: _Shooter, x: np.ndarray, m: int, n: int | Non
         iterations=iterations, periods_integrated=integrated,
         transitions=list(run.transitions), outputs=stats, mode_fraction=fractions,
         active_states=tuple(np.array(model.state_names)[act]),
-        state_names=model.state_names, engine=_engine_name(sh))
+        state_names=model.state_names, engine=_engine_name(sh), segments=list(run.segments))
     return orbit
+
+
+def fill_statistics(pairs: Sequence[tuple[HybridModel, PeriodicOrbit]]) -> None:
+    """Compute ``outputs`` of the orbits left without them (``stats=False``), in one batch.
+
+    Parameters
+    ----------
+    pairs : sequence of (HybridModel, PeriodicOrbit)
+        Each orbit with the model it was computed for; orbits that already
+        have their statistics are left as they are.
+    """
+    todo = [(hm, orb) for hm, orb in pairs if not orb.outputs]
+    items = [(hm, orb.segments, orb.t0, orb.t0 + (orb.periods or 1) * orb.forcing_period)
+             for hm, orb in todo]
+    for (_, orb), stats in zip(todo, segment_stats_many(items), strict=True):
+        orb.outputs = stats
 
 
 def _engine_name(sh: _Shooter) -> str:

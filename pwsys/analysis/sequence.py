@@ -155,10 +155,18 @@ def solve_sequence(model: HybridModel, x: np.ndarray, mode0: int,
         _, _, step, info = _gesv(J, -F)
         if info != 0:
             return None  # singular: no isolated root of this structure here
-        x[act] += step[:na]
         if k == 0:
             # One mode: the period map is affine and the step lands on its fixed point.
+            x[act] += step[:na]
             return (x, t) if np.isfinite(step).all() else None
+        # Damped where a full step would shrink a segment by more than half (events
+        # out of order): Newton from a poor start overshoots the event times first.
+        dtau = np.diff(np.concatenate(([0.0], step[na:], [0.0])))
+        shrink = -dtau / np.array(taus)
+        worst = float(shrink.max())
+        if worst > 0.5:
+            step *= 0.5 / worst
+        x[act] += step[:na]
         t += step[na:]
         mag = np.abs(step)
         size = max(float(mag[:na].max()) / (1.0 + float(np.abs(x[act]).max())),

@@ -21,7 +21,7 @@ import numpy as np
 from ..core.engine import SimOptions
 from ..errors import PwsysError
 from .checkpoint import Checkpoint
-from .periodic import OrbitGuess, PeriodicOrbit, event_phases, steady_state
+from .periodic import OrbitGuess, PeriodicOrbit, event_phases, fill_statistics, steady_state
 
 
 @dataclass
@@ -130,7 +130,8 @@ def run_chunk(text: str, file: str, parameter: str, values: Sequence[float],
                               batch)
         if fast is not None:
             return fast
-    out: list[SweepPoint] = []
+    out: list[SweepPoint | None] = []
+    done: list[tuple[int, float, Any, PeriodicOrbit]] = []  # statistics filled at the end
     guess: Any = None
     sets = [{**fixed, parameter: float(v)} for v in values]
     try:
@@ -148,9 +149,11 @@ def run_chunk(text: str, file: str, parameter: str, values: Sequence[float],
                 raise hm
             if method:
                 hm.solver["method"] = method
+            # The orbits' statistics are computed for the whole chunk in one batch below.
             orbit = steady_state(hm, n_max=n_max, tol=tol,
                                  guess=_predict(guess, values, i, hm.mode_index),
-                                 options=SimOptions(max_events=200_000), engine=engine)
+                                 options=SimOptions(max_events=200_000), engine=engine,
+                                 stats=False)
         except PwsysError as exc:
             out.append(SweepPoint.failed(v, str(exc)))
             guess = None
@@ -160,12 +163,25 @@ def run_chunk(text: str, file: str, parameter: str, values: Sequence[float],
             out.append(SweepPoint.failed(v, f"{type(exc).__name__}: {exc}"))
             guess = None
             continue
-        out.append(SweepPoint.from_orbit(v, orbit))
+        out.append(None)
+        done.append((len(out) - 1, v, hm, orbit))
         # The chain restarts after any point without an orbit, so `previous` is values[i-1].
         guess = (orbit, guess[0] if guess else None) if orbit.converged else None
+    errors: dict[int, str] = {}
+    try:
+        fill_statistics([(hm, orbit) for _, _, hm, orbit in done])
+    except (ArithmeticError, ValueError, np.linalg.LinAlgError):
+        for k, _, hm, orbit in done:  # the batch failed: each point alone, with its own error
+            try:
+                fill_statistics([(hm, orbit)])
+            except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+                errors[k] = f"{type(exc).__name__}: {exc}"
+    for k, v, _, orbit in done:
+        out[k] = (SweepPoint.failed(v, errors[k]) if k in errors
+                  else SweepPoint.from_orbit(v, orbit))
     if progress:
         progress(len(values))
-    return out
+    return out  # type: ignore[return-value]
 
 
 def _predict(last: tuple[Any, Any] | None, values: Sequence[float], i: int,
@@ -176,7 +192,9 @@ def _predict(last: tuple[Any, Any] | None, values: Sequence[float], i: int,
     After two orbits of the same structure (start mode, period, and the same
     transitions in the same order) at consecutive points: their secant
     extrapolation in the swept value, of the start state and of the event
-    phases, as an :class:`OrbitGuess` with that structure. Else the last orbit
+    phases (the last orbit's phases where extrapolated ones would leave the
+    period or change the events' order), as an :class:`OrbitGuess` with that
+    structure. Else the last orbit
     as it is. ``steady_state`` moves either onto the orbit of the structure
     carried (``mode_index`` is unused; kept for callers).
     """
@@ -193,8 +211,11 @@ def _predict(last: tuple[Any, Any] | None, values: Sequence[float], i: int,
     r = (float(values[i]) - float(values[i - 1])) / dv
     x = orbit.x0 + r * (orbit.x0 - prev.x0)
     ph, ph_prev = np.array(event_phases(orbit)), np.array(event_phases(prev))
+    phases = ph + r * (ph - ph_prev)
+    if not (phases[0] > 0.0 and np.all(np.diff(phases) > 0) and phases[-1] < 1.0):
+        phases = ph  # the extrapolation reorders the events or leaves the period
     return OrbitGuess(x0=x, mode0=orbit.mode0, transitions=tuple(orbit.transitions),
-                      phases=tuple((ph + r * (ph - ph_prev)).tolist()), periods=orbit.periods)
+                      phases=tuple(phases.tolist()), periods=orbit.periods)
 
 
 def _sequence(orbit: Any) -> list[tuple[str, str, str]]:
