@@ -266,3 +266,20 @@ def test_pruned_candidates_lose_nothing(monkeypatch: pytest.MonkeyPatch, f: floa
         size = max(abs(full[name].max), abs(full[name].min), 1e-300)
         assert abs(st.max - full[name].max) <= 1e-14 * size, name
         assert abs(st.min - full[name].min) <= 1e-14 * size, name
+
+
+def test_single_threaded_blas_nests_and_restores() -> None:
+    """Nested limits are free and keep BLAS at one thread until the outermost ends."""
+    from threadpoolctl import threadpool_info
+
+    from pwsys.core import threads
+
+    def blas() -> list[int]:
+        return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+
+    before = blas()
+    with threads.single_threaded_blas():
+        with threads.single_threaded_blas():
+            assert set(blas()) <= {1} and threads._depth == 2
+        assert set(blas()) <= {1} and threads._depth == 1
+    assert blas() == before and threads._depth == 0

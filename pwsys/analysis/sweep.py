@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..core.engine import SimOptions
+from ..core.threads import single_threaded_blas
 from ..errors import PwsysError
 from .checkpoint import Checkpoint
 from .periodic import OrbitGuess, PeriodicOrbit, event_phases, fill_statistics, steady_state
@@ -122,6 +123,15 @@ def run_chunk(text: str, file: str, parameter: str, values: Sequence[float],
     ``batch`` is the chunk's part of the compiled path's arrays when the
     caller made them for the whole sweep.
     """
+    with single_threaded_blas():  # once for the chunk, not per point
+        return _run_chunk(text, file, parameter, values, fixed, n_max, tol, progress, method,
+                          engine, batch)
+
+
+def _run_chunk(text: str, file: str, parameter: str, values: Sequence[float],
+               fixed: Mapping[str, float | str], n_max: int, tol: float,
+               progress: Callable[[int], None] | None, method: str | None, engine: str,
+               batch: Any) -> list[SweepPoint]:
     model = _compiled(text, file)
     if engine != "numpy" and not method:
         from .compiled_sweep import compiled_chunk

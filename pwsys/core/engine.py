@@ -22,9 +22,12 @@ MAX_SAMPLES = 5e7
 def _single_threaded() -> contextlib.AbstractContextManager:
     """:func:`single_threaded_blas`, or nothing if BLAS already runs one thread.
 
-    A steady-state search wraps its many runs in the limit already; entering
-    it again costs about 0.1 ms per run, more than a short run itself.
+    A steady-state search wraps its many runs in the limit already (then the
+    nested context is free); otherwise the limit is skipped where every BLAS
+    library already uses one thread.
     """
+    if threads._depth:
+        return contextlib.nullcontext()
     ctl = getattr(threads, "_controller", None)
     try:
         if ctl is not None and all(lc.num_threads == 1 for lc in ctl.lib_controllers

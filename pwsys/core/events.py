@@ -58,17 +58,19 @@ def entry_signs(flow: ModeFlow, z: np.ndarray, t: float) -> tuple[np.ndarray, np
     if n_g == 0:
         return np.zeros(0), np.zeros(0, dtype=bool)
     order = flow.M.shape[0]
+    # The usual entry, no guard at zero (each takes its own sign), from g and g' (the
+    # ladder's first rows) in scalar arithmetic: the rule below for that case.
+    g01 = flow.ladder[: 2 * n_g] @ z
+    d0, d1 = g01[:n_g].tolist(), g01[n_g:].tolist()
+    s0 = (flow.info.abs_guards @ np.abs(z)).tolist()
+    late = max(1.0, abs(t))
+    if all(abs(g) > 64 * EPS * s + abs(g1) * 1e-13 * late
+           for g, g1, s in zip(d0, d1, s0, strict=True)):
+        return np.sign(g01[:n_g]), np.zeros(n_g, dtype=bool)
     # Row k: the k-th time derivative of every guard, with its rounding scale
     # |G| |M|^k |z|; all orders at once (flow.entry_rows stacks G M^k).
     d = (flow.entry_rows @ z).reshape(order + 1, n_g)
     scale = (flow.entry_scales @ np.abs(z)).reshape(order + 1, n_g)
-    # The usual entry, no guard at zero (each takes its own sign), in scalar arithmetic:
-    # the same operations as the array rule below, without a dozen tiny array calls.
-    d0, d1, s0 = d[0].tolist(), d[1].tolist(), scale[0].tolist()
-    late = max(1.0, abs(t))
-    if all(abs(g) > 64 * EPS * s + abs(g1) * 1e-13 * late
-           for g, g1, s in zip(d0, d1, s0, strict=True)):
-        return np.sign(d[0]), np.zeros(n_g, dtype=bool)
     tol = 64 * EPS * scale
     tol[0] += np.abs(d[1]) * 1e-13 * late
     big = np.abs(d) > tol

@@ -140,15 +140,8 @@ class ModeInfo:
         self.n_guards = G.shape[0]
         # Rows for g, g', g'' stacked: values along a block are one product.
         self.ladder = np.vstack([G, G @ M, G @ M @ M]) if len(G) else G
-        # G M^k and |G| |M|^k (k = 0..N): the entry derivatives of every guard and
-        # their rounding scales are two matrix products (entry_signs).
-        rows, scales = [G], [np.abs(G)]
-        A = np.abs(M)
-        for _ in range(N):
-            rows.append(rows[-1] @ M)
-            scales.append(scales[-1] @ A)
-        self.entry_rows = np.concatenate(rows)  # ((N+1) n_g, N)
-        self.entry_scales = np.concatenate(scales)
+        self.abs_guards = np.abs(G)  # rounding scale of g at entry: |G| |z|
+        self._entry: tuple[np.ndarray, np.ndarray] | None = None
         # Longest span of the series: half a radian of the fastest mode (what the
         # search step and the metrics' sub-intervals use) and within SERIES_REACH.
         reach = np.inf
@@ -164,6 +157,30 @@ class ModeInfo:
         self._series: Series | None = None
         self._guard_series: np.ndarray | None = None
         self.flows: dict[float, ModeFlow] = {}
+
+    def _entry_data(self) -> tuple[np.ndarray, np.ndarray]:
+        # G M^k and |G| |M|^k (k = 0..N): the entry derivatives of every guard and
+        # their rounding scales as two matrix products. Built only when a guard sits at
+        # zero on entry (the usual entry needs g and g' alone: the ladder's rows).
+        if self._entry is None:
+            G, M = self.ladder[: self.n_guards], self._M
+            rows, scales = [G], [self.abs_guards]
+            A = np.abs(M)
+            for _ in range(M.shape[0]):
+                rows.append(rows[-1] @ M)
+                scales.append(scales[-1] @ A)
+            self._entry = (np.concatenate(rows), np.concatenate(scales))
+        return self._entry
+
+    @property
+    def entry_rows(self) -> np.ndarray:
+        """``G M^k`` for ``k = 0..N`` stacked: shape ((N+1) n_guards, N)."""
+        return self._entry_data()[0]
+
+    @property
+    def entry_scales(self) -> np.ndarray:
+        """``|G| |M|^k`` for ``k = 0..N`` stacked, the rounding scales of :attr:`entry_rows`."""
+        return self._entry_data()[1]
 
     @property
     def series(self) -> Series:
@@ -224,10 +241,18 @@ class ModeFlow:
         self.powers = powers  # expm(M (k+1) h)
         self.n_guards = info.n_guards
         self.ladder = info.ladder
-        self.entry_rows = info.entry_rows
-        self.entry_scales = info.entry_scales
         self._dt_cache: dict[float, np.ndarray] = {}
         self._expm_memo: dict[float, np.ndarray] = {}
+
+    @property
+    def entry_rows(self) -> np.ndarray:
+        """The mode's :attr:`ModeInfo.entry_rows`."""
+        return self.info.entry_rows
+
+    @property
+    def entry_scales(self) -> np.ndarray:
+        """The mode's :attr:`ModeInfo.entry_scales`."""
+        return self.info.entry_scales
 
     @property
     def series(self) -> Series | None:

@@ -12,12 +12,25 @@ from collections.abc import Iterator
 from typing import Any
 
 _controller: Any = None
+_depth = 0  # nesting of single_threaded_blas in this process: only the outermost sets it
 
 
 @contextlib.contextmanager
 def single_threaded_blas() -> Iterator[None]:
-    """Context in which BLAS libraries use one thread."""
-    global _controller
+    """Context in which BLAS libraries use one thread.
+
+    Nested uses cost nothing (a sweep's chunk enters it once, and each of its
+    steady states and runs again): setting and restoring the limit through
+    threadpoolctl takes about 0.1 ms, more than a short run.
+    """
+    global _controller, _depth
+    if _depth:
+        _depth += 1
+        try:
+            yield
+        finally:
+            _depth -= 1
+        return
     if _controller is None:
         try:
             from threadpoolctl import ThreadpoolController
@@ -26,4 +39,8 @@ def single_threaded_blas() -> Iterator[None]:
             return
         _controller = ThreadpoolController()
     with _controller.limit(limits=1, user_api="blas"):
-        yield
+        _depth += 1
+        try:
+            yield
+        finally:
+            _depth -= 1
