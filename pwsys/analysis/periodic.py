@@ -442,6 +442,11 @@ def _steady_state(model: HybridModel, n_max: int, tol: float,
         run = sh.map(x, m, warm, sensitivity=False)
         x, m = run.final_state.copy(), run.final_mode
         integrated += warm
+        if kernel is None:
+            # The warm-up's last period shows a structure: start on its orbit.
+            start = t0 + (warm - 1) * T
+            last = [tr for tr in run.transitions if tr.t > start]
+            x = sh.sequence_step(x, m, last, [(tr.t - start) / T for tr in last])
     iterations = 0
     ok, xs, ms, run, it, res = sh.newton(x, m, 1, max_newton)
     iterations += it
