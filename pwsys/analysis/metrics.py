@@ -96,12 +96,6 @@ _CURVATURE = _GAP**2 / 8 * ((_K - 1) * _K * (_K + 1) * (_K + 2) / 8)
 # ... plus a margin for the part of y beyond the interpolant's degree: the last two
 # coefficients, whose decay (1/j! and faster) bounds what follows them.
 _CURVATURE[-2:] += 1.0
-# Per fine grid point g: node values -> the Taylor coefficients about x_g of p
-# (LOCAL_DEGREE+1 rows), of p' and of -p'' (LOCAL_DEGREE rows each, the last one zero).
-_TAYLOR = np.zeros((FINE, 3 * LOCAL_DEGREE + 1, NODES))
-_TAYLOR[:, :LOCAL_DEGREE + 1] = _LOCAL
-_TAYLOR[:, LOCAL_DEGREE + 1:2 * LOCAL_DEGREE + 1] = _LOCAL[:, 1:] * _M1[:, None]
-_TAYLOR[:, 2 * LOCAL_DEGREE + 1:3 * LOCAL_DEGREE] = -_LOCAL[:, 2:] * _M2[:, None]
 _U_LO = np.maximum(-_FINE_STEP, -1.0 - _FINE_X)  # Newton stays within a grid step
 _U_HI = np.minimum(_FINE_STEP, 1.0 - _FINE_X)  # ... and within the sub-interval
 _SIGNS = np.array([1.0, -1.0])  # side 0 maximises y, side 1 maximises -y
@@ -664,10 +658,12 @@ def _polish(vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     vt = vals.T  # (n_c, NODES): a candidate per row, so the products below are contiguous
     g_idx = np.argmax(vt @ _FINE_T, axis=1)
-    # Taylor coefficients of p, p' and -p'' about x_g: one product per candidate.
-    A = np.matmul(_TAYLOR[g_idx], vt[:, :, None])[:, :, 0].T
-    T = A[:LOCAL_DEGREE + 1]
-    D = A[LOCAL_DEGREE + 1:].reshape(2, LOCAL_DEGREE, -1)
+    # Taylor coefficients of p about x_g, p^(m)(x_g) / m!: one product per candidate;
+    # those of p' and of -p'' (the last one zero) by the powers' factors.
+    T = np.matmul(_LOCAL[g_idx], vt[:, :, None])[:, :, 0].T  # (LOCAL_DEGREE + 1, n_c)
+    D = np.zeros((2, LOCAL_DEGREE, len(g_idx)))
+    np.multiply(T[1:], _M1[:, None], out=D[0])
+    np.multiply(T[2:], -_M2[:, None], out=D[1, :-1])
     u_lo, u_hi = _U_LO[g_idx], _U_HI[g_idx]
     u = np.zeros(len(g_idx))
     g1, g2 = D[:, 0]  # at u = 0 the powers of u are 1, 0, 0, ...: no product
