@@ -187,3 +187,25 @@ def test_forms_that_differ_by_mode() -> None:
 
 def test_no_items() -> None:
     assert segment_stats_many([]) == []
+
+
+def test_quadratic_form_at_rounding_noise_needs_no_search(monkeypatch) -> None:
+    """The driveline's power loss (a quadratic form) at 1.98 Hz: its interpolant's last
+    Legendre coefficients sit just above the resolution threshold (the rounding of
+    large terms), which once sent it to the bounded search for kinks. A form has no
+    kink: its exact value at the polished instant is taken, and agrees with the dense
+    reference."""
+    from pwsys.analysis import metrics
+
+    def no_search(*args, **kwargs):
+        raise AssertionError("a quadratic form went to the bounded search")
+
+    monkeypatch.setattr(metrics, "_bounded_search", no_search)
+    cm = pwsys.load(ROOT / "models" / "driveline.yaml")
+    item = _orbit_item(cm.instantiate({"f": float(np.linspace(1, 40, 200)[5])}))
+    hm = item[0]
+    forms = {hm.output_names[k] for k, _ in hm.modes[0].output_quads}
+    assert "power_loss" in forms
+    got = segment_stats(*item)
+    ref = reference_stats(*item)
+    _assert_reference({k: got[k] for k in forms}, {k: ref[k] for k in forms})

@@ -33,7 +33,9 @@ output), so
   resolve a signal (a kink: ``abs``, ``min``) the bound says nothing: there the
   former rule holds, those of the :data:`CANDIDATES` sub-intervals with the best
   samples (per signal and side) that are unresolved get a bounded scalar search
-  on the exact flow.
+  on the exact flow. A quadratic form has no kink: where the rounding of its
+  terms leaves its interpolant "unresolved", its exact value at the polished
+  instant is taken.
 
 :func:`segment_stats_many` does this for many pieces of trajectory in one pass
 (a sweep's chunk: one compiled model at many parameter values), so that the
@@ -641,11 +643,19 @@ def _polished(batch: _Batch, subs: _Subs, C: np.ndarray, j: np.ndarray, side: np
     tail = np.abs(C[-2:, j * subs.Y.shape[2] + sig]).max(axis=0)
     resolved = tail <= RESOLVED * np.abs(vals).max(axis=0)
     value = np.where(affine, exact, np.where(resolved, poly, -np.inf))
+    closure = batch.kind.closure[mode_c, sig]
+    n_sig = batch.kind.rows.shape[1]
     for c in np.flatnonzero(~affine & ~resolved).tolist():
-        k = int(j[c])
-        value[c] = _bounded_search(batch.models[int(item_c[c])], int(mode_c[c]),
-                                   float(subs.t[k]), subs.Z[0, k], float(subs.delta[k]),
-                                   int(sig[c]), int(sgn[c]))
+        i, m, k = int(item_c[c]), int(mode_c[c]), int(j[c])
+        if not closure[c]:
+            # A quadratic form has no kink: "unresolved" is the rounding of its terms
+            # (a product of large factors). Its exact value at the polished instant.
+            f = int(np.flatnonzero(batch.kind.forms[m] == sig[c])[0])
+            Q = batch.tables[i].lifted[m][:, n_sig + f * N:n_sig + (f + 1) * N]
+            value[c] = sgn[c] * float(Z[c] @ Q @ Z[c])
+            continue
+        value[c] = _bounded_search(batch.models[i], m, float(subs.t[k]), subs.Z[0, k],
+                                   float(subs.delta[k]), int(sig[c]), int(sgn[c]))
     return value
 
 
