@@ -32,6 +32,7 @@ CASES = [
     ("bilinear", "f", 8.0, 8.3),
     ("ferri_heck", "omega", 1.0, 1.03),
     ("hartung", "omega", 1.3, 1.33),
+    ("clearance", "omega", 0.5, 0.52),  # backlash: free flight and contact
 ]
 
 
