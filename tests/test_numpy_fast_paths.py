@@ -283,3 +283,4 @@ def test_single_threaded_blas_nests_and_restores() -> None:
             assert set(blas()) <= {1} and threads._depth == 2
         assert set(blas()) <= {1} and threads._depth == 1
     assert blas() == before and threads._depth == 0
+

@@ -131,3 +131,19 @@ def test_continuation_lands_on_the_compiled_orbit(f: float, step: float) -> None
     assert orbit.converged and ref.converged
     assert [tr.name for tr in orbit.transitions] == [tr.name for tr in ref.transitions]
     assert orbit.outputs["delta2"].max == pytest.approx(ref.outputs["delta2"].max, rel=1e-9)
+
+
+@pytest.mark.parametrize("omega", [0.313, 0.426, 0.709, 0.935, 0.991])
+def test_a_jump_never_settles_on_an_unstable_orbit(omega: float) -> None:
+    """The backlash oscillator has coexisting orbits. From rest, the warm-up's last period
+    (or a map's) may show the structure of an unstable period-1 orbit, which the
+    fixed-sequence solve lands on exactly; such an orbit is not taken, and the search
+    runs again without jumps: the result is the compiled kernel's (which makes none)."""
+    model = pwsys.load(ROOT / "models" / "clearance.yaml")
+    hm = model.instantiate({"omega": omega})
+    a = steady_state(hm, engine="numpy")
+    b = steady_state(hm, engine="compiled")
+    assert (a.method, a.periods, a.stable) == (b.method, b.periods, b.stable)
+    if a.converged:
+        assert [tr.name for tr in a.transitions] == [tr.name for tr in b.transitions]
+        assert a.outputs["x"].max == pytest.approx(b.outputs["x"].max, rel=1e-9)

@@ -83,14 +83,15 @@ def test_sweep_serial_matches_single_steady_states() -> None:
 
 
 def test_numpy_sweep_with_predictors_matches_cold_steady_states() -> None:
-    """Through stick-slip (secant predictor) and into pure stick (the single-mode step),
-    the numpy path's continuation lands on the orbits found from rest."""
+    """Through stick-slip (secant predictor, fixed-sequence solve) and into pure stick
+    (no transitions: one linear solve), the numpy path's continuation lands on the
+    orbits the compiled kernel finds from rest."""
     values = np.linspace(6.0, 17.0, 12)
     res = sweep(TEXT, str(PATH), "f", values, engine="numpy")
     assert all(p.converged and p.engine == "numpy" for p in res.points)
     assert {p.transitions_per_period for p in res.points} >= {0.0, 2.0, 6.0}
     for p in res.points[::2]:
-        single = steady_state(DRIVELINE.instantiate({"f": p.value}), engine="numpy")
+        single = steady_state(DRIVELINE.instantiate({"f": p.value}), engine="compiled")
         assert p.transitions_per_period == single.transitions_per_period
         for key in ("delta2", "Tf"):
             for stat in ("max", "min", "rms"):

@@ -154,9 +154,10 @@ class OrbitGuess:
     transitions : tuple of Transition
         The transitions of one period expected, in order (a nearby orbit's).
     phases : tuple of float
-        Their expected times as fractions of the period after ``t0``.
+        Their expected times as fractions of the orbit's span (``n T``) after ``t0``.
     periods : int
-        ``n`` of the period-n orbit expected.
+        ``n`` of the period-n orbit expected (the fixed-sequence start is made for
+        ``n = 1`` only; other guesses start Newton as they are).
     """
 
     x0: np.ndarray
@@ -229,6 +230,8 @@ class _Shooter:
         self.fallbacks = 0  # kernel runs handed to the numpy engine
         self.stats = True  # False: orbit statistics left to fill_statistics (numpy path)
         self._moving: dict[int, np.ndarray] = {}  # per mode: the states its flow changes
+        self.jumps = kernel is None  # starts moved onto orbits of structures (numpy path)
+        self.jumped = False  # ... and one was
 
     def map(self, x: np.ndarray, mode: int, n: int, sensitivity: bool
             ) -> Trajectory | KernelRun:
@@ -280,6 +283,8 @@ class _Shooter:
         nearby (the structure changed), ``x`` is returned as it was and Newton
         on the period map starts from it as from any guess.
         """
+        if not self.jumps:
+            return x
         rules = rules_of(self.model, mode, transitions)
         if rules is None:
             return x
@@ -287,7 +292,10 @@ class _Shooter:
         times = self.t0 + np.asarray(phases, dtype=float) * span
         root = solve_sequence(self.model, x, mode, rules, times, self.t0, span,
                               self.options.h_max or max(self.T / 64.0, 1e-12), self.cyclic)
-        return x if root is None else root[0]
+        if root is None:
+            return x
+        self.jumped = True
+        return root[0]
 
     def residual(self, x: np.ndarray, run: Trajectory | KernelRun, act: np.ndarray) -> float:
         r = run.final_state[act] - x[act]
@@ -304,7 +312,7 @@ class _Shooter:
         # that is not a structure already tried (a sweep point where a transition appears
         # or goes): a search-free solve instead of maps. A few tries at most.
         tried: set[tuple[str, ...]] = set()
-        refresh = 3 if self.kernel is None else 0
+        refresh = 3 if self.jumps else 0
         for it in range(1, max_iter + 1):
             try:
                 run = self.map(x, mode, n, sensitivity=True)
@@ -359,11 +367,13 @@ def steady_state(model: HybridModel, *, n_max: int = 8, tol: float = 1e-10,
         Relative residual ``|P^n(x) - x| / (1 + |x|)`` accepted as periodic.
     guess : PeriodicOrbit, OrbitGuess or (x0, mode), optional
         Start (continuation in a sweep); default: the model's initial state
-        after ``warmup_periods`` forcing periods. An orbit or an
+        after ``warmup_periods`` forcing periods. A period-1 orbit or
         :class:`OrbitGuess` also gives the sequence of transitions expected: on
         the numpy path the start is first moved onto the orbit of that
         sequence (:mod:`pwsys.analysis.sequence`), which the first period map
-        then only has to confirm.
+        then only has to confirm (from rest, the warm-up's last period gives
+        the sequence). An unstable orbit reached through such a start is not
+        kept: the search runs again from the same start without them.
     max_periods : int
         Bound on plain integration when Newton does not converge.
     max_newton : int
@@ -422,14 +432,37 @@ def _steady_state(model: HybridModel, n_max: int, tol: float,
                   warmup_periods: int, max_periods: int, max_newton: int,
                   options: SimOptions, kernel: CompiledModelKernel | None = None,
                   stats: bool = True) -> PeriodicOrbit:
+    args = (model, n_max, tol, guess, warmup_periods, max_periods, max_newton, options,
+            kernel, stats)
+    orbit, sh = _search(*args, jumps=kernel is None)
+    if sh.jumped and orbit.converged and orbit.stable is False:
+        # A jump onto the orbit of a structure seen (the warm-up's last period, the
+        # guess's, a map's) lands on *an* orbit with that structure: where several
+        # coexist it can be an unstable one that Newton and integration from the same
+        # start would not reach. Such an orbit is not taken: the search runs again
+        # from the same start without jumps (what the compiled kernel does).
+        again, _ = _search(*args, jumps=False)
+        again.iterations += orbit.iterations
+        return again
+    return orbit
+
+
+def _search(model: HybridModel, n_max: int, tol: float,
+            guess: PeriodicOrbit | OrbitGuess | tuple[np.ndarray, str | int] | None,
+            warmup_periods: int, max_periods: int, max_newton: int,
+            options: SimOptions, kernel: CompiledModelKernel | None, stats: bool,
+            jumps: bool) -> tuple[PeriodicOrbit, _Shooter]:
+    """The steady-state search; ``jumps``: starts moved onto the orbits of structures seen
+    (:meth:`_Shooter.sequence_step`)."""
     T = forcing_period(model)
     t0 = model.t0
     sh = _Shooter(model, t0, T, tol, options, kernel)
     sh.stats = stats
+    sh.jumps = jumps
     if isinstance(guess, PeriodicOrbit | OrbitGuess):
         x, m = guess.x0.copy(), model.mode_index(guess.mode0)
         warm = 0
-        if kernel is None and guess.periods == 1:
+        if guess.periods == 1:
             x = sh.sequence_step(x, m, *_structure(guess))
     elif guess is not None:
         x = np.asarray(guess[0], dtype=float).copy()
@@ -442,7 +475,7 @@ def _steady_state(model: HybridModel, n_max: int, tol: float,
         run = sh.map(x, m, warm, sensitivity=False)
         x, m = run.final_state.copy(), run.final_mode
         integrated += warm
-        if kernel is None:
+        if jumps:
             # The warm-up's last period shows a structure: start on its orbit.
             start = t0 + (warm - 1) * T
             last = [tr for tr in run.transitions if tr.t > start]
@@ -451,7 +484,7 @@ def _steady_state(model: HybridModel, n_max: int, tol: float,
     ok, xs, ms, run, it, res = sh.newton(x, m, 1, max_newton)
     iterations += it
     if ok:
-        return _orbit(model, sh, xs, ms, 1, run, "shooting", iterations, integrated, res)
+        return _orbit(model, sh, xs, ms, 1, run, "shooting", iterations, integrated, res), sh
     # Plain integration with period-n detection; Newton is retried on candidates.
     strobe = [(x.copy(), m)]
     tried: set[tuple[int, int]] = set()
@@ -473,7 +506,7 @@ def _steady_state(model: HybridModel, n_max: int, tol: float,
                 a = sh.active(final)
                 res = sh.residual(x, final, a)
                 return _orbit(model, sh, x, m, n, final, "integration", iterations,
-                              integrated, res)
+                              integrated, res), sh
             bucket = (n, int(np.floor(np.log10(max(gap, 1e-300)))))
             if gap <= 1e-4 and bucket not in tried:
                 tried.add(bucket)
@@ -481,12 +514,12 @@ def _steady_state(model: HybridModel, n_max: int, tol: float,
                 iterations += it
                 if ok:
                     return _orbit(model, sh, xs, ms, n, nrun, "shooting", iterations,
-                                  integrated, res)
+                                  integrated, res), sh
     last = sh.map(x, m, 1, sensitivity=False)
     orbit = _orbit(model, sh, x, m, None, last, "none", iterations, integrated, float("nan"))
     orbit.message = (f"no periodic orbit with period up to {n_max} forcing periods found "
                      f"within {max_periods} periods (statistics are of the last period)")
-    return orbit
+    return orbit, sh
 
 
 def _orbit(model: HybridModel, sh: _Shooter, x: np.ndarray, m: int, n: int | None,

@@ -14,15 +14,16 @@ and it needs no event search at all: each evaluation is one matrix
 exponential per segment. Its Jacobian is exact (``d z_j^- / d t_j = M_j
 z_j^-``), so Newton converges quadratically, at a small fraction of the cost
 of one period map. The root is only a *start*: the period map that follows,
-with its full event search, confirms it (then one map is all the point
-needs) or, if the structure did change, Newton on the period map goes on
-from there. Correctness never rests on this module.
+with its full event search, confirms that it is periodic (then one map is all
+the point needs) or, if the structure did change, Newton on the period map
+goes on from there. Where orbits coexist the root picks one of them, perhaps
+an unstable one; ``steady_state`` does not keep an unstable orbit reached
+this way (it searches again without such starts).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg.lapack import dgesv as _gesv
@@ -36,14 +37,6 @@ MAX_ITER = 12
 # is taken as found: convergence is quadratic, so the error left is of the order of its
 # square (the period map that follows judges the start anyway).
 STEP_TOL = 1e-8
-
-
-@dataclass(frozen=True)
-class Sequence_:
-    """The transitions of one orbit, as rules of the model, with their times."""
-
-    rules: tuple[TransitionRule, ...]
-    times: np.ndarray
 
 
 def rules_of(model: HybridModel, mode0: int, transitions: Sequence[Transition]
@@ -164,7 +157,8 @@ def solve_sequence(model: HybridModel, x: np.ndarray, mode0: int,
         dtau = np.diff(np.concatenate(([0.0], step[na:], [0.0])))
         shrink = -dtau / np.array(taus)
         worst = float(shrink.max())
-        if worst > 0.5:
+        damped = worst > 0.5
+        if damped:
             step *= 0.5 / worst
         x[act] += step[:na]
         t += step[na:]
@@ -173,7 +167,7 @@ def solve_sequence(model: HybridModel, x: np.ndarray, mode0: int,
                    float(mag[na:].max()) / span)
         if not size < np.inf:  # also NaN
             return None
-        if size <= STEP_TOL:
+        if size <= STEP_TOL and not damped:  # a damped step says nothing about the root
             if not (t0 < t[0] and np.all(np.diff(t) > 0) and t[-1] < t_end):
                 return None
             return x, t

@@ -41,8 +41,8 @@ def smooth_steady_state(model: HybridModel, *, n_max: int = 8, tol: float = 1e-1
         opts["method"] = method
     tol = max(tol, 1e3 * rtol)
     act = ~model.cyclic
-    if isinstance(guess, PeriodicOrbit):
-        x, warm = guess.x0.copy(), 0
+    if hasattr(guess, "x0"):  # a PeriodicOrbit or an OrbitGuess
+        x, warm = np.array(guess.x0, dtype=float), 0
     elif guess is not None:
         x, warm = np.asarray(guess[0], dtype=float).copy(), 0
     else:

@@ -178,13 +178,16 @@ def _run_chunk(text: str, file: str, parameter: str, values: Sequence[float],
         # The chain restarts after any point without an orbit, so `previous` is values[i-1].
         guess = (orbit, guess[0] if guess else None) if orbit.converged else None
     errors: dict[int, str] = {}
+    failures = (PwsysError, ArithmeticError, ValueError, np.linalg.LinAlgError)
     try:
         fill_statistics([(hm, orbit) for _, _, hm, orbit in done])
-    except (ArithmeticError, ValueError, np.linalg.LinAlgError):
+    except failures:
         for k, _, hm, orbit in done:  # the batch failed: each point alone, with its own error
             try:
                 fill_statistics([(hm, orbit)])
-            except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+            except PwsysError as exc:
+                errors[k] = str(exc)
+            except failures as exc:
                 errors[k] = f"{type(exc).__name__}: {exc}"
     for k, v, _, orbit in done:
         out[k] = (SweepPoint.failed(v, errors[k]) if k in errors

@@ -30,7 +30,7 @@ def _single_threaded() -> contextlib.AbstractContextManager:
         return contextlib.nullcontext()
     ctl = getattr(threads, "_controller", None)
     try:
-        if ctl is not None and all(lc.num_threads == 1 for lc in ctl.lib_controllers
+        if ctl and all(lc.num_threads == 1 for lc in ctl.lib_controllers
                                    if lc.user_api == "blas"):
             return contextlib.nullcontext()
     except Exception:  # noqa: BLE001 - a threadpoolctl change must not break a run

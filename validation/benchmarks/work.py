@@ -48,7 +48,7 @@ class Settings:
     workers: tuple[int, ...] = (1, 2)
     scaling_repeat: int = 3
     scaling_budget: float = 15.0  # seconds of timed runs per scaling cell
-    numpy_scaling_max: int = 500  # the numpy path is scaled up to this many points
+    numpy_scaling_max: int = 2000  # the numpy path is scaled up to this many points
     rk45_periods: int = 3  # RK45 periods timed for the per-period cost
     full_rk45: bool = False  # also run the whole RK45 steady state at 7 Hz once
     pwsys_smooth: bool = True  # time pwsys's own smooth path (driveline_smooth.yaml, LSODA)
