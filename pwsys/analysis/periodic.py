@@ -330,8 +330,8 @@ class _Shooter:
             history.append(res)
             if len(history) >= 4 and res > 0.5 * min(history[:-3]):
                 return False, x, mode, run, it, res  # not converging
-            seq = tuple(tr.name for tr in run.transitions)
-            if refresh and isinstance(run, Trajectory) and seq not in tried:
+            seq = tuple(tr.name for tr in run.transitions) if refresh else ()
+            if refresh and seq not in tried:
                 refresh -= 1
                 tried.add(seq)
                 span = n * self.T
