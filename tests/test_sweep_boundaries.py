@@ -113,7 +113,7 @@ def test_secant_predictor_only_between_orbits_of_one_structure() -> None:
 
     values = [1.0, 1.5, 2.5]
     a, b = orbit([1.0, 2.0], [0.2, 0.6]), orbit([2.0, 1.0], [0.6, 1.3], period=2.0)
-    g = _predict((b, a), values, 2, {"stick": 0, "slip": 1}.__getitem__)
+    g = _predict((b, a), values, 2)
     assert isinstance(g, OrbitGuess) and g.mode0 == "stick" and g.periods == 1
     assert np.allclose(g.x0, [4.0, -1.0])  # exact for x linear in the value
     # Phases (fractions of each orbit's own period) extrapolated the same way.
@@ -121,17 +121,17 @@ def test_secant_predictor_only_between_orbits_of_one_structure() -> None:
     assert g.transitions == tuple(b.transitions)
     # Extrapolated phases out of order or out of the period: the last orbit's own.
     b2 = orbit([2.0, 1.0], [0.3, 0.5], period=2.0)
-    assert np.allclose(_predict((b2, a), values, 2, lambda s: 0).phases, [0.15, 0.25])
+    assert np.allclose(_predict((b2, a), values, 2).phases, [0.15, 0.25])
     c = orbit([2.0, 1.0], [0.1, 0.2, 0.3, 0.4], path=("stick", "slip", "stick", "slip",
                                                       "stick"))
-    assert _predict((c, a), values, 2, lambda s: 0) is c  # other structure: last orbit
+    assert _predict((c, a), values, 2) is c  # other structure: last orbit
     d = orbit([2.0, 1.0], [0.3, 0.5], path=("stick", "back", "stick"))
-    assert _predict((d, a), values, 2, lambda s: 0) is d  # same count, other transitions
+    assert _predict((d, a), values, 2) is d  # same count, other transitions
     e = orbit([2.0, 1.0], [0.3, 0.5], "slip", path=("slip", "stick", "slip"))
-    assert _predict((e, a), values, 2, lambda s: 0) is e
+    assert _predict((e, a), values, 2) is e
     f = orbit([2.0, 1.0], [])
-    assert _predict((f, a), values, 2, lambda s: 0) is f  # one mode: steady_state's step
-    assert _predict(None, values, 2, lambda s: 0) is None
+    assert _predict((f, a), values, 2) is f  # one mode: steady_state's step
+    assert _predict(None, values, 2) is None
 
 
 def test_sweep_with_local_processes_equals_serial() -> None:

@@ -161,7 +161,7 @@ def _run_chunk(text: str, file: str, parameter: str, values: Sequence[float],
                 hm.solver["method"] = method
             # The orbits' statistics are computed for the whole chunk in one batch below.
             orbit = steady_state(hm, n_max=n_max, tol=tol,
-                                 guess=_predict(guess, values, i, hm.mode_index),
+                                 guess=_predict(guess, values, i),
                                  options=SimOptions(max_events=200_000), engine=engine,
                                  stats=False)
         except PwsysError as exc:
@@ -197,8 +197,7 @@ def _run_chunk(text: str, file: str, parameter: str, values: Sequence[float],
     return out  # type: ignore[return-value]
 
 
-def _predict(last: tuple[Any, Any] | None, values: Sequence[float], i: int,
-             mode_index: Callable[[str], int]) -> Any:
+def _predict(last: tuple[Any, Any] | None, values: Sequence[float], i: int) -> Any:
     """Newton's start at ``values[i]`` from the orbits at ``values[i-1]`` and ``values[i-2]``
     (``(orbit, previous)``; ``previous`` None where there is none).
 
@@ -209,7 +208,7 @@ def _predict(last: tuple[Any, Any] | None, values: Sequence[float], i: int,
     period or change the events' order), as an :class:`OrbitGuess` with that
     structure. Else the last orbit
     as it is. ``steady_state`` moves either onto the orbit of the structure
-    carried (``mode_index`` is unused; kept for callers).
+    carried.
     """
     if last is None:
         return None
