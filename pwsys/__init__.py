@@ -2,40 +2,44 @@
 
 >>> import pwsys
 >>> model = pwsys.load("models/driveline.yaml")
->>> run = pwsys.simulate(model, t_end=2.0, params={"f": 7}, dt_out=1e-3)
->>> run.transitions[0].source, run.transitions[0].target  # doctest: +SKIP
-('stick', 'slip_pos')
+>>> run = pwsys.simulate(model, 2.0, params={"f": 7}, dt_out=1e-3)
+>>> orbit = pwsys.steady_state(model, params={"f": 7})
+>>> curve = pwsys.sweep(model, "f", [5.0, 6.0, 7.0])
+>>> regimes = pwsys.boundaries(model, "f", 0.5, 40.0)
 
-The public names are loaded lazily, so that ``pwsys.cli`` can configure the
-process (BLAS threads) before numpy is imported.
+``model`` is the same object each time: the loaded model, with parameter
+overrides as the ``params`` keyword. ``model.numeric(params)`` is the numeric
+model every engine and analysis runs (also accepted directly).
 """
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+__version__ = "0.2.0"
 
-__version__ = "0.1.0"
+from .analysis.boundaries import BoundaryResult, boundaries
+from .analysis.orbit import OrbitGuess, PeriodicOrbit
+from .analysis.stats import OutputStats
+from .analysis.steady import steady_state
+from .analysis.sweep import SweepPoint, SweepResult, sweep
+from .core import (
+    NumericModel,
+    Observer,
+    RunRecord,
+    Segment,
+    SimOptions,
+    Trajectory,
+    Transition,
+    simulate,
+)
+from .errors import ModelError, ParameterError, PwsysError, SimulationError
+from .spec import CompiledModel, build, load, loads
 
-_EXPORTS = {
-    "load": "pwsys.api", "loads": "pwsys.api", "simulate": "pwsys.api",
-    "CompiledModel": "pwsys.spec", "HybridModel": "pwsys.core", "Observer": "pwsys.core",
-    "SimOptions": "pwsys.core", "Trajectory": "pwsys.core", "Transition": "pwsys.core",
-    "ModelError": "pwsys.errors", "ParameterError": "pwsys.errors",
-    "PwsysError": "pwsys.errors", "SimulationError": "pwsys.errors",
-}
+Model = CompiledModel
 
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'pwsys' has no attribute '{name}'")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(list(globals()) + __all__)
+__all__ = [
+    "BoundaryResult", "CompiledModel", "Model", "ModelError", "NumericModel", "Observer",
+    "OrbitGuess", "OutputStats", "ParameterError", "PeriodicOrbit", "PwsysError", "RunRecord",
+    "Segment", "SimOptions", "SimulationError", "SweepPoint", "SweepResult", "Trajectory",
+    "Transition", "__version__", "boundaries", "build", "load", "loads", "simulate",
+    "steady_state", "sweep",
+]

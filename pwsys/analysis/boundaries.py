@@ -13,16 +13,16 @@ edges are refined with Brent's method.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq
 
-from ..core.model import EITHER, FALLING, RISING, HybridModel
-from ..errors import SimulationError
-from .periodic import forcing_period
+from ..core.numeric import EITHER, FALLING, RISING, ModelLike, NumericModel, batch, numeric_model
+from ..core.options import BOUNDARY_SCAN
+from ..errors import ParameterError, SimulationError
 
 
 @dataclass
@@ -59,7 +59,7 @@ class BoundaryResult:
         return any(lo <= value <= hi for lo, hi in self.intervals)
 
 
-def harmonic_response(model: HybridModel, mode: int) -> np.ndarray:
+def harmonic_response(model: NumericModel, mode: int) -> np.ndarray:
     """``X`` with ``x_p(t) = X w(t)``: the mode's exact periodic forced response.
 
     States the mode holds (their flow is zero, like the slip speed in stick)
@@ -72,14 +72,14 @@ def harmonic_response(model: HybridModel, mode: int) -> np.ndarray:
         under a mean load, or undamped resonance).
     """
     n = model.n
-    M = model.modes[mode].M
-    W = model.generator.matrix()
+    M = model.M[0, mode]
+    W = M[n:, n:]
     k = W.shape[0]
     # States the mode holds (zero flow row) keep their initial value; solve for the rest.
     held = ~np.any(M[:n] != 0, axis=1)
     free = ~held
     X = np.zeros((n, k))
-    X[held, 0] = model.initial_state[held]
+    X[held, 0] = model.x0[0][held]
     A = M[np.ix_(free, free)]
     B = M[:n][free, n:] + M[np.ix_(free, held)] @ X[held]
     nf = int(free.sum())
@@ -88,13 +88,13 @@ def harmonic_response(model: HybridModel, mode: int) -> np.ndarray:
     rhs = -B.reshape(-1, order="F")
     sol = np.linalg.lstsq(L, rhs, rcond=None)[0]
     if np.linalg.norm(L @ sol - rhs) > 1e-9 * max(1.0, np.linalg.norm(rhs)):
-        raise SimulationError(f"mode {model.modes[mode].name} has no periodic steady state "
+        raise SimulationError(f"mode {model.mode_names[mode]} has no periodic steady state "
                               "(its response drifts without bound)")
     X[free] = sol.reshape((nf, k), order="F")
     return X
 
 
-def guard_margin(model: HybridModel, mode: int, samples: int = 720) -> float:
+def guard_margin(model: NumericModel, mode: int, samples: int = 720) -> float:
     """How far the locked response goes past the mode's guards (> 0: it would leave).
 
     For each transition out of ``mode``: a rising guard contributes the
@@ -102,19 +102,19 @@ def guard_margin(model: HybridModel, mode: int, samples: int = 720) -> float:
     ``either`` the smaller of the two. The largest contribution is returned.
     """
     X = harmonic_response(model, mode)
-    n = model.n
-    md = model.modes[mode]
-    om = model.generator.omegas
+    st = model.structure
+    n = st.n
+    om = model.omegas[0]
     if np.any(om != 0):
-        T = forcing_period(model)
+        T = model.forcing_period()
         cycles = max(1, int(round(T * np.max(np.abs(om)) / (2 * np.pi))))
         t = np.linspace(0.0, T, samples * cycles, endpoint=False)
     else:
         t = np.zeros(1)
-    w = model.generator.states(t)  # (k, size)
+    w = model.generator(t)  # (k, size)
     best = -np.inf
-    for rule in md.transitions:
-        row = md.guards[rule.guard].row
+    for r in range(int(st.rule_ptr[mode]), int(st.rule_ptr[mode + 1])):
+        row = model.guards[0, mode, int(st.rule_guard[r])]
         coeff = row[:n] @ X + row[n:]  # g(t) = coeff . w(t)
         if len(om) == 1:
             c0, cs, cc = coeff[0], coeff[1], coeff[2]
@@ -123,53 +123,59 @@ def guard_margin(model: HybridModel, mode: int, samples: int = 720) -> float:
         else:
             g = w @ coeff
             gmax, gmin = float(g.max()), float(g.min())
-        if rule.direction == RISING:
+        direction = int(st.rule_direction[r])
+        if direction == RISING:
             m = gmax
-        elif rule.direction == FALLING:
+        elif direction == FALLING:
             m = -gmin
         else:
-            assert rule.direction == EITHER
+            assert direction == EITHER
             m = min(gmax, -gmin)
         best = max(best, m)
     return float(best)
 
 
-def boundaries(instantiate: Callable[[Mapping[str, float | str]], HybridModel],
-               parameter: str, lo: float, hi: float, *, mode: str | None = None,
-               fixed: Mapping[str, float | str] | None = None, num: int = 400,
-               model_name: str = "") -> BoundaryResult:
+def boundaries(model: ModelLike, parameter: str, lo: float, hi: float, *,
+               params: Mapping[str, float | str] | None = None, mode: str | None = None,
+               num: int = BOUNDARY_SCAN) -> BoundaryResult:
     """Parameter intervals in ``[lo, hi]`` where the locked mode's guards would fire.
 
     Parameters
     ----------
-    instantiate : callable
-        ``params -> HybridModel`` (e.g. ``CompiledModel.instantiate``).
+    model : model from ``pwsys.load``
+        The model.
     parameter : str
         The parameter scanned.
     lo, hi : float
         The range.
+    params : mapping, optional
+        Other parameter overrides.
     mode : str, optional
         The locked mode (default: the model's initial mode).
-    fixed : mapping, optional
-        Other parameter overrides.
     num : int
         Scan points before the edges are refined.
     """
-    fixed = dict(fixed or {})
-
-    def build(v: float) -> HybridModel:
-        return instantiate({**fixed, parameter: float(v)})
-
-    first = build(lo)
-    m = first.initial_mode if mode is None else first.mode_index(mode)
-    if not first.modes[m].transitions:
-        raise SimulationError(f"mode {first.mode_names[m]} has no transitions to test")
+    fixed = dict(params or {})
+    names = tuple(getattr(model, "parameter_names", ()))
+    if parameter not in names:
+        raise ParameterError(f"unknown parameter '{parameter}' (parameters: "
+                             f"{', '.join(names)})")
+    if not lo < hi:
+        raise ParameterError(f"the range of '{parameter}' needs lo < hi, not [{lo}, {hi}]")
+    values = np.linspace(lo, hi, num)
+    scan, errors = batch(model, [{**fixed, parameter: float(v)} for v in values])
+    bad = next((e for e in errors if e is not None), None)
+    if bad is not None:
+        raise ParameterError(bad)
+    st = scan.structure
+    m = st.initial_mode if mode is None else st.mode_index(mode)
+    if st.rule_ptr[m + 1] == st.rule_ptr[m]:
+        raise SimulationError(f"mode {st.mode_names[m]} has no transitions to test")
 
     def margin(v: float) -> float:
-        return guard_margin(build(v), m)
+        return guard_margin(numeric_model(model, {**fixed, parameter: float(v)}), m)
 
-    values = np.linspace(lo, hi, num)
-    marg = np.array([margin(v) for v in values])
+    marg = np.array([guard_margin(scan[k], m) for k in range(num)])
     edges = []
     for k in range(num - 1):
         a, b = marg[k], marg[k + 1]
@@ -189,10 +195,9 @@ def boundaries(instantiate: Callable[[Mapping[str, float | str]], HybridModel],
     if inside:
         intervals.append([float(start), float(hi)])
     locked = _complement(intervals, lo, hi)
-    return BoundaryResult(model=model_name or first.name, parameter=parameter,
-                          mode=first.mode_names[m], range=(float(lo), float(hi)), fixed=fixed,
-                          intervals=intervals, locked_intervals=locked, values=values,
-                          margin=marg)
+    return BoundaryResult(model=st.name, parameter=parameter, mode=st.mode_names[m],
+                          range=(float(lo), float(hi)), fixed=fixed, intervals=intervals,
+                          locked_intervals=locked, values=values, margin=marg)
 
 
 def _complement(intervals: Sequence[Sequence[float]], lo: float, hi: float) -> list[list[float]]:

@@ -1,30 +1,34 @@
 """Sweep checkpoints: every finished chunk of points survives Ctrl-C and dead workers.
 
-A checkpoint is a JSON-lines file: a header that identifies the sweep (model
-text hash, parameter, values, family, tolerances), then one line per finished
-chunk. ``--resume`` reads it back, refuses a checkpoint of another sweep, and
-recomputes only the chunks that are missing. Each line is flushed and synced
+A checkpoint is a JSON-lines file: a header that identifies the sweep (the
+model's fingerprint, parameter, values, family, tolerances, and the pwsys
+version and engine that computed it), then one line per finished chunk.
+``--resume`` reads it back, refuses a checkpoint of another sweep (or of
+another engine), and recomputes only the chunks that are missing. Each line is flushed and synced
 when written, so a crash loses at most the chunk in progress.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from typing import Any
 
 from ..errors import PwsysError
 
-VERSION = 1
+VERSION = 2
+ENGINE = "kernel"  # the one exact engine; a checkpoint of another engine is not resumed
 
 
-def sweep_header(text: str, parameter: str, values: list[float],
+def sweep_header(fingerprint: str, parameter: str, values: list[float],
                  family: list[dict[str, Any]], n_max: int, tol: float,
                  chunk: int, method: str | None = None) -> dict[str, Any]:
-    """What identifies a sweep: a checkpoint only resumes the same one."""
-    return {"pwsys_sweep_checkpoint": VERSION,
-            "model_sha256": hashlib.sha256(text.encode("utf-8")).hexdigest(),
+    """What identifies a sweep: a checkpoint only resumes the same one, computed by the
+    same engine and pwsys version (points of two engines are never mixed)."""
+    from .. import __version__
+
+    return {"pwsys_sweep_checkpoint": VERSION, "pwsys": __version__, "engine": ENGINE,
+            "model_sha256": fingerprint,
             "parameter": parameter, "values": [float(v) for v in values],
             "family": [{k: str(v) for k, v in f.items()} for f in family],
             "n_max": n_max, "tol": tol, "chunk": chunk, "method": method}
@@ -64,8 +68,14 @@ class Checkpoint:
         except json.JSONDecodeError:
             found = None
         if found != header:
-            raise PwsysError(f"checkpoint '{self.path}' belongs to another sweep (model, "
-                             "parameter, values or options differ); remove it or drop --resume")
+            what = "another sweep (model, parameter, values or options differ)"
+            if isinstance(found, dict) and (found.get("engine"), found.get("pwsys")) != (
+                    header["engine"], header["pwsys"]):
+                what = (f"another engine or pwsys version (written by "
+                        f"{found.get('engine', 'an older engine')} of pwsys "
+                        f"{found.get('pwsys', '< 0.2')}; its points would mix with this one's)")
+            raise PwsysError(f"checkpoint '{self.path}' belongs to {what}; remove it or drop "
+                             "--resume")
         for line in lines[1:]:
             try:
                 rec = json.loads(line)

@@ -1,11 +1,15 @@
-"""Numbers only: the hybrid model as arrays, its exact flow, events and the engine.
+"""Numbers only: the numeric model, the compiled kernel, runs and their records.
 
-Nothing here imports YAML, sympy, rerun or plotting.
+Nothing here imports YAML, sympy, rerun, plotting or an analysis.
 """
 
-from .engine import Observer, SimOptions, simulate
-from .model import HybridModel, Mode, TransitionRule
-from .trajectory import Trajectory, Transition
+from .engine import Runner, RunRecord
+from .numeric import ModelLike, NumericModel, ParametricModel, Structure, numeric_model
+from .observer import Observer, ObserverGroup
+from .options import SimOptions
+from .simulate import sample_times, simulate
+from .trajectory import Segment, Trajectory, Transition
 
-__all__ = ["HybridModel", "Mode", "Observer", "SimOptions", "Trajectory", "Transition",
-           "TransitionRule", "simulate"]
+__all__ = ["ModelLike", "NumericModel", "Observer", "ObserverGroup", "ParametricModel",
+           "RunRecord", "Runner", "Segment", "SimOptions", "Structure", "Trajectory",
+           "Transition", "numeric_model", "sample_times", "simulate"]

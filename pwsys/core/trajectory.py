@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -78,8 +76,8 @@ class Trajectory:
         Index of the active mode at each sample.
     transitions : list of Transition
     status : str
-        ``"completed"``, ``"zeno"``, ``"event_loop"``, ``"max_events"``, ``"timeout"`` or
-        ``"diverged"``.
+        ``"completed"``, ``"zeno"``, ``"event_loop"``, ``"max_events"``, ``"timeout"``,
+        ``"diverged"`` or ``"solver_failed"`` (a non-linear mode's ``solve_ivp``).
     message : str
         Human-readable reason when ``status`` is not ``"completed"``.
     final_state, final_mode, final_time :
@@ -88,6 +86,8 @@ class Trajectory:
         The exact flow piece by piece (for exact metrics over an orbit).
     jacobian : ndarray or None
         ``d x(final_time) / d x(t0)`` when run with ``sensitivity=True``.
+    units : dict
+        Unit of every state and output that declares one.
     """
 
     state_names: tuple[str, ...]
@@ -106,6 +106,7 @@ class Trajectory:
     parameters: dict[str, float] = field(default_factory=dict)
     segments: list[Segment] = field(default_factory=list)
     jacobian: np.ndarray | None = None
+    units: dict[str, str] = field(default_factory=dict)
 
     @property
     def completed(self) -> bool:
@@ -128,36 +129,3 @@ class Trajectory:
 
     def mode_name_at_samples(self) -> list[str]:
         return [self.mode_names[i] for i in self.mode]
-
-
-class DeferredOutputsTrajectory(Trajectory):
-    """A :class:`Trajectory` whose outputs ``y`` are evaluated on first access.
-
-    Output functions (non-affine outputs) are costly to call; a shooting
-    iteration asks for one sample per run and never reads its outputs. The
-    engine builds this when no observer needs the outputs as they happen.
-    It is a Trajectory in every other respect (``y`` is a property that
-    computes and keeps the array; assigning ``y`` sets it).
-    """
-
-    def __init__(self, *args: Any, outputs: Callable[[], np.ndarray], **kwargs: Any):
-        self._outputs: Callable[[], np.ndarray] | None = None
-        self._y: np.ndarray | None = None
-        super().__init__(*args, **kwargs)
-        if self._y is None:
-            self._outputs = outputs
-
-    @property  # type: ignore[override]
-    def y(self) -> np.ndarray:
-        if self._y is None and self._outputs is not None:
-            self._y, self._outputs = self._outputs(), None
-        return self._y
-
-    @y.setter
-    def y(self, value: np.ndarray | None) -> None:
-        self._y, self._outputs = value, None
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = dict(self.__dict__)
-        state["_y"], state["_outputs"] = self.y, None
-        return state

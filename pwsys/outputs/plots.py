@@ -5,15 +5,13 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 
-import matplotlib
+import matplotlib as mpl
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")  # files only; never needs a display
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..analysis.boundaries import BoundaryResult  # noqa: E402
-from ..analysis.sweep import SweepResult  # noqa: E402
-from .export import atomic_open  # noqa: E402
+from ..analysis.boundaries import BoundaryResult
+from ..analysis.sweep import SweepResult
+from .export import atomic_open
 
 _STYLES = ["o", "--", "x", "-.", "-", ":", "s", "^"]
 
@@ -34,8 +32,10 @@ def plot_sweep(results: Sequence[SweepResult], outputs: Sequence[str], path: str
     """
     rows = len(outputs)
     cols = 2 if rms else 1
-    fig, axes = plt.subplots(rows, cols, figsize=(6.5 * cols, 3.6 * rows), squeeze=False)
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    # A Figure of its own (no pyplot): no backend is chosen and no global state touched.
+    fig = Figure(figsize=(6.5 * cols, 3.6 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False)
+    colors = mpl.rcParams["axes.prop_cycle"].by_key()["color"]
     for r, out in enumerate(outputs):
         ax = axes[r][0]
         for k, res in enumerate(results):
@@ -84,7 +84,8 @@ def plot_sweep(results: Sequence[SweepResult], outputs: Sequence[str], path: str
 def plot_boundaries(results: Sequence[BoundaryResult], path: str, *,
                     vary: str | None = None) -> None:
     """Stick–slip regimes against the parameter, one row per family member (Fig 5)."""
-    fig, ax = plt.subplots(figsize=(7, 0.6 + 0.55 * len(results)))
+    fig = Figure(figsize=(7, 0.6 + 0.55 * len(results)))
+    ax = fig.subplots()
     for k, res in enumerate(results):
         for lo, hi in res.intervals:
             ax.barh(k, hi - lo, left=lo, height=0.5, color="tab:red", alpha=0.6)
@@ -100,10 +101,7 @@ def plot_boundaries(results: Sequence[BoundaryResult], path: str, *,
     _save(fig, path)
 
 
-def _save(fig: plt.Figure, path: str) -> None:
+def _save(fig: Figure, path: str) -> None:
     fmt = os.path.splitext(path)[1].lstrip(".").lower() or "png"
-    try:
-        with atomic_open(path, "wb") as fh:
-            fig.savefig(fh, dpi=120, format=fmt)
-    finally:
-        plt.close(fig)
+    with atomic_open(path, "wb") as fh:
+        fig.savefig(fh, dpi=120, format=fmt)

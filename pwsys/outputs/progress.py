@@ -6,7 +6,7 @@ import sys
 import time
 from typing import IO
 
-from ..core.engine import Observer
+from ..core.observer import Observer
 
 
 class ProgressBar(Observer):

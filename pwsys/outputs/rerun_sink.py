@@ -38,7 +38,7 @@ import sys
 import time
 import uuid
 import warnings
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING, Any
@@ -48,13 +48,12 @@ import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
-from ..core.engine import Observer, simulate
-from ..core.model import HybridModel
-from ..core.trajectory import Trajectory, Transition
+from ..core import NumericModel, Observer, Trajectory, Transition, simulate
+from ..core.numeric import ModelLike, numeric_model
 from ..errors import PwsysError
 
-if TYPE_CHECKING:  # the analysis layer is imported lazily, when an orbit is recorded
-    from ..analysis.periodic import PeriodicOrbit
+if TYPE_CHECKING:  # result types only: recordings draw results, they never compute them
+    from ..analysis.orbit import PeriodicOrbit
     from ..analysis.sweep import SweepResult
 
 __all__ = ["RerunRecorder", "ViewerError", "default_blueprint", "record_orbit",
@@ -268,7 +267,7 @@ def _full_range(timeline: str) -> rrb.VisibleTimeRange:
                                 end=rrb.TimeRangeBoundary.infinite())
 
 
-def _group(model: HybridModel, name: str) -> str:
+def _group(model: NumericModel, name: str) -> str:
     """Entity group of a signal: ``states``, ``outputs`` or ``inputs`` (first match)."""
     for g, names in zip(_GROUPS, (model.state_names, model.output_names, model.input_names),
                         strict=True):
@@ -284,7 +283,7 @@ def _panels() -> tuple[rrb.BlueprintPanel, rrb.SelectionPanel, rrb.TimePanel]:
             rrb.TimePanel(state="expanded", timeline=SIM_TIME))
 
 
-def default_blueprint(model: HybridModel, entity_prefix: str = "", *,
+def default_blueprint(model: NumericModel, entity_prefix: str = "", *,
                       signals: Iterable[str] | None = None,
                       panels: Sequence[Sequence[str]] | None = None) -> rrb.Blueprint:
     """The layout a recording of one run opens with.
@@ -297,7 +296,7 @@ def default_blueprint(model: HybridModel, entity_prefix: str = "", *,
 
     Parameters
     ----------
-    model : HybridModel
+    model : NumericModel
         Gives the state, output, input and mode names.
     entity_prefix : str
         Where the run was logged (``RerunRecorder(entity_prefix=...)``).
@@ -503,7 +502,7 @@ class RerunRecorder(Observer):
 
     # ------------------------------------------------------------------ observer API
     def _reset_run(self) -> None:
-        self.model: HybridModel | None = None
+        self.model: NumericModel | None = None
         self._t: list[np.ndarray] = []
         self._x: list[np.ndarray] = []
         self._y: list[np.ndarray] = []
@@ -515,7 +514,7 @@ class RerunRecorder(Observer):
         self._events = 0
         self._last_flush = time.monotonic()
 
-    def on_start(self, model: HybridModel, t0: float, x0: np.ndarray, mode: str) -> None:
+    def on_start(self, model: NumericModel, t0: float, x0: np.ndarray, mode: str) -> None:
         """Log the run's static parts (names, colours, parameters) and the initial mode."""
         self._check_open()
         self._reset_run()
@@ -544,18 +543,19 @@ class RerunRecorder(Observer):
                         marker_sizes=[3.0], colors=np.array([EVENT_COLOR], dtype=np.uint32)),
                         static=True)
             rec.log(_join(p, "mode"), rr.StateConfiguration(
-                values=list(model.mode_names), colors=_colors(len(model.modes))), static=True)
+                values=list(model.mode_names), colors=_colors(len(model.mode_names))), static=True)
             info = _any(model=model.name, **{k: pa.array(list(v), pa.string()) for k, v in (
                 ("states", model.state_names), ("outputs", model.output_names),
                 ("inputs", model.input_names), ("modes", model.mode_names))})
-            params = _any(**{k: float(v) for k, v in model.parameters.items()})
+            values = model.parameter_values()
+            params = _any(**{k: float(v) for k, v in values.items()})
             if p:
                 rec.log(_join(p, "parameters"), params, static=True)
                 if self.parameters:
                     rec.log(_join(p, "overrides"), self._overrides(), static=True)
                 rec.log(_join(p, "model"), info, static=True)
             else:
-                if model.parameters:
+                if values:
                     rec.send_property("parameters", params)
                 rec.send_property("model", info)
                 if self.recording_name is None and self.owns_stream:
@@ -633,9 +633,7 @@ class RerunRecorder(Observer):
         groups = {"states": (model.state_names, X), "outputs": (model.output_names, Y)}
         if self._cols["inputs"]:
             # Inputs are rows on the augmented state z = [x, generator(t)].
-            R = model.input_rows
-            n = model.n
-            U = X @ R[:, :n].T + model.generator.states(T) @ R[:, n:].T
+            U = model.inputs(np.hstack([X, model.generator(T)]))
             groups["inputs"] = (model.input_names, U)
         for g, (names, data) in groups.items():
             for i in self._cols[g]:
@@ -699,17 +697,17 @@ class RerunRecorder(Observer):
         out = {"states": (model.state_names, before)}
         if not (self._cols["outputs"] or self._cols["inputs"]):
             return out
-        Z = np.hstack([before, model.generator.states(times)])
+        Z = np.hstack([before, model.generator(times)])
         if self._cols["outputs"]:
             index = {name: i for i, name in enumerate(model.mode_names)}
             src = np.array([index[tr.source] for tr in trs])
             Y = np.empty((len(trs), len(model.output_names)))
             for m in np.unique(src):
                 sel = src == m
-                Y[sel] = model.modes[m].outputs(Z[sel])
+                Y[sel] = model.signals(int(m), Z[sel])[:, model.n:]
             out["outputs"] = (model.output_names, Y)
         if self._cols["inputs"]:
-            out["inputs"] = (model.input_names, Z @ model.input_rows.T)
+            out["inputs"] = (model.input_names, model.inputs(Z))
         return out
 
     # -------------------------------------------------------------------- lifetime
@@ -760,46 +758,65 @@ def _recorder(path_or_recorder: str | os.PathLike[str] | RerunRecorder | None,
     return root, root.child(entity_prefix, signals=signals), True
 
 
-def _orbit_values(orbit: PeriodicOrbit) -> dict[str, Any]:
+def _orbit_values(orbit: PeriodicOrbit | Any) -> dict[str, Any]:
+    """The metrics of an orbit (a PeriodicOrbit or a SweepPoint) as AnyValues columns."""
+    mults = np.array([complex(*m) if isinstance(m, list | tuple) else complex(m)
+                      for m in orbit.floquet_multipliers], dtype=complex)
+    forcing = getattr(orbit, "forcing_period", None)
     vals: dict[str, Any] = {
         "converged": orbit.converged, "method": orbit.method,
-        "forcing_period": float(orbit.forcing_period),
         "period": float(orbit.period) if orbit.period is not None else float("nan"),
         "periods": int(orbit.periods) if orbit.periods is not None else 0,
         "residual": float(orbit.residual), "iterations": int(orbit.iterations),
         "stable": pa.array([orbit.stable], type=pa.bool_()),
-        "floquet_moduli": np.abs(np.asarray(orbit.floquet_multipliers)).astype(float)
-        if len(orbit.floquet_multipliers) else pa.array([], type=pa.float64()),
+        "floquet_moduli": np.abs(mults).astype(float) if len(mults)
+        else pa.array([], type=pa.float64()),
         "transitions_per_period": float(orbit.transitions_per_period),
         "t0": float(orbit.t0), "mode0": orbit.mode0,
         "message": orbit.message,
     }
+    if forcing is not None:
+        vals["forcing_period"] = float(forcing)
     for m, frac in orbit.mode_fraction.items():
         vals[f"mode_fraction.{m}"] = float(frac)
     for name, st in orbit.outputs.items():
-        for k, v in st.as_dict().items():
+        items = st.as_dict() if hasattr(st, "as_dict") else st
+        for k, v in items.items():
             vals[f"{name}.{k}"] = float(v)
     return vals
 
 
-def record_orbit(orbit: PeriodicOrbit, model: HybridModel,
+def _log_period(root: RerunRecorder, obs: RerunRecorder, model: NumericModel, orbit: Any,
+                samples: int) -> Trajectory:
+    """One stored period of an orbit simulated again (no search) and its metrics logged."""
+    period = orbit.period if orbit.period is not None else orbit.forcing_period
+    traj = simulate(model, orbit.t0 + period, t0=orbit.t0, x0=np.asarray(orbit.x0),
+                    mode=orbit.mode0, dt_out=period / max(int(samples), 1), observer=obs)
+    vals = _any(**_orbit_values(orbit))
+    root.stream.log(_join(obs.prefix, "orbit"), vals, static=True)
+    if not obs.prefix:
+        root.stream.send_property("orbit", vals)
+    return traj
+
+
+def record_orbit(orbit: PeriodicOrbit, model: ModelLike,
                  path_or_recorder: str | os.PathLike[str] | RerunRecorder | None, *,
                  samples: int = 1000, entity_prefix: str = "",
                  signals: Iterable[str] | None = None, **recorder_kwargs: Any) -> Trajectory:
     """Log one period of a periodic steady state, with its metrics.
 
-    One orbit is simulated again from ``orbit.x0`` in ``orbit.mode0`` at ``orbit.t0``
-    over ``orbit.period`` with the recorder as observer; the orbit's metrics
-    (period, residual, stability, Floquet moduli, mode fractions, max/min/mean/rms
-    of every signal) go to ``<prefix>/orbit`` as static ``AnyValues`` and, at the
-    recording's root, to the recording property ``orbit`` too.
+    The orbit is simulated again from ``orbit.x0`` in ``orbit.mode0`` at ``orbit.t0``
+    over ``orbit.period`` with the recorder as observer (one run, no search); the
+    orbit's metrics (period, residual, stability, Floquet moduli, mode fractions,
+    max/min/mean/rms of every signal) go to ``<prefix>/orbit`` as static
+    ``AnyValues`` and, at the recording's root, to the recording property ``orbit``.
 
     Parameters
     ----------
     orbit : PeriodicOrbit
-        From :func:`pwsys.analysis.periodic.steady_state`.
-    model : HybridModel
-        The model the orbit belongs to (same parameters).
+        From :func:`pwsys.steady_state`.
+    model : model from ``pwsys.load``, or NumericModel
+        The model (a loaded model is evaluated at the orbit's parameters).
     path_or_recorder : path-like, RerunRecorder or None
         A new ``.rrd`` file (finalised before returning), an open recorder
         (left open; the orbit is logged under ``entity_prefix`` or its prefix), or
@@ -819,23 +836,17 @@ def record_orbit(orbit: PeriodicOrbit, model: HybridModel,
     Trajectory
         The simulated orbit.
     """
-    period = orbit.period if orbit.period is not None else orbit.forcing_period
+    nm = model if isinstance(model, NumericModel) else numeric_model(model, orbit.parameters)
     kwargs = dict(recorder_kwargs)
     if "blueprint" not in kwargs:
-        kwargs["blueprint"] = default_blueprint(model, entity_prefix, signals=signals)
-    kwargs.setdefault("recording_name", f"{model.name} steady state")
+        kwargs["blueprint"] = default_blueprint(nm, entity_prefix, signals=signals)
+    kwargs.setdefault("recording_name", f"{nm.name} steady state")
     root, obs, owned = _recorder(path_or_recorder, entity_prefix, signals, kwargs)
     try:
-        traj = simulate(model, orbit.t0 + period, t0=orbit.t0, x0=orbit.x0, mode=orbit.mode0,
-                        dt_out=period / max(int(samples), 1), observer=obs)
-        vals = _any(**_orbit_values(orbit))
-        root.stream.log(_join(obs.prefix, "orbit"), vals, static=True)
-        if not obs.prefix:
-            root.stream.send_property("orbit", vals)
+        return _log_period(root, obs, nm, orbit, samples)
     finally:
         if owned:
             root.close()
-    return traj
 
 
 def _labels(name: str, values: Sequence[float]) -> list[str]:
@@ -860,11 +871,10 @@ def _curve_labels(results: Sequence[SweepResult]) -> list[str]:
 
 
 def record_sweep(results: Sequence[SweepResult],
-                 model_factory: Callable[[Mapping[str, float | str]], HybridModel],
+                 model: ModelLike,
                  path_or_recorder: str | os.PathLike[str] | RerunRecorder | None, *,
                  outputs: Sequence[str] | None = None, orbits: bool | int = True,
-                 samples: int = 400, n_max: int = 8, tol: float = 1e-10,
-                 stats: Sequence[str] = ("max", "min", "rms"),
+                 samples: int = 400, stats: Sequence[str] = ("max", "min", "rms"),
                  **recorder_kwargs: Any) -> None:
     """Log steady-state sweeps: the response curves and the orbit of each point.
 
@@ -888,9 +898,9 @@ def record_sweep(results: Sequence[SweepResult],
     ----------
     results : sequence of SweepResult
         One per curve (``pwsys.analysis.sweep.sweep``).
-    model_factory : callable
-        ``params -> HybridModel``, e.g. ``pwsys.load(file).instantiate``; used
-        to find each point's orbit again (a ``SweepPoint`` keeps statistics only).
+    model : model from ``pwsys.load``
+        The swept model: each point's orbit is simulated again, one stored period
+        from its ``t0``, ``x0`` and ``mode0`` (no steady state is searched again).
     path_or_recorder : path-like, RerunRecorder or None
         A new ``.rrd`` file (finalised before returning), an open recorder, or
         None with ``spawn=True`` (viewer only).
@@ -902,15 +912,11 @@ def record_sweep(results: Sequence[SweepResult],
         this many, evenly spaced.
     samples : int
         Samples per orbit.
-    n_max, tol :
-        Passed to ``steady_state`` when the orbits are found again.
     stats : sequence of str
         Statistics plotted as response curves (of ``max``, ``min``, ``mean``, ``rms``).
     **recorder_kwargs
         Passed to :class:`RerunRecorder` when a path is given.
     """
-    from ..analysis.periodic import steady_state
-
     if not results:
         raise ValueError("record_sweep needs at least one SweepResult")
     param = results[0].parameter
@@ -971,26 +977,17 @@ def record_sweep(results: Sequence[SweepResult],
                 pick = np.unique(np.linspace(0, len(ok) - 1, int(orbits)).round().astype(int))
                 ok = [ok[i] for i in pick]
             labels = _labels(param, vals.tolist())
-            guess = None
             for i in ok:
                 point = res.points[i]
-                hm = model_factory({**res.fixed, param: float(point.value)})
-                if point.x0 is not None and point.mode0 is not None:
-                    guess = (np.array(point.x0), point.mode0)  # Newton converges at once
                 try:
-                    orbit = steady_state(hm, n_max=n_max, tol=tol, guess=guess)
+                    nm = numeric_model(model, {**res.fixed, param: float(point.value)})
                 except PwsysError:
-                    guess = None
-                    continue
-                guess = orbit if orbit.converged else None
-                if not orbit.converged:
                     continue
                 ppath = _join(cpath, labels[i])
-                record_orbit(orbit, hm, root, samples=samples, entity_prefix=ppath,
-                             signals=signals)
+                _log_period(root, root.child(ppath, signals=signals), nm, point, samples)
                 mode_paths.append(_join(ppath, "mode"))
                 for n in names:
-                    orbit_paths[n].append(_join(ppath, _group(hm, n), n))
+                    orbit_paths[n].append(_join(ppath, _group(nm, n), n))
         bp = _sweep_blueprint(param, timeline, names, curves, orbit_paths, mode_paths)
         rec.send_blueprint(bp, make_active=True, make_default=True)
     finally:

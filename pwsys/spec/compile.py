@@ -2,14 +2,17 @@
 
 sympy runs here, when a model is loaded: expressions are parsed, definitions
 and inputs substituted, flows checked for linearity and split into matrix
-entries. What is kept is, for every matrix entry, a small numeric closure of
-the parameters; :meth:`CompiledModel.instantiate` only evaluates those, so a
-sweep never touches sympy.
+entries. What is kept is, for every matrix entry, a small numeric program of
+the parameters; :meth:`CompiledModel.pack`, the one packer of numeric models,
+only evaluates those (for all of a sweep's points at once), so a sweep never
+touches sympy.
 """
 
 from __future__ import annotations
 
 import difflib
+import hashlib
+import json
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -18,16 +21,15 @@ import networkx as nx
 import numpy as np
 import sympy as sp
 
-from ..core.arrays import ModelArrays, Structure
-from ..core.model import (
+from ..core.numeric import (
+    AFFINE,
     EITHER,
     FALLING,
+    GENERAL,
+    QUADRATIC,
     RISING,
-    Guard,
-    HybridModel,
-    InputGenerator,
-    Mode,
-    TransitionRule,
+    NumericModel,
+    Structure,
 )
 from ..errors import Diagnostic, ModelError, ParameterError
 from .expressions import RESERVED, ExpressionError, numeric, parse, symbol
@@ -85,12 +87,6 @@ class _Rows:
 
     entries: list[tuple[int, Callable[[Any], Any]]]
 
-    def evaluate(self, p: np.ndarray, N: int) -> np.ndarray:
-        row = np.zeros(N)
-        for j, fn in self.entries:
-            row[j] = fn(p)
-        return row
-
     def evaluate_batch(self, P: np.ndarray, N: int) -> np.ndarray:
         """Rows for many parameter sets: ``P`` is (n_params, K); returns (K, N)."""
         out = np.zeros((P.shape[1], N))
@@ -104,17 +100,6 @@ class _Quad:
     """A quadratic form ``z^T Q z`` on the augmented state (``Q`` symmetric)."""
 
     entries: list[tuple[int, int, Callable[[Any], Any]]]
-
-    def evaluate(self, p: np.ndarray, N: int) -> np.ndarray:
-        Q = np.zeros((N, N))
-        for i, j, fn in self.entries:
-            c = fn(p)
-            if i == j:
-                Q[i, i] += c
-            else:
-                Q[i, j] += c / 2
-                Q[j, i] += c / 2
-        return Q
 
     def evaluate_batch(self, P: np.ndarray, N: int) -> np.ndarray:
         """Forms for many parameter sets: ``P`` is (n_params, K); returns (K, N, N)."""
@@ -135,10 +120,6 @@ class _Condition:
 
     parts: list[tuple[_Rows, bool]]  # (form, strict)
 
-    def evaluate(self, p: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
-        rows = np.array([r.evaluate(p, N) for r, _ in self.parts]).reshape(-1, N)
-        return rows, np.array([st for _, st in self.parts], dtype=bool)
-
 
 @dataclass
 class _ModeData:
@@ -155,10 +136,12 @@ class _ModeData:
 
 @dataclass
 class CompiledModel:
-    """A checked model whose parameters are still free.
+    """A checked model whose parameters are still free: what :func:`pwsys.load` returns.
 
-    Use :meth:`instantiate` to fix parameters and get the numeric
-    :class:`~pwsys.core.model.HybridModel` the engine runs.
+    :meth:`numeric` fixes the parameters (one set) and :meth:`pack` many sets at
+    once; both give the :class:`~pwsys.core.numeric.NumericModel` every engine
+    and analysis runs. Every analysis also takes this object itself, with
+    parameter overrides as a keyword.
     """
 
     spec: ModelSpec
@@ -176,6 +159,7 @@ class CompiledModel:
     _initial_state: list[Callable[[Any], Any]] = field(repr=False, default_factory=list)
     _initial_mode: int = 0
     _param_fns: dict[str, Callable[[Any], Any]] = field(repr=False, default_factory=dict)
+    _structure: Structure | None = field(repr=False, default=None)
 
     @property
     def name(self) -> str:
@@ -305,19 +289,106 @@ class CompiledModel:
         P[:, [k for k in range(K) if errors[k] is not None]] = np.nan
         return P, errors
 
-    def arrays(self, P: np.ndarray, structure: Structure) -> ModelArrays:
-        """The kernel's arrays for parameter columns ``P`` (from :meth:`parameter_table`).
+    @property
+    def structure(self) -> Structure:
+        """The parameter-free part of the numeric model (built once)."""
+        st = self._structure
+        if st is None:
+            st = self._structure = self._build_structure()
+        return st
 
-        ``structure`` is :func:`~pwsys.core.arrays.structure_of` of one
-        instantiated model. Only for models the compiled kernel covers
-        (linear modes; affine conditions; affine or quadratic outputs).
+    def _build_structure(self) -> Structure:
+        s = self.spec
+        n = len(self.state_names)
+        nm = len(self._modes)
+        gm = max([1] + [len(md.guards) for md in self._modes])
+        n_sig = n + len(self.output_names)
+        ptr, src, guard, direction, target, names, texts = [0], [], [], [], [], [], []
+        cptr, strict = [0], []
+        want = np.zeros((nm, gm, 2), dtype=bool)
+        kind = np.zeros((nm, n_sig), dtype=np.int64)
+        general, terms, jac = [], [], []
+        for mi, md in enumerate(self._modes):
+            for r in md.rules:
+                src.append(mi)
+                guard.append(r["guard"])
+                direction.append(r["direction"])
+                target.append(r["target"])
+                names.append(r["name"])
+                texts.append(r["condition_text"])
+                form = r.get("condition_form")
+                if form is not None:
+                    strict.extend(bool(st) for _, st in form.parts)
+                cptr.append(len(strict))
+                want[mi, r["guard"], 0] |= r["direction"] in (RISING, EITHER)
+                want[mi, r["guard"], 1] |= r["direction"] in (FALLING, EITHER)
+            ptr.append(len(guard))
+            gen = []
+            for k, o in enumerate(md.outputs):
+                if isinstance(o, _Rows):
+                    kind[mi, n + k] = AFFINE
+                elif k in md.quads:
+                    kind[mi, n + k] = QUADRATIC
+                else:
+                    kind[mi, n + k] = GENERAL
+                    gen.append((n + k, o))
+            general.append(tuple(gen))
+            terms.append(tuple((i, fn) for i, fn in enumerate(md.rhs or ()) if fn is not None))
+            jac.append(tuple(md.jac) if md.rhs is not None else ())
+        units = {k: v.unit for group in (s.parameters, s.states, s.inputs)
+                 for k, v in group.items() if v.unit}
+        as_int = lambda v: np.array(v, dtype=np.int64)  # noqa: E731
+        return Structure(
+            name=s.name, source=s.file, state_names=self.state_names,
+            output_names=self.output_names, input_names=self.input_names,
+            mode_names=self.mode_names, parameter_names=self.parameter_names, units=units,
+            cyclic=np.array(self.cyclic, dtype=bool), initial_mode=self._initial_mode,
+            t0=float(s.initial_time), n_freq=len(self._omegas),
+            nonlinear=np.array([md.rhs is not None for md in self._modes], dtype=bool),
+            n_guards=as_int([len(md.guards) for md in self._modes]),
+            guard_text=tuple(tuple(text for _, text in md.guards) for md in self._modes),
+            rule_ptr=as_int(ptr), rule_source=as_int(src), rule_guard=as_int(guard),
+            rule_direction=as_int(direction), rule_target=as_int(target),
+            rule_name=tuple(names), cond_ptr=as_int(cptr),
+            cond_strict=np.array(strict, dtype=bool), condition_text=tuple(texts),
+            want=want, signal_kind=kind, general=tuple(general),
+            nonlinear_terms=tuple(terms), nonlinear_jac=tuple(jac), solver=dict(s.solver))
+
+    def pack(self, overrides: Sequence[Mapping[str, float | str]]
+             ) -> tuple[NumericModel, list[str | None]]:
+        """The numeric model of many parameter override sets, in one vectorised pass.
+
+        Every closure of the parameters is evaluated once for all sets. Row
+        ``k`` of the result is set ``k``; ``errors[k]`` says why set ``k`` is
+        unusable (an unknown name, a bound broken, a flow that is not finite...),
+        None if it is valid. The rows of invalid sets hold no usable numbers.
         """
+        P, errors = self.parameter_table(overrides)
+        return self._pack_table(P, errors), errors
+
+    def numeric(self, overrides: Mapping[str, float | str] | None = None) -> NumericModel:
+        """The numeric model of one set of parameter values.
+
+        Raises
+        ------
+        ParameterError
+            If the values are unusable (with the parameter's line where known).
+        """
+        self.parameters(overrides)  # names, expressions and bounds, with their lines
+        model, errors = self.pack([dict(overrides or {})])
+        if errors[0] is not None:
+            raise ParameterError(errors[0])
+        return model
+
+    def _pack_table(self, P: np.ndarray, errors: list[str | None]) -> NumericModel:
+        """The arrays of parameter columns ``P`` (from :meth:`parameter_table`); sets found
+        unusable here (a flow or initial state that is not finite) get their error."""
+        st = self.structure
         K = P.shape[1]
-        st = structure
         n, N = st.n, st.N
         nm = st.n_modes
-        gm = max(1, int(st.n_guards.max()))
-        n_sig = n + len(st.output_names)
+        gm = max(1, int(st.n_guards.max()) if nm else 1)
+        n_sig = len(st.signal_names)
         with np.errstate(all="ignore"):
             om = np.zeros((K, len(self._omegas)))
             for j, fn in enumerate(self._omegas):
@@ -342,9 +413,6 @@ class CompiledModel:
                         rows[:, mi, n + k] = o.evaluate_batch(P, N)
                     elif k in md.quads:
                         quads[:, mi, n + k] = md.quads[k].evaluate_batch(P, N)
-                    else:
-                        raise ValueError(f"output {st.output_names[k]} is neither affine nor "
-                                         "quadratic: the compiled kernel does not cover it")
                 for r in md.rules:
                     R = np.broadcast_to(np.eye(N), (K, N, N)).copy()
                     for i, rr in (r["reset"] or {}).items():
@@ -353,164 +421,39 @@ class CompiledModel:
                     form = r.get("condition_form")
                     if form is not None:
                         conds.extend(f.evaluate_batch(P, N) for f, _ in form.parts)
-                    elif r["condition"] is not None:
-                        raise ValueError(f"the condition of {r['name']} is not affine: the "
-                                         "compiled kernel does not cover it")
+            inputs = np.zeros((K, len(self._inputs), N))
+            for i, r in enumerate(self._inputs):
+                inputs[:, i] = r.evaluate_batch(P, N)
             x0 = np.zeros((K, n))
             for i, fn in enumerate(self._initial_state):
-                x0[:, i] = fn(P)
-        return ModelArrays(
-            st, M, G, np.stack(resets, axis=1) if resets else np.zeros((K, 0, N, N)),
-            np.stack(conds, axis=1) if conds else np.zeros((K, 0, N)), rows, quads, om, x0)
-
-    def instantiate(self, overrides: Mapping[str, float | str] | None = None) -> HybridModel:
-        """The numeric model for one set of parameter values."""
-        values = self.parameters(overrides)
-        p = np.array([values[k] for k in self.parameter_names])
-        with np.errstate(all="ignore"):
-            omegas = np.array([fn(p) for fn in self._omegas], dtype=float)
-            N = len(self.state_names) + 1 + 2 * len(omegas)
-            modes = []
-            for md in self._modes:
-                M = np.zeros((N, N))
-                for i, rows in enumerate(md.flow):
-                    M[i] = rows.evaluate(p, N)
-                G = np.array([rows.evaluate(p, N) for rows, _ in md.guards]).reshape(-1, N)
-                resets = [None if r["reset"] is None else
-                          {i: rows.evaluate(p, N) for i, rows in r["reset"].items()}
-                          for r in md.rules]
-                conds = [(form.evaluate(p, N) if (form := r.get("condition_form")) is not None
-                          else (None, None)) for r in md.rules]
-                out_rows = np.full((len(self.output_names), N), np.nan)
-                for k, o in enumerate(md.outputs):
-                    if isinstance(o, _Rows):
-                        out_rows[k] = o.evaluate(p, N)
-                quads = [(k, q.evaluate(p, N)) for k, q in md.quads.items()]
-                modes.append((M, G, resets, conds, out_rows, quads))
-            inputs = np.array([r.evaluate(p, N) for r in self._inputs]).reshape(-1, N)
-            x0 = np.array([fn(p) for fn in self._initial_state], dtype=float)
-        return self._assemble(values, p, omegas, modes, inputs, x0)
-
-    def instantiate_many(self, overrides: Sequence[Mapping[str, float | str]]
-                         ) -> list[HybridModel | ParameterError]:
-        """The numeric models of many parameter sets (a sweep's points) in one pass.
-
-        Every closure of the parameters is evaluated once for all sets
-        (:meth:`parameter_table`, the ``evaluate_batch`` forms) instead of
-        once per set; each model is then cut from those arrays. A set that
-        :meth:`instantiate` would refuse gives its :class:`ParameterError`
-        in its place.
-        """
-        K = len(overrides)
-        out: list[HybridModel | ParameterError] = []
-        if K == 0:
-            return out
-        P, errors = self.parameter_table(overrides)
-        names = self.parameter_names
-        n = len(self.state_names)
-        with np.errstate(all="ignore"):
-            om = np.array([np.broadcast_to(fn(P), K) for fn in self._omegas],
-                          dtype=float).reshape(-1, K).T  # (K, q)
-            N = n + 1 + 2 * om.shape[1]
-            batch = []
-            for md in self._modes:
-                M = np.zeros((K, N, N))
-                for i, rows in enumerate(md.flow):
-                    M[:, i] = rows.evaluate_batch(P, N)
-                G = np.stack([rows.evaluate_batch(P, N) for rows, _ in md.guards], axis=1) \
-                    if md.guards else np.zeros((K, 0, N))
-                resets = [None if r["reset"] is None else
-                          {i: rows.evaluate_batch(P, N) for i, rows in r["reset"].items()}
-                          for r in md.rules]
-                conds = []
-                for r in md.rules:
-                    form = r.get("condition_form")
-                    if form is None:
-                        conds.append(None)
-                    else:
-                        conds.append((np.stack([f.evaluate_batch(P, N) for f, _ in form.parts],
-                                               axis=1),
-                                      np.array([st for _, st in form.parts], dtype=bool)))
-                out_rows = np.full((K, len(self.output_names), N), np.nan)
-                for k, o in enumerate(md.outputs):
-                    if isinstance(o, _Rows):
-                        out_rows[:, k] = o.evaluate_batch(P, N)
-                quads = [(k, q.evaluate_batch(P, N)) for k, q in md.quads.items()]
-                batch.append((M, G, resets, conds, out_rows, quads))
-            inputs = np.stack([r.evaluate_batch(P, N) for r in self._inputs], axis=1) \
-                if self._inputs else np.zeros((K, 0, N))
-            x0 = np.array([np.broadcast_to(fn(P), K) for fn in self._initial_state],
-                          dtype=float).reshape(-1, K).T
-        for k in range(K):
+                x0[:, i] = np.broadcast_to(np.asarray(fn(P), dtype=float), K)
+        bad_flow = ~np.isfinite(M).all(axis=(2, 3))
+        bad_x0 = ~np.isfinite(x0).all(axis=1)
+        for k in np.flatnonzero(bad_flow.any(axis=1) | bad_x0).tolist():
             if errors[k] is not None:
-                try:  # the error instantiate gives (with its line), else the table's
-                    self.parameters(overrides[k])
-                    out.append(ParameterError(errors[k]))
-                except ParameterError as exc:
-                    out.append(exc)
                 continue
-            values = {name: float(P[i, k]) for i, name in enumerate(names)}
-            modes = [(M[k], G[k],
-                      [None if r is None else {i: v[k] for i, v in r.items()} for r in resets],
-                      [(None, None) if c is None else (c[0][k], c[1]) for c in conds],
-                      out_rows[k], [(i, Q[k]) for i, Q in quads])
-                     for M, G, resets, conds, out_rows, quads in batch]
-            try:
-                out.append(self._assemble(values, P[:, k].copy(), om[k].copy(), modes,
-                                          inputs[k], x0[k].copy()))
-            except ParameterError as exc:
-                out.append(exc)
-        return out
+            if bad_flow[k].any():
+                name = st.mode_names[int(np.argmax(bad_flow[k]))]
+                errors[k] = (f"mode {name}: the flow is not finite for these parameters (a "
+                             "division by zero?)")
+            else:
+                errors[k] = "the initial state is not finite for these parameters"
+        return NumericModel(
+            st, np.ascontiguousarray(P.T), M, G,
+            np.stack(resets, axis=1) if resets else np.zeros((K, 0, N, N)),
+            np.stack(conds, axis=1) if conds else np.zeros((K, 0, N)), rows, quads, inputs,
+            om, x0)
 
-    def _assemble(self, values: dict[str, float], p: np.ndarray, omegas: np.ndarray,
-                  modes_data: list[tuple], inputs: np.ndarray, x0: np.ndarray) -> HybridModel:
-        """The HybridModel from one set of evaluated arrays (one per mode:
-        ``M`` with the flow rows, guard rows, resets, condition forms, output rows, quads)."""
-        gen = InputGenerator(omegas)
-        n = len(self.state_names)
-        N = n + gen.size
-        gen_block = gen.matrix()
-        modes = []
-        for md, (M, G, resets, conds, out_rows, quads) in zip(self._modes, modes_data,
-                                                             strict=True):
-            M[n:, n:] = gen_block
-            guards = tuple(Guard(G[j], text) for j, (_, text) in enumerate(md.guards))
-            rules = []
-            for r, reset_rows, (c_rows, c_strict) in zip(md.rules, resets, conds, strict=True):
-                reset = None
-                if reset_rows is not None:
-                    reset = np.eye(N)
-                    for i, row in reset_rows.items():
-                        reset[i] = row
-                cond = r["condition"]
-                rules.append(TransitionRule(
-                    name=r["name"], source=r["source"], target=r["target"],
-                    guard=r["guard"], direction=r["direction"], priority=r["priority"],
-                    reset=reset, condition=_bind(cond, p, N) if cond else None,
-                    condition_text=r["condition_text"], condition_rows=c_rows,
-                    condition_strict=c_strict))
-            # Rows of non-affine outputs stay NaN: metrics must not treat them as rows.
-            funcs = tuple((k, _bind(o, p, N)) for k, o in enumerate(md.outputs)
-                          if not isinstance(o, _Rows))
-            rhs = jac = None
-            if md.rhs is not None:
-                rhs, jac = _nonlinear_flow(M[:n], [_bind(fn, p, N) for fn in md.rhs],
-                                           [(i, j, _bind(fn, p, N)) for i, j, fn in md.jac])
-                M = np.zeros_like(M)  # the exact engine must never step this mode
-            modes.append(Mode(md.name, M, guards, tuple(rules), out_rows, funcs,
-                              md.terminal, rhs, jac, tuple(quads)))
-        for md in modes:
-            if not np.all(np.isfinite(md.M)):
-                raise ParameterError(f"mode {md.name}: the flow is not finite for these "
-                                     "parameters (a division by zero?)")
-        if not np.all(np.isfinite(x0)):
-            raise ParameterError("the initial state is not finite for these parameters")
-        return HybridModel(
-            name=self.name, state_names=self.state_names, output_names=self.output_names,
-            input_names=self.input_names, modes=tuple(modes), generator=gen,
-            input_rows=inputs, initial_mode=self._initial_mode, initial_state=x0,
-            t0=self.spec.initial_time, cyclic=np.array(self.cyclic, dtype=bool),
-            parameters=values, source=self.spec.file, solver=dict(self.spec.solver))
+    @property
+    def fingerprint(self) -> str:
+        """SHA-256 of the model as written (its parsed document): what identifies it in a
+        checkpoint, whether it came from a file, text or a Python mapping."""
+        text = json.dumps(self.spec.doc.data, sort_keys=True, default=str)
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # The closures of the parameters do not pickle; the checked specification does.
+        return (compile_spec, (self.spec,))
 
     def summary(self) -> str:
         """A human-readable overview: states, parameters, inputs, modes and transitions."""
@@ -542,47 +485,6 @@ class CompiledModel:
                 lines.append(f"      -> {tr.target}: {tr.guard.raw} {tr.direction}"
                              f"{extra}{reset}{prio}")
         return "\n".join(lines)
-
-
-def _bind(fn: Callable[[Any], Any], p: np.ndarray, N: int) -> Callable[[np.ndarray], Any]:
-    """Close a function of ``[z, p]`` over fixed parameters ``p``."""
-
-    return lambda z: fn(_Env(z, p, N))
-
-
-class _Env:
-    """``[z, p]`` indexed as one vector, without concatenating them."""
-
-    __slots__ = ("z", "p", "N")
-
-    def __init__(self, z: np.ndarray, p: np.ndarray, N: int):
-        self.z, self.p, self.N = z, p, N
-
-    def __getitem__(self, i: int) -> Any:
-        return self.z[i] if i < self.N else self.p[i - self.N]
-
-
-def _nonlinear_flow(lin: np.ndarray, parts: list[Callable[[np.ndarray], Any]],
-                    jac: list[tuple[int, int, Callable[[np.ndarray], Any]]]
-                    ) -> tuple[Callable[[np.ndarray], np.ndarray],
-                               Callable[[np.ndarray], np.ndarray]]:
-    """``x' = L z + n(z)`` and its Jacobian ``L[:, :n] + dn/dx`` as two callables."""
-    n = lin.shape[0]
-    active = [(i, fn) for i, fn in enumerate(parts)]
-
-    def rhs(z: np.ndarray) -> np.ndarray:
-        out = lin @ z
-        for i, fn in active:
-            out[i] += fn(z)
-        return out
-
-    def jacobian(z: np.ndarray) -> np.ndarray:
-        J = lin[:, :n].copy()
-        for i, j, fn in jac:
-            J[i, j] += fn(z)
-        return J
-
-    return rhs, jacobian
 
 
 def _parameter_order(exprs: dict[str, Any]) -> list[str] | None:
@@ -809,19 +711,27 @@ class _Compiler:
 
     def affine_condition(self, c: Any, zsyms: list[sp.Symbol],
                          input_subst: dict[sp.Symbol, Any]) -> _Condition | None:
-        """A condition as affine comparisons joined by ``and``, or None if it is not one."""
+        """A condition as affine comparisons joined by ``and``, or None if it is not one.
+
+        ``abs(a) <= b`` (and ``b >= abs(a)``, strict or not) is the pair
+        ``a <= b and -a <= b``.
+        """
         parts = []
         for rel in (c.args if isinstance(c, sp.And) else (c,)):
             if isinstance(rel, (sp.GreaterThan, sp.StrictGreaterThan)):
-                diff = rel.lhs - rel.rhs
+                big, small = rel.lhs, rel.rhs
             elif isinstance(rel, (sp.LessThan, sp.StrictLessThan)):
-                diff = rel.rhs - rel.lhs
+                big, small = rel.rhs, rel.lhs
             else:
                 return None
-            rows = self.affine(diff, "", None, zsyms, input_subst, require_linear=False)
-            if rows is None:
-                return None
-            parts.append((rows, isinstance(rel, (sp.StrictGreaterThan, sp.StrictLessThan))))
+            strict = isinstance(rel, (sp.StrictGreaterThan, sp.StrictLessThan))
+            diffs = ([big - small.args[0], big + small.args[0]] if isinstance(small, sp.Abs)
+                     else [big - small])
+            for diff in diffs:
+                rows = self.affine(diff, "", None, zsyms, input_subst, require_linear=False)
+                if rows is None:
+                    return None
+                parts.append((rows, strict))
         return _Condition(parts)
 
     @staticmethod
@@ -921,7 +831,7 @@ class _Compiler:
                         else:
                             rest += term
                     try:
-                        rhs_funcs.append(numeric(rest, zenv))
+                        rhs_funcs.append(numeric(rest, zenv) if rest != 0 else None)
                         i = self.states.index(st)
                         for j, xj in enumerate(zsyms[: len(self.states)]):
                             d = sp.diff(rest, xj)
@@ -1031,7 +941,7 @@ class _Compiler:
             guards.append((rows, str(tr.guard.raw)))
             guard_keys.append(key)
             idx = len(guards) - 1
-        cond_fn, cond_text, cond_form = None, None, None
+        cond_text, cond_form = None, None
         if tr.condition is not None:
             c = expr(tr.condition, f"{what}, condition", boolean=True)
             if c is None:
@@ -1046,13 +956,15 @@ class _Compiler:
                                                 f"not depend on the state or time: it is "
                                                 f"{verdict}")
                 return None
-            try:
-                cond_fn = numeric(c.xreplace(input_subst), zenv)
-            except ExpressionError as exc:
-                self.err.add(tr.condition.line, f"{what}, condition: {exc}")
-                return None
             cond_text = str(tr.condition.raw)
             cond_form = self.affine_condition(c, zsyms, input_subst)
+            if cond_form is None:
+                self.err.add(tr.condition.line, f"{what}: condition '{tr.condition.raw}' is not "
+                             "a set of comparisons of expressions linear in the state, joined "
+                             "by 'and' (e.g. 'Gamma >= -Tsf and Gamma <= Tsf', or "
+                             "'abs(Gamma) <= Tsf'); the engine checks conditions as rows on "
+                             "the state")
+                return None
         reset = None
         if tr.reset:
             reset = {}
@@ -1068,12 +980,18 @@ class _Compiler:
                     reset[self.states.index(st)] = r
         if tr.target not in mode_names:
             return None
+        if self.spec.modes[tr.target].nonlinear:
+            self.err.add(tr.target_line or tr.line, f"{what}: target mode {tr.target} is "
+                         "non-linear (integrated with solve_ivp): the exact engine cannot hand "
+                         "a run over to it; a model with a non-linear mode has that one mode "
+                         "only")
+            return None
         return {"name": tr.name, "source": mode_names.index(tr.source),
                 "target": mode_names.index(tr.target), "guard": idx,
                 "direction": DIRECTIONS[tr.direction],
                 "priority": tr.priority if tr.priority is not None else 0,
                 "explicit_priority": tr.priority is not None, "index": tr.index,
-                "reset": reset, "condition": cond_fn, "condition_text": cond_text,
+                "reset": reset, "condition_text": cond_text,
                 "condition_form": cond_form,
                 "line": tr.priority_line or tr.line}
 

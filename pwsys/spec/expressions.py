@@ -6,8 +6,9 @@ translated into sympy objects by hand. Size, depth and exponent limits keep
 hostile input (``10**10**10``, 10 000 nested brackets) bounded in time and
 memory.
 
-:func:`numeric` turns a sympy expression back into a plain Python closure over
-numpy, again by walking the tree, so evaluation never goes through ``eval``.
+:func:`numeric` turns a sympy expression into a :class:`~pwsys.core.program.Program`,
+a tree of whitelisted operations that evaluates with numpy (and pickles), so
+evaluation never goes through ``eval``.
 """
 
 from __future__ import annotations
@@ -15,12 +16,13 @@ from __future__ import annotations
 import ast
 import difflib
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 import sympy as sp
+
+from ..core.program import Program
 
 MAX_TEXT = 4000
 MAX_NODES = 2000
@@ -243,116 +245,54 @@ class _Builder:
 
 # ---------------------------------------------------------------- numerics
 
-_NUMPY_FUNCS: dict[Any, Callable[..., Any]] = {
-    sp.sin: np.sin, sp.cos: np.cos, sp.tan: np.tan, sp.asin: np.arcsin,
-    sp.acos: np.arccos, sp.atan: np.arctan, sp.atan2: np.arctan2, sp.sinh: np.sinh,
-    sp.cosh: np.cosh, sp.tanh: np.tanh, sp.exp: np.exp, sp.log: np.log,
-    sp.Abs: np.abs, sp.sign: np.sign,
+_FUNCTION_NAMES: dict[Any, str] = {
+    sp.sin: "sin", sp.cos: "cos", sp.tan: "tan", sp.asin: "asin", sp.acos: "acos",
+    sp.atan: "atan", sp.atan2: "atan2", sp.sinh: "sinh", sp.cosh: "cosh", sp.tanh: "tanh",
+    sp.exp: "exp", sp.log: "log", sp.Abs: "abs", sp.sign: "sign",
 }
+_RELATION_NAMES = {sp.StrictLessThan: "<", sp.LessThan: "<=", sp.StrictGreaterThan: ">",
+                   sp.GreaterThan: ">="}
 
 
-def numeric(expr: Any, order: dict[sp.Symbol, int]) -> Callable[[Any], Any]:
-    """Compile a sympy expression into a closure ``f(values)``.
+def numeric(expr: Any, order: dict[sp.Symbol, int]) -> Program:
+    """A sympy expression as a :class:`~pwsys.core.program.Program` ``f(values)``.
 
     ``values`` is indexed by ``order[symbol]``; it may be a 1-D vector, or an
     array whose first axis runs over the symbols (then ``f`` is vectorised
     over the remaining axes). Booleans and comparisons are supported.
     """
-    return _Numeric(order).compile(expr)
+    return Program(_tree(expr, order))
 
 
-class _Numeric:
-    def __init__(self, order: dict[sp.Symbol, int]):
-        self.order = order
-
-    def compile(self, e: Any) -> Callable[[Any], Any]:  # noqa: C901 - one case per node type
-        if e is sp.true or e is True:
-            return lambda v: True
-        if e is sp.false or e is False:
-            return lambda v: False
-        if e.is_Number or e.is_NumberSymbol:
-            c = float(e)
-            return lambda v: c
-        if e.is_Symbol:
-            if e not in self.order:
-                raise KeyError(f"symbol {e} has no value")
-            i = self.order[e]
-            return lambda v: v[i]
-        if e.is_Add or e.is_Mul:
-            return self._sum_or_product(e)
-        args = [self.compile(a) for a in e.args]
-        if e.is_Pow:
-            b, x = args
-            if e.exp == sp.Rational(1, 2):
-                return lambda v: np.sqrt(b(v))
-            return lambda v: np.power(b(v), x(v))
-        if isinstance(e, (sp.Min, sp.Max)):
-            op = np.minimum if isinstance(e, sp.Min) else np.maximum
-            return lambda v: _fold(args, v, op)
-        if isinstance(e, sp.And):
-            return lambda v: _fold(args, v, np.logical_and)
-        if isinstance(e, sp.Or):
-            return lambda v: _fold(args, v, np.logical_or)
-        if isinstance(e, sp.Not):
-            (a,) = args
-            return lambda v: np.logical_not(a(v))
-        rel = {sp.StrictLessThan: np.less, sp.LessThan: np.less_equal,
-               sp.StrictGreaterThan: np.greater, sp.GreaterThan: np.greater_equal}
-        for cls, op in rel.items():
-            if isinstance(e, cls):
-                a, b = args
-                return lambda v, op=op: op(a(v), b(v))
-        fn = _NUMPY_FUNCS.get(e.func)
-        if fn is None:
-            raise ExpressionError(f"cannot evaluate '{e}' numerically")
-        return lambda v: fn(*(a(v) for a in args))
-
-    def _sum_or_product(self, e: Any) -> Callable[[Any], Any]:
-        """A sum or product, folded left to right as ``np.add`` / ``np.multiply`` would.
-
-        Python's ``+`` and ``*`` on numpy scalars and arrays are those ufuncs,
-        without their per-call overhead (about 1 us on a scalar, the bulk of an
-        instantiation or an output evaluation). A numeric first factor
-        (sympy puts it first) and plain symbols are read without a call.
-        """
-        add = e.is_Add
-        args = list(e.args)
-        c = None
-        if args[0].is_Number or args[0].is_NumberSymbol:
-            c = float(args.pop(0))
-        if len(args) == 1 and args[0].is_Symbol and args[0] in self.order:
-            i = self.order[args[0]]
-            if c is None:
-                return lambda v: v[i]
-            return (lambda v: c + v[i]) if add else (lambda v: c * v[i])
-        fns = [self.compile(a) for a in args]
-        if c is not None:
-            fns.insert(0, lambda v: c)
-        if len(fns) == 2:
-            a, b = fns
-            return (lambda v: a(v) + b(v)) if add else (lambda v: a(v) * b(v))
-        if len(fns) == 3:
-            a, b, d = fns
-            return (lambda v: a(v) + b(v) + d(v)) if add else (lambda v: a(v) * b(v) * d(v))
-        return (lambda v: _sum(fns, v)) if add else (lambda v: _product(fns, v))
-
-
-def _sum(args: list[Callable[[Any], Any]], v: Any) -> Any:
-    acc = args[0](v)
-    for a in args[1:]:
-        acc = acc + a(v)
-    return acc
-
-
-def _product(args: list[Callable[[Any], Any]], v: Any) -> Any:
-    acc = args[0](v)
-    for a in args[1:]:
-        acc = acc * a(v)
-    return acc
-
-
-def _fold(args: list[Callable[[Any], Any]], v: Any, op: Callable[[Any, Any], Any]) -> Any:
-    acc = args[0](v)
-    for a in args[1:]:
-        acc = op(acc, a(v))
-    return acc
+def _tree(e: Any, order: dict[sp.Symbol, int]) -> tuple:  # noqa: C901 - one case per node
+    if e is sp.true or e is True:
+        return ("c", True)
+    if e is sp.false or e is False:
+        return ("c", False)
+    if e.is_Number or e.is_NumberSymbol:
+        return ("c", float(e))
+    if e.is_Symbol:
+        if e not in order:
+            raise KeyError(f"symbol {e} has no value")
+        return ("v", order[e])
+    if e.is_Add or e.is_Mul:
+        # Left to right as sympy orders the terms (a numeric coefficient first).
+        return ("add" if e.is_Add else "mul", *(_tree(a, order) for a in e.args))
+    args = tuple(_tree(a, order) for a in e.args)
+    if e.is_Pow:
+        if e.exp == sp.Rational(1, 2):
+            return ("sqrt", args[0])
+        return ("pow", *args)
+    if isinstance(e, sp.Min | sp.Max):
+        return ("min" if isinstance(e, sp.Min) else "max", *args)
+    if isinstance(e, sp.And | sp.Or):
+        return ("and" if isinstance(e, sp.And) else "or", *args)
+    if isinstance(e, sp.Not):
+        return ("not", *args)
+    for cls, name in _RELATION_NAMES.items():
+        if isinstance(e, cls):
+            return (name, *args)
+    name = _FUNCTION_NAMES.get(e.func)
+    if name is None:
+        raise ExpressionError(f"cannot evaluate '{e}' numerically")
+    return (name, *args)

@@ -1,0 +1,161 @@
+"""What a steady-state search returns: the periodic orbit, with what its readers need."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..core.engine import RunRecord
+from ..core.trajectory import Segment, Transition
+from .stats import OutputStats
+
+
+@dataclass
+class PeriodicOrbit:
+    """A periodic steady state (or the honest report that none was found).
+
+    Attributes
+    ----------
+    converged : bool
+        True if an orbit was found to ``tol``.
+    method : str
+        ``"shooting"`` (Newton on the period map), ``"integration"`` (plain
+        time integration settled), or ``"none"``.
+    forcing_period : float
+        ``T`` of the inputs (s).
+    periods : int or None
+        ``n`` of a period-n orbit.
+    t0, x0, mode0 :
+        A point of the orbit: the state at the phase ``t0`` of the forcing, and
+        its mode. ``pwsys.simulate(model, t0 + period, t0=t0, x0=x0,
+        mode=mode0)`` runs the orbit again.
+    floquet_multipliers : ndarray
+        Eigenvalues of the period-``n`` map's Jacobian (active states only),
+        largest modulus first.
+    stable : bool or None
+        All multipliers inside the unit circle (None if not converged).
+    residual : float
+        ``|P^n(x0) - x0|`` relative to ``1 + |x0|``.
+    outputs : dict of OutputStats
+        Max, min, mean and rms of every state and output over the orbit.
+    mode_fraction : dict
+        Time fraction of the orbit spent in each mode.
+    record : RunRecord or None
+        The exact run of the orbit's span (``n T``); None for a smoothed model.
+    """
+
+    model: str
+    parameters: dict[str, float]
+    converged: bool
+    method: str
+    forcing_period: float
+    periods: int | None
+    t0: float
+    x0: np.ndarray
+    mode0: str
+    floquet_multipliers: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=complex))
+    stable: bool | None = None
+    residual: float = float("nan")
+    iterations: int = 0
+    periods_integrated: int = 0
+    outputs: dict[str, OutputStats] = field(default_factory=dict)
+    mode_fraction: dict[str, float] = field(default_factory=dict)
+    active_states: tuple[str, ...] = ()
+    state_names: tuple[str, ...] = ()
+    message: str = ""
+    record: RunRecord | None = field(default=None, repr=False)
+    units: dict[str, str] = field(default_factory=dict, repr=False)
+
+    @property
+    def period(self) -> float | None:
+        """``n T`` (s), or None if no orbit was found."""
+        return None if self.periods is None else self.periods * self.forcing_period
+
+    @property
+    def transitions(self) -> list[Transition]:
+        """The transitions over one orbit (over the last period examined if none)."""
+        return [] if self.record is None else self.record.transitions
+
+    @property
+    def segments(self) -> list[Segment]:
+        """The orbit's exact flow pieces over its span."""
+        return [] if self.record is None else self.record.segments
+
+    @property
+    def sequence(self) -> tuple[str, ...]:
+        """Names of the transitions of one orbit, in order: its structure."""
+        if self.record is None:
+            return ()
+        names = self.record.model.structure.rule_name
+        return tuple(names[r] for r in self.record.tr_rule.tolist())
+
+    @property
+    def event_phases(self) -> np.ndarray:
+        """Times of the orbit's transitions as fractions of its span after ``t0``."""
+        if self.record is None:
+            return np.zeros(0)
+        span = (self.periods or 1) * self.forcing_period
+        return (self.record.tr_t - self.t0) / span
+
+    @property
+    def transitions_per_period(self) -> float:
+        """Transitions per forcing period over the orbit."""
+        count = 0 if self.record is None else len(self.record.tr_t)
+        return count / (self.periods or 1)
+
+    def entries_per_period(self, mode: str | None = None) -> float | dict[str, float]:
+        """How often per forcing period the orbit enters ``mode`` (all modes: a dict)."""
+        n = self.periods or 1
+        names = list(self.mode_fraction)
+        counts = dict.fromkeys(names, 0)
+        if self.record is not None:
+            st = self.record.model.structure
+            for r in self.record.tr_rule.tolist():
+                counts[st.mode_names[int(st.rule_target[r])]] += 1
+        per = {k: v / n for k, v in counts.items()}
+        return per if mode is None else per.get(mode, 0.0)
+
+    def as_dict(self) -> dict[str, Any]:
+        """The JSON document of ``pwsys steady``."""
+        counts: dict[str, int] = {}
+        trs = self.transitions
+        for tr in trs:
+            key = f"{tr.source}->{tr.target}"
+            counts[key] = counts.get(key, 0) + 1
+        return {
+            "model": self.model,
+            "parameters": self.parameters,
+            "converged": self.converged,
+            "method": self.method,
+            "message": self.message,
+            "forcing_period": self.forcing_period,
+            "period": self.period,
+            "periods": self.periods,
+            "residual": self.residual,
+            "iterations": self.iterations,
+            "periods_integrated": self.periods_integrated,
+            "stable": self.stable,
+            "floquet_multipliers": [[float(m.real), float(m.imag)]
+                                    for m in self.floquet_multipliers],
+            "floquet_moduli": [float(abs(m)) for m in self.floquet_multipliers],
+            "active_states": list(self.active_states),
+            "t0": self.t0,
+            "x0": dict(zip(self.state_names, map(float, self.x0), strict=True)),
+            "mode0": self.mode0,
+            "transitions_per_period": self.transitions_per_period,
+            "transition_counts": counts,
+            "mode_fraction": self.mode_fraction,
+            "outputs": {k: v.as_dict() for k, v in self.outputs.items()},
+            "transitions": [{"t": tr.t, "from": tr.source, "to": tr.target,
+                             "guard": tr.guard} for tr in trs],
+        }
+
+
+@dataclass(frozen=True)
+class OrbitGuess:
+    """A start for the steady-state search: a state at the forcing phase ``t0``, its mode."""
+
+    x0: np.ndarray
+    mode0: str

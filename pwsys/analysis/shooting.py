@@ -1,0 +1,270 @@
+"""Newton on the period map, its active states and the Floquet multipliers.
+
+The period map ``x(t0) -> x(t0 + n T)`` comes from one of two strategies with
+the same interface (:class:`PeriodImage`):
+
+* :class:`KernelMap` -- the exact engine, with the exact Jacobian (mode
+  exponentials times the saltation matrices of the transitions);
+* :class:`SmoothMap` -- ``solve_ivp`` for a non-linear (smoothed) mode, with a
+  forward-difference Jacobian.
+
+:func:`newton` is the one Newton iteration on either. Its unknowns are the
+*active* states (:func:`active_states`): a cyclic state never enters the
+equations, and a state no visited mode moves (the slip speed in pure stick) has
+no periodicity condition; the Floquet multipliers are the eigenvalues of the
+Jacobian's active block (:func:`floquet`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numba import njit
+
+from ..core.engine import Runner, RunRecord
+from ..core.kernel.linalg import solve
+from ..core.numeric import NumericModel
+from ..core.options import SimOptions
+from ..core.smooth import integrate, solver_options
+
+
+@dataclass
+class PeriodImage:
+    """Where the period map took a start: the end state, its mode and its Jacobian."""
+
+    x: np.ndarray  # (n,) the state after n periods
+    mode: int
+    jacobian: np.ndarray | None  # (n, n) d x / d x0
+    active: np.ndarray  # (n,) bool: states in the periodicity condition
+    record: RunRecord | None = None  # the exact run (None for a smoothed map)
+    message: str = ""  # why the map failed ("" if it did not)
+
+    @property
+    def ok(self) -> bool:
+        return not self.message
+
+
+class PeriodMap(Protocol):
+    """``x(t0) -> x(t0 + n T)`` from mode ``mode`` (a strategy of :func:`newton`)."""
+
+    t0: float
+    T: float
+
+    def __call__(self, x: np.ndarray, mode: int, n: int, sensitivity: bool = True
+                 ) -> PeriodImage: ...
+
+
+def moving_states(model: NumericModel) -> np.ndarray:
+    """Per mode, the states its flow changes: shape (n_modes, n), bool."""
+    st = model.structure
+    moving = np.any(model.M[0, :, : st.n, :] != 0, axis=2)
+    for m, terms in enumerate(st.nonlinear_terms):
+        for i, _ in terms:
+            moving[m, i] = True
+    return moving
+
+
+@njit(cache=True)
+def active_states(moving, cyclic, seg_mode, tr_zb, tr_za, n):
+    """States in the periodicity condition: changed by the flow of a mode the run visited
+    (``moving[mode]``) or by one of its resets, and not cyclic."""
+    act = np.zeros(n, dtype=np.bool_)
+    for k in range(seg_mode.shape[0]):
+        for i in range(n):
+            if moving[seg_mode[k], i]:
+                act[i] = True
+    for k in range(tr_zb.shape[0]):
+        for i in range(n):
+            if tr_zb[k, i] != tr_za[k, i]:
+                act[i] = True
+    for i in range(n):
+        if cyclic[i]:
+            act[i] = False
+    return act
+
+
+@njit(cache=True)
+def periodicity_residual(x, x_end, act):
+    """``|P(x) - x| / (1 + |x|)`` on the active states."""
+    num, den = 0.0, 0.0
+    for i in range(x.shape[0]):
+        if act[i]:
+            num += (x_end[i] - x[i]) ** 2
+            den += x[i] ** 2
+    return np.sqrt(num) / (1.0 + np.sqrt(den))
+
+
+@njit(cache=True)
+def newton_step(J, x, x_end, act, cyclic, out):
+    """The residual ``|P(x) - x| / (1 + |x|)`` on the active states and, in ``out``,
+    the Newton step's next start (``(J - I) dx = x - P(x)`` on the active states; the
+    others, not cyclic, take their mapped values). Returns ``(residual, finite)``."""
+    n = x.shape[0]
+    res = periodicity_residual(x, x_end, act)
+    k = 0
+    for i in range(n):
+        if act[i]:
+            k += 1
+    idx = np.empty(k, dtype=np.int64)
+    q = 0
+    for i in range(n):
+        if act[i]:
+            idx[q] = i
+            q += 1
+    A = np.empty((k, k))
+    r = np.empty(k)
+    for a in range(k):
+        r[a] = x[idx[a]] - x_end[idx[a]]
+        for b in range(k):
+            A[a, b] = J[idx[a], idx[b]] - (1.0 if a == b else 0.0)
+    dx = solve(A, r) if k else r
+    for i in range(n):
+        out[i] = x[i] if cyclic[i] else x_end[i]
+    finite = True
+    for a in range(k):
+        if not np.isfinite(dx[a]):
+            finite = False
+        out[idx[a]] = x[idx[a]] + dx[a]
+    return res, finite
+
+
+class KernelMap:
+    """The exact period map of one parameter set."""
+
+    def __init__(self, model: NumericModel, t0: float, T: float,
+                 options: SimOptions | None = None):
+        self.model = model
+        self.t0 = t0
+        self.T = T
+        self.runner = Runner(model, options)
+        self.moving = moving_states(model)
+        self.cyclic = model.structure.cyclic
+        self.maps = 0
+
+    def __call__(self, x: np.ndarray, mode: int, n: int, sensitivity: bool = True
+                 ) -> PeriodImage:
+        self.maps += 1
+        rec = self.runner.run(self.t0, self.t0 + n * self.T, x, mode, sensitivity=sensitivity)
+        nn = self.model.n
+        act = active_states(self.moving, self.cyclic, rec.seg_mode, rec.tr_zb, rec.tr_za, nn)
+        J = None if rec.jacobian is None else rec.jacobian[:nn, :nn]
+        return PeriodImage(rec.final_state, rec.final_mode, J, act, rec,
+                           "" if rec.completed else rec.message)
+
+
+class SmoothMap:
+    """The period map of a non-linear (smoothed) mode by ``solve_ivp``.
+
+    It is integrated tighter than a plain run (``rtol <= 1e-10``): Newton with a
+    finite-difference Jacobian needs a map smooth to well below the tolerance,
+    and the residual cannot go below the integration's accuracy (the caller's
+    tolerance is raised to ``1e3 rtol``, :attr:`tol_floor`).
+    """
+
+    def __init__(self, model: NumericModel, t0: float, T: float):
+        self.model = model
+        self.t0 = t0
+        self.T = T
+        base = solver_options(model)
+        self.rtol = min(float(base.get("rtol", 1e-8)), 1e-10)
+        self.opts = {"rtol": self.rtol, "atol": min(float(base.get("atol", 1e-10)), 1e-12)}
+        self.tol_floor = 1e3 * self.rtol
+        self.act = moving_states(model)[model.structure.initial_mode] & ~model.structure.cyclic
+        self.maps = 0
+
+    def end(self, x: np.ndarray, mode: int, n: int) -> tuple[np.ndarray, str]:
+        self.maps += 1
+        sol = integrate(self.model, mode, self.t0, self.t0 + n * self.T, x, **self.opts)
+        if not sol.success:
+            return np.asarray(x, dtype=float), f"solve_ivp: {sol.message}"
+        return sol.y[:, -1].copy(), ""
+
+    def __call__(self, x: np.ndarray, mode: int, n: int, sensitivity: bool = True
+                 ) -> PeriodImage:
+        x = np.asarray(x, dtype=float)
+        px, msg = self.end(x, mode, n)
+        if msg or not sensitivity:
+            return PeriodImage(px, mode, None, self.act.copy(), None, msg)
+        nn = self.model.n
+        J = np.eye(nn)
+        for j in np.flatnonzero(self.act):
+            e = 1e-6 * max(1.0, abs(x[j]))
+            xp = x.copy()
+            xp[j] += e
+            pj, msg = self.end(xp, mode, n)
+            if msg:
+                return PeriodImage(px, mode, None, self.act.copy(), None, msg)
+            J[:, j] = (pj - px) / e
+        return PeriodImage(px, mode, J, self.act.copy(), None, "")
+
+
+def residual(x: np.ndarray, image: PeriodImage) -> float:
+    """``|P(x) - x| / (1 + |x|)`` on the active states."""
+    return float(periodicity_residual(np.asarray(x, dtype=float), image.x, image.active))
+
+
+def _jacobian(image: PeriodImage) -> np.ndarray:
+    return image.jacobian if image.jacobian is not None else np.eye(len(image.x))
+
+
+@dataclass
+class NewtonResult:
+    converged: bool
+    x: np.ndarray
+    mode: int
+    image: PeriodImage | None
+    iterations: int
+    residual: float
+
+
+def newton(pmap: PeriodMap, x: np.ndarray, mode: int, n: int, tol: float, max_iter: int,
+           cyclic: np.ndarray) -> NewtonResult:
+    """Newton on ``P^n(x) - x = 0`` over the active states, from ``(x, mode)``.
+
+    A map that ends in another mode restarts from its end point (the orbit's
+    phase ``t0`` lies in that mode); the iteration stops as not converging when
+    the residual has not halved in three iterations.
+    """
+    x = np.array(x, dtype=float)
+    nxt = np.empty_like(x)
+    history: list[float] = []
+    image = None
+    res = float("inf")
+    for it in range(1, max_iter + 1):
+        image = pmap(x, mode, n)
+        if not image.ok:
+            return NewtonResult(False, x, mode, image, it, float("inf"))
+        res, finite = newton_step(_jacobian(image), x, image.x, image.active, cyclic, nxt)
+        if image.mode != mode:
+            # The orbit's phase t0 lies in another mode: restart from the mapped point.
+            x, mode = image.x.copy(), image.mode
+            history.append(res)
+            continue
+        if res <= tol:
+            return NewtonResult(True, x, mode, image, it, res)
+        history.append(res)
+        if len(history) >= 4 and res > 0.5 * min(history[:-3]):
+            return NewtonResult(False, x, mode, image, it, res)  # not converging
+        if not finite or image.jacobian is None:
+            return NewtonResult(False, x, mode, image, it, res)
+        x, nxt = nxt, x
+    return NewtonResult(False, x, mode, image, max_iter, res)
+
+
+def floquet(jacobian: np.ndarray | None, active: np.ndarray
+            ) -> tuple[np.ndarray, bool | None]:
+    """Floquet multipliers (eigenvalues of the active block, largest modulus first) and
+    stability (all inside the unit circle; None without a Jacobian)."""
+    if jacobian is None:
+        return np.zeros(0, dtype=complex), None
+    idx = np.flatnonzero(active)
+    if not idx.size:
+        return np.zeros(0, dtype=complex), True
+    block = jacobian[np.ix_(idx, idx)]
+    if not np.isfinite(block).all():
+        return np.full(idx.size, np.nan, dtype=complex), False
+    mults = np.linalg.eigvals(block)
+    mults = mults[np.argsort(-np.abs(mults), kind="stable")]
+    return mults, bool(np.all(np.abs(mults) < 1.0))

@@ -1,0 +1,484 @@
+"""Exact statistics of a piece of trajectory: max, min, mean and rms of every signal.
+
+Computed from a run's segments (the exact flow of one mode each), so nothing
+depends on a sampling grid:
+
+* **mean and rms** are Gauss-Legendre sums, :data:`NODES` nodes on every search
+  step (half a radian of the mode's fastest eigenvalue): the squares of
+  quadratic signals reach four times that rate, where the rule's error is
+  ~1e-15 of the integrand; exact to rounding otherwise.
+* **max and min** are located like events: an interior extremum of ``y`` is a
+  sign change of ``y'``, found by the event search's own flag rule on
+  ``y', y'', y'''`` at the step ends and its polynomial crossing on the Taylor
+  series of the flow (:func:`pwsys.core.kernel.search.poly_crossing`). Segment
+  ends (left and right limits at events) and the step samples are candidates
+  too. A flagged step is refined only if its best sample plus a curvature bound
+  (the gap between samples and ``|y''|``) could beat the best sample of the
+  whole interval, so a step that cannot hold the extremum costs nothing.
+
+Signals are affine (``rows @ z``) or quadratic (``z^T Q z``) per mode, as sparse
+terms ``c z[a] z[b]`` (an affine entry pairs with the constant input ``z[n] = 1``);
+their derivatives along the flow follow from the product rule with ``z' = M z``.
+A general signal (``abs(v)``, an output of a smoothed model) has no such form:
+its statistics come from dense samples (:func:`sampled_stats`), to the accuracy
+of the sampling.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from ..core import kernel
+from ..core.kernel.flow import prepare_mode, propagate
+from ..core.kernel.linalg import (
+    EPS,
+    generator_state,
+    horner_vec,
+    matvec,
+    sign,
+    sign_or,
+    taylor,
+)
+from ..core.kernel.search import flagged, poly_crossing
+from ..core.numeric import AFFINE, GENERAL, QUADRATIC, NumericModel
+
+NODES = 7  # Gauss-Legendre nodes per search step
+GAUSS_X, GAUSS_W = np.polynomial.legendre.leggauss(NODES)
+_SAMPLE_POS = np.sort(np.concatenate(([0.0], 0.5 * (GAUSS_X + 1.0), [1.0])))
+GAP = float(np.max(np.diff(_SAMPLE_POS)))  # widest gap between a step's samples, over h
+SAMPLES = 4000  # per period, for general signals and smoothed orbits
+
+
+@dataclass(frozen=True)
+class OutputStats:
+    """Steady-state statistics of one signal over an interval."""
+
+    max: float
+    min: float
+    mean: float
+    rms: float
+
+    def as_dict(self) -> dict[str, float]:
+        return {"max": self.max, "min": self.min, "mean": self.mean, "rms": self.rms}
+
+
+# ------------------------------------------------------------------ signal data
+def signal_data(model: NumericModel, k: int = 0) -> tuple:
+    """The statistics kernel's view of set ``k``'s signals (kept with the model).
+
+    ``(kind, ptr, ta, tb, tc, nodes, ready)``: every affine or quadratic signal
+    of every mode as sparse terms ``c z[a] z[b]`` (signal ``s`` of mode ``m`` in
+    ``ptr[m, s]:ptr[m, s + 1]``; an affine entry pairs with the constant input
+    ``z[n] = 1``), and the mode's propagators to the Gauss nodes of a step (made
+    on first visit).
+    """
+    key = ("signals", k)
+    sg = model.cache.get(key)
+    if sg is None:
+        st = model.structure
+        sg = _signal_pack(np.ascontiguousarray(model.signal_rows[k]),
+                          np.ascontiguousarray(model.signal_quads[k]), st.signal_kind, st.n)
+        model.cache[key] = sg
+    return sg
+
+
+@njit(cache=True)
+def _signal_pack(rows, quads, kind, n):
+    nm, n_sig, N = rows.shape
+    count = 0
+    for m in range(nm):
+        for s in range(n_sig):
+            for i in range(N):
+                if kind[m, s] == AFFINE:
+                    if rows[m, s, i] != 0.0:
+                        count += 1
+                elif kind[m, s] == QUADRATIC:
+                    for j in range(i, N):
+                        if quads[m, s, i, j] != 0.0 or quads[m, s, j, i] != 0.0:
+                            count += 1
+    ptr = np.zeros((nm, n_sig + 1), dtype=np.int64)
+    ta = np.empty(count, dtype=np.int64)
+    tb = np.empty(count, dtype=np.int64)
+    tc = np.empty(count)
+    t = 0
+    for m in range(nm):
+        for s in range(n_sig):
+            ptr[m, s] = t
+            for i in range(N):
+                if kind[m, s] == AFFINE:
+                    if rows[m, s, i] != 0.0:
+                        ta[t], tb[t], tc[t] = i, n, rows[m, s, i]
+                        t += 1
+                elif kind[m, s] == QUADRATIC:
+                    for j in range(i, N):
+                        if quads[m, s, i, j] != 0.0 or quads[m, s, j, i] != 0.0:
+                            c = quads[m, s, i, i] if i == j else (quads[m, s, i, j]
+                                                                  + quads[m, s, j, i])
+                            ta[t], tb[t], tc[t] = i, j, c
+                            t += 1
+        ptr[m, n_sig] = t
+    nodes = np.empty((nm, NODES, N, N))
+    ready = np.zeros(nm, dtype=np.bool_)
+    return (kind, ptr, ta, tb, tc, nodes, ready)
+
+
+@njit(cache=True)
+def _value(lo, hi, ta, tb, tc, z):
+    """A signal (terms ``lo:hi``) at the state ``z``."""
+    acc = 0.0
+    for t in range(lo, hi):
+        acc += tc[t] * z[ta[t]] * z[tb[t]]
+    return acc
+
+
+@njit(cache=True)
+def _ladder(lo, hi, ta, tb, tc, z, w, u, v, out):
+    """``y`` and its first three time derivatives along the flow, from the state and its
+    derivatives ``w``, ``u``, ``v`` (``M z``, ``M^2 z``, ``M^3 z``): the product rule on
+    every term."""
+    y0, y1, y2, y3 = 0.0, 0.0, 0.0, 0.0
+    for t in range(lo, hi):
+        a, b, c = ta[t], tb[t], tc[t]
+        za, zb, wa, wb, ua, ub = z[a], z[b], w[a], w[b], u[a], u[b]
+        y0 += c * za * zb
+        y1 += c * (wa * zb + za * wb)
+        y2 += c * (ua * zb + 2.0 * wa * wb + za * ub)
+        y3 += c * (v[a] * zb + 3.0 * (ua * wb + wa * ub) + za * v[b])
+    out[0], out[1], out[2], out[3] = y0, y1, y2, y3
+
+
+@njit(cache=True)
+def _prepare_nodes(T, H, nodes, ready, m):
+    """Mode ``m``'s propagators to the Gauss nodes of a whole step."""
+    if ready[m]:
+        return
+    K, N = T.shape[1], T.shape[2]
+    h = H[m]
+    for q in range(NODES):
+        tau = 0.5 * h * (1.0 + GAUSS_X[q])
+        E = nodes[m, q]
+        for i in range(N):
+            for j in range(N):
+                E[i, j] = T[m, K - 1, i, j]
+        for kk in range(K - 2, -1, -1):
+            for i in range(N):
+                for j in range(N):
+                    E[i, j] = E[i, j] * tau + T[m, kk, i, j]
+    ready[m] = True
+
+
+@njit(cache=True)
+def _step_count(H, t_lo, t_hi, seg_t, seg_mode, n_seg):
+    total = 0
+    for s in range(n_seg):
+        a = max(seg_t[s, 0], t_lo)
+        b = min(seg_t[s, 1], t_hi)
+        if b > a:
+            total += max(1, int(np.ceil((b - a) / H[seg_mode[s]] - 1e-12)))
+    return total
+
+
+@njit(cache=True)
+def orbit_stats(pm, sg, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
+    """Max, min, integral and integral of the square of every affine or quadratic
+    signal over ``[t_lo, t_hi]``: shape (4, n_sig); general signals are left out."""
+    M, H, PHI, T, OMEGAS, n = pm[0], pm[1], pm[2], pm[3], pm[16], pm[17]
+    kind, ptr, ta, tb, tc, nodes, ready = sg
+    N = M.shape[1]
+    K = T.shape[1]
+    n_sig = kind.shape[1]
+    out = np.zeros((4, n_sig))
+    out[0, :] = -np.inf
+    out[1, :] = np.inf
+    S = _step_count(H, t_lo, t_hi, seg_t, seg_mode, n_seg)
+    step_z = np.empty((S, N))
+    step_t = np.empty(S)
+    step_len = np.empty(S)
+    step_mode = np.empty(S, dtype=np.int64)
+    flag = np.zeros((S, n_sig), dtype=np.bool_)
+    best = np.empty((S, n_sig, 2))  # best sample of the step: max of y, max of -y
+    lad_end = np.empty((S, n_sig, 3))  # y', y'', y''' at the step end
+    curv = np.empty((S, n_sig, 2))  # max |y''| and |y'''| at the step's ends
+    y2_all = np.zeros(n_sig)  # max |y''| at any step end
+    lad = np.empty((n_sig, 4))  # the ladder at the current step's start
+    new = np.empty(4)
+    prev = np.zeros(n_sig)  # tracked sign of y'
+    z = np.empty(N)
+    z_end = np.empty(N)
+    w = np.empty(N)
+    u = np.empty(N)
+    v = np.empty(N)
+    ZQ = np.empty((NODES, N))
+    V = np.empty((K, N))
+    tq = np.empty(NODES)
+    wq = np.empty(NODES)
+    j = 0
+    for s in range(n_seg):
+        a = max(seg_t[s, 0], t_lo)
+        b = min(seg_t[s, 1], t_hi)
+        if b <= a:
+            continue
+        m = seg_mode[s]
+        prepare_mode(pm, m)
+        _prepare_nodes(T, H, nodes, ready, m)
+        Mm, PHIm, nodes_m = M[m], PHI[m], nodes[m]
+        h = H[m]
+        propagate(PHIm, T[m], h, seg_z[s], a - seg_t[s, 0], z)
+        generator_state(OMEGAS, a, z, n)
+        matvec(Mm, z, w)
+        matvec(Mm, w, u)
+        matvec(Mm, u, v)
+        for i in range(n_sig):
+            if kind[m, i] != GENERAL:
+                _ladder(ptr[m, i], ptr[m, i + 1], ta, tb, tc, z, w, u, v, lad[i])
+                prev[i] = sign_or(lad[i, 1], sign(lad[i, 2]))
+        total = b - a
+        k_steps = max(1, int(np.ceil(total / h - 1e-12)))
+        for k in range(k_steps):
+            s0 = k * h
+            L = h if k < k_steps - 1 else total - s0
+            if L <= 0.0:
+                break
+            full = L == h
+            t_a = a + s0
+            for q in range(NODES):
+                tq[q] = 0.5 * L * (1.0 + GAUSS_X[q])
+                wq[q] = 0.5 * L * GAUSS_W[q]
+            if full:
+                matvec(PHIm, z, z_end)
+                for q in range(NODES):
+                    matvec(nodes_m[q], z, ZQ[q])
+            else:
+                taylor(Mm, z, V)
+                horner_vec(V, L, z_end)
+                for q in range(NODES):
+                    horner_vec(V, tq[q], ZQ[q])
+            # The step end's input state is set exactly (no drift from step to step); at the
+            # nodes the propagator's own rotation is exact to rounding.
+            generator_state(OMEGAS, t_a + L, z_end, n)
+            matvec(Mm, z_end, w)
+            matvec(Mm, w, u)
+            matvec(Mm, u, v)
+            step_z[j] = z
+            step_t[j] = t_a
+            step_len[j] = L
+            step_mode[j] = m
+            for i in range(n_sig):
+                if kind[m, i] == GENERAL:
+                    continue
+                lo_t, hi_t = ptr[m, i], ptr[m, i + 1]
+                top, bot = lad[i, 0], lad[i, 0]
+                i1, i2 = 0.0, 0.0
+                for q in range(NODES):
+                    y = _value(lo_t, hi_t, ta, tb, tc, ZQ[q])
+                    wy = wq[q] * y
+                    i1 += wy
+                    i2 += wy * y
+                    top = max(top, y)
+                    bot = min(bot, y)
+                _ladder(lo_t, hi_t, ta, tb, tc, z_end, w, u, v, new)
+                top = max(top, new[0])
+                bot = min(bot, new[0])
+                out[2, i] += i1
+                out[3, i] += i2
+                out[0, i] = max(out[0, i], top)
+                out[1, i] = min(out[1, i], bot)
+                hit, prev[i] = flagged(prev[i], lad[i, 1], new[1], lad[i, 2], new[2],
+                                       lad[i, 3], new[3], L)
+                flag[j, i] = hit
+                best[j, i, 0] = top
+                best[j, i, 1] = -bot
+                lad_end[j, i, 0] = new[1]
+                lad_end[j, i, 1] = new[2]
+                lad_end[j, i, 2] = new[3]
+                curv[j, i, 0] = max(abs(lad[i, 2]), abs(new[2]))
+                curv[j, i, 1] = max(abs(lad[i, 3]), abs(new[3]))
+                y2_all[i] = max(y2_all[i], curv[j, i, 0])
+                lad[i, 0], lad[i, 1], lad[i, 2], lad[i, 3] = new[0], new[1], new[2], new[3]
+            for c_ in range(N):
+                z[c_] = z_end[c_]
+            j += 1
+    _refine(pm, kind, ptr, ta, tb, tc, j, step_z, step_t, step_len, step_mode, flag, best,
+            lad_end, curv, y2_all, out)
+    return out
+
+
+@njit(cache=True)
+def _refine(pm, kind, ptr, ta, tb, tc, n_steps, step_z, step_t, step_len, step_mode, flag,
+            best, lad_end, curv, y2_all, out):
+    """The interior extrema of the flagged steps that could beat the best sample: the
+    zeros of ``y'`` on the step's Taylor polynomial, located by the event search's
+    polynomial crossing, then ``y`` there."""
+    M, T, OMEGAS, n = pm[0], pm[3], pm[16], pm[17]
+    K, N = T.shape[1], M.shape[1]
+    n_sig = kind.shape[1]
+    V = np.empty((K, N))
+    p = np.empty(K)
+    c = np.zeros((3, K))
+    v_end = np.empty(3)
+    zr = np.empty(N)
+    for jj in range(n_steps):
+        m = step_mode[jj]
+        L = step_len[jj]
+        have_v = False
+        for i in range(n_sig):
+            if not flag[jj, i] or kind[m, i] == GENERAL:
+                continue
+            dev = GAP * GAP * L * L / 8.0 * (2.0 * (curv[jj, i, 0] + L * curv[jj, i, 1])
+                                              + 0.1 * y2_all[i])
+            lo_t, hi_t = ptr[m, i], ptr[m, i + 1]
+            have_c = False
+            for side in range(2):
+                top = out[0, i] if side == 0 else -out[1, i]
+                if best[jj, i, side] + dev < top:
+                    continue
+                if not have_v:
+                    taylor(M[m], step_z[jj], V)
+                    have_v = True
+                if not have_c:
+                    _series(lo_t, hi_t, ta, tb, tc, V, p)
+                    for k in range(K - 1):  # y', y'', y''' by differentiating the series
+                        c[0, k] = (k + 1) * p[k + 1]
+                    c[0, K - 1] = 0.0
+                    for d in range(1, 3):
+                        for k in range(K - 1):
+                            c[d, k] = (k + 1) * c[d - 1, k + 1]
+                        c[d, K - 1] = 0.0
+                    have_c = True
+                for d in range(3):
+                    v_end[d] = lad_end[jj, i, d]
+                scale = 0.0
+                for k in range(K):
+                    scale = max(scale, abs(c[0, k]) * L ** k)
+                touch = 64 * EPS * scale
+                s_start = sign_or(c[0, 0], sign(c[1, 0]))
+                lo = 0.0
+                for _ in range(4):
+                    # A maximum: y' crosses zero downwards (side 0); a minimum: upwards.
+                    tau, dr = poly_crossing(c, L, v_end, 0.0, lo, s_start, side == 1,
+                                            side == 0, touch)
+                    if dr == 0.0:
+                        break
+                    horner_vec(V, tau, zr)
+                    generator_state(OMEGAS, step_t[jj] + tau, zr, n)
+                    y = _value(lo_t, hi_t, ta, tb, tc, zr)
+                    if side == 0:
+                        out[0, i] = max(out[0, i], y)
+                    else:
+                        out[1, i] = min(out[1, i], y)
+                    if tau >= L:
+                        break
+                    lo = tau
+                    s_start = dr
+
+
+@njit(cache=True)
+def _series(lo, hi, ta, tb, tc, V, p):
+    """Taylor coefficients ``p`` of a signal along a flow whose state series is ``V``
+    (``z(tau) = sum_k V[k] tau^k``): a Cauchy product per term."""
+    K = V.shape[0]
+    for k in range(K):
+        p[k] = 0.0
+    for t in range(lo, hi):
+        a, b, c = ta[t], tb[t], tc[t]
+        for k in range(K):
+            acc = 0.0
+            for q in range(k + 1):
+                acc += V[q, a] * V[k - q, b]
+            p[k] += c * acc
+
+
+# ------------------------------------------------------------------ from Python
+def segment_stats(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,
+                  seg_z: np.ndarray, t0: float, t1: float) -> dict[str, OutputStats]:
+    """Max, min, mean and rms of every state and output over ``[t0, t1]``.
+
+    Parameters
+    ----------
+    model : NumericModel
+        One parameter set, the one the segments belong to.
+    seg_t, seg_mode, seg_z : ndarray
+        The run's segments (:class:`~pwsys.core.engine.RunRecord`); they must
+        cover ``[t0, t1]`` (pieces outside are clipped).
+    t0, t1 : float
+        The interval (e.g. one period of an orbit).
+    """
+    st = model.structure
+    span = t1 - t0
+    if st.smooth:
+        table = np.full((4, len(st.signal_names)), np.nan)
+    else:
+        pm = kernel.pack_of(model, 0)
+        raw = orbit_stats(pm, signal_data(model), float(t0), float(t1),
+                          np.ascontiguousarray(seg_t), np.ascontiguousarray(seg_mode),
+                          np.ascontiguousarray(seg_z), len(seg_mode))
+        table = raw.copy()
+        table[2] = raw[2] / span
+        table[3] = np.sqrt(np.maximum(raw[3] / span, 0.0))
+    general = sorted({s for per in st.general for s, _ in per})
+    if general:
+        sampled = _sampled_general(model, seg_t, seg_mode, seg_z, t0, t1)
+        table[:, general] = sampled[:, general]
+    return {name: OutputStats(*map(float, table[:, i]))
+            for i, name in enumerate(st.signal_names)}
+
+
+def _sampled_general(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,
+                     seg_z: np.ndarray, t0: float, t1: float) -> np.ndarray:
+    """Statistics of every signal from dense exact samples of the segments (4, n_sig)."""
+    from ..core.simulate import sample_times
+
+    pm = kernel.pack_of(model, 0)
+    try:
+        period = model.forcing_period()
+    except Exception:  # noqa: BLE001 - an unforced model: sample the span
+        period = t1 - t0
+    count = max(2, int(np.ceil((t1 - t0) / period * SAMPLES)))
+    t = sample_times(t0, t1, (t1 - t0) / count)
+    Z = np.empty((len(t), model.N))
+    done = kernel.sample_states(pm, np.ascontiguousarray(seg_t), np.ascontiguousarray(seg_mode),
+                                np.ascontiguousarray(seg_z), len(seg_mode), t, 0, Z)
+    if done < len(t):  # the interval's end: the last segment's end state
+        a, b = seg_t[-1]
+        end = np.empty(model.N)
+        propagate(pm[2][seg_mode[-1]], pm[3][seg_mode[-1]], pm[1][seg_mode[-1]], seg_z[-1],
+                  b - a, end)
+        Z[done:] = end
+        Z[done:, model.n:] = model.generator(t[done:])
+    modes = np.empty(len(t), dtype=np.int64)
+    idx = np.searchsorted(seg_t[:, 1], t, side="right").clip(0, len(seg_mode) - 1)
+    modes[:] = seg_mode[idx]
+    Y = np.empty((len(t), len(model.structure.signal_names)))
+    for m in np.unique(modes).tolist():
+        sel = modes == m
+        Y[sel] = model.signals(m, Z[sel])
+    return sampled_stats(t, Y)
+
+
+def sampled_stats(t: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """Max, min, mean and rms of sampled signals ``Y`` (samples by rows) at times ``t``:
+    extrema of the samples, Simpson's rule for the means. Shape (4, n_sig)."""
+    from scipy.integrate import simpson
+
+    span = t[-1] - t[0]
+    out = np.empty((4, Y.shape[1]))
+    out[0] = Y.max(axis=0)
+    out[1] = Y.min(axis=0)
+    out[2] = simpson(Y, x=t, axis=0) / span
+    out[3] = np.sqrt(np.maximum(simpson(Y * Y, x=t, axis=0) / span, 0.0))
+    return out
+
+
+def mode_fractions(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray, t0: float,
+                   t1: float) -> dict[str, float]:
+    """Fraction of ``[t0, t1]`` spent in each mode."""
+    lo = np.clip(seg_t[:, 0], t0, t1)
+    hi = np.clip(seg_t[:, 1], t0, t1)
+    share = np.bincount(seg_mode, weights=hi - lo, minlength=model.structure.n_modes)
+    return dict(zip(model.mode_names, (share / (t1 - t0)).tolist(), strict=True))
+
+
+__all__ = ["OutputStats", "mode_fractions", "sampled_stats", "segment_stats"]

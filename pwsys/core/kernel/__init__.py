@@ -1,0 +1,122 @@
+"""The compiled kernel: the one implementation of the exact semantics.
+
+Numba compiles each entry point on its first use on a machine and keeps the
+machine code on disk (``cache=True``), so later processes load it. The
+modules, one job each:
+
+* :mod:`.linalg` -- small dense algebra (loops, no BLAS);
+* :mod:`.flow` -- per mode: the search step, the Taylor series of the flow, the
+  step propagator; a parameter set packed as the kernel's tuple (:func:`pack_of`);
+* :mod:`.search` -- entry signs, the flag rule, polynomial crossings, the search;
+* :mod:`.run` -- the event loop (entry, immediate transitions, search, choice,
+  transition, bookkeeping), resumable;
+* :mod:`.samples` -- states and signals at given times from a run's segments.
+
+A cold compile is announced once, truthfully: numba reports every compilation
+that is not a load from its cache, and the first one in a process logs a
+warning on the ``pwsys`` logger (shown on standard error unless logging is
+configured otherwise).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from typing import Any
+
+import numpy as np
+from numba.core import event as _event
+
+from ..numeric import NumericModel
+
+_LOG = logging.getLogger("pwsys")
+_said = threading.Event()
+
+
+class _CompileNotice(_event.Listener):
+    """Logs once per process when numba starts compiling a pwsys function."""
+
+    def on_start(self, event: Any) -> None:
+        if _said.is_set():
+            return
+        disp = (event.data or {}).get("dispatcher")
+        module = getattr(getattr(disp, "py_func", None), "__module__", "") or ""
+        if module.startswith("pwsys."):
+            _said.set()
+            _LOG.warning("pwsys: compiling the numba kernel for this machine (first use of "
+                         "this part only; about a minute; kept on disk afterwards, and "
+                         "`pwsys warmup` does it ahead)")
+
+    def on_end(self, event: Any) -> None:
+        pass
+
+
+_event.register("numba:compile", _CompileNotice())
+
+from .flow import pack as _pack  # noqa: E402 - after the notice is listening
+from .run import (  # noqa: E402
+    COMPLETED,
+    DIVERGED,
+    MAX_EVENTS,
+    MODE,
+    PAUSED,
+    STUCK,
+    TIME,
+    ZENO,
+    ZENO_COUNT,
+    ZENO_LIMIT,
+    new_state,
+    run,
+    start,
+)
+from .samples import sample_states, signal_values  # noqa: E402
+
+__all__ = ["COMPLETED", "DIVERGED", "MAX_EVENTS", "MODE", "PAUSED", "STUCK", "TIME", "ZENO",
+           "ZENO_COUNT", "ZENO_LIMIT", "new_state",
+           "pack_of", "run", "sample_states", "signal_values", "spectral_radii", "start"]
+
+
+def spectral_radii(model: NumericModel) -> np.ndarray:
+    """Spectral radius of each mode's physical block per parameter set, shape (K, n_modes).
+
+    Kept with the model; a mode whose block is the same in every set (a sweep of a
+    forcing parameter) costs one eigenvalue problem.
+    """
+    rho = model.cache.get("rho")
+    if rho is None:
+        K, nm = model.M.shape[:2]
+        n = model.n
+        rho = np.zeros((K, nm))
+        if n:
+            for m in range(nm):
+                blocks = model.M[:, m, :n, :n]
+                if K and (blocks == blocks[0]).all():
+                    rho[:, m] = _radius(blocks[:1])[0]
+                else:
+                    rho[:, m] = _radius(blocks)
+        model.cache["rho"] = rho
+    return rho
+
+
+def _radius(blocks: np.ndarray) -> np.ndarray:
+    good = np.isfinite(blocks).all(axis=(1, 2))
+    out = np.full(len(blocks), np.inf)
+    if good.any():
+        out[good] = np.abs(np.linalg.eigvals(blocks[good])).max(axis=1)
+    return out
+
+
+def pack_of(model: NumericModel, k: int = 0, h_max: float | None = None) -> tuple:
+    """The kernel's tuple for parameter set ``k`` of ``model`` (kept with the model)."""
+    key = ("pack", k, h_max)
+    pm = model.cache.get(key)
+    if pm is None:
+        st = model.structure
+        c = np.ascontiguousarray
+        pm = _pack(c(model.M[k]), c(model.guards[k]), st.n_guards, c(model.resets[k]),
+                   c(model.cond_rows[k]), c(model.omegas[k]), st.n, st.rule_ptr,
+                   st.rule_guard, st.rule_direction, st.rule_target, st.cond_ptr,
+                   st.cond_strict, st.want, c(spectral_radii(model)[k]),
+                   np.inf if h_max is None else float(h_max))
+        model.cache[key] = pm
+    return pm
