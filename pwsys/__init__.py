@@ -33,6 +33,7 @@ from .core import (
 )
 from .errors import ModelError, ParameterError, PwsysError, SimulationError
 from .spec import CompiledModel, build, load, loads
+from .warmup import warmup
 
 Model = CompiledModel
 
@@ -41,5 +42,5 @@ __all__ = [
     "OrbitGuess", "OutputStats", "ParameterError", "PeriodicOrbit", "PwsysError", "RunRecord",
     "Segment", "SimOptions", "SimulationError", "SweepPoint", "SweepResult", "Trajectory",
     "Transition", "__version__", "boundaries", "build", "load", "loads", "simulate",
-    "steady_state", "sweep",
+    "steady_state", "sweep", "warmup",
 ]

@@ -1,0 +1,131 @@
+"""What every command shares: argument types, flags, output checks, exit codes."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import sys
+from typing import IO
+
+from ..errors import ParameterError
+from ..outputs.export import atomic_open
+
+EXIT_OK, EXIT_BAD_INPUT, EXIT_STOPPED = 0, 2, 3
+SOLVERS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (argparse exits 2 as well)."""
+
+    def error(self, message: str) -> None:
+        self.print_usage(sys.stderr)
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def param(text: str) -> tuple[str, str]:
+    """``NAME=VALUE`` of ``-p``."""
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip() or not value.strip():
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got '{text}'")
+    return name.strip(), value.strip()
+
+
+def positive(text: str) -> float:
+    """A finite positive number."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not v > 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"'{text}' must be a positive number")
+    return v
+
+
+def vary(text: str) -> tuple[str, list[str]]:
+    """``NAME=V1,V2,...`` of ``--vary``."""
+    name, sep, rest = text.partition("=")
+    values = [v.strip() for v in rest.split(",") if v.strip()]
+    if not sep or not name.strip() or not values:
+        raise argparse.ArgumentTypeError(f"expected NAME=V1,V2,..., got '{text}'")
+    return name.strip(), values
+
+
+def add_params(p: argparse.ArgumentParser) -> None:
+    p.add_argument("-p", "--param-value", dest="param_values", action="append", type=param,
+                   default=[], metavar="NAME=VALUE", help="override a parameter (repeatable)")
+
+
+def add_rerun(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--rerun", metavar="FILE.rrd",
+                   help="record every transition, state and output for the rerun viewer")
+    p.add_argument("--spawn", action="store_true",
+                   help="open the rerun viewer and stream to it (needs a display)")
+
+
+def add_method(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--method", choices=SOLVERS,
+                   help="solve_ivp method of a non-linear (smoothed) model (default: the "
+                        "model's solver, else RK45)")
+
+
+def family(args: argparse.Namespace) -> list[dict[str, str]]:
+    """The parameter overrides of each curve: ``-p`` values, times ``--vary``'s."""
+    base = dict(args.param_values)
+    if not args.vary:
+        return [base]
+    name, values = args.vary
+    if name in base:
+        raise ParameterError(f"'{name}' is both varied and fixed with -p")
+    return [{**base, name: v} for v in values]
+
+
+def unwritable(path: str | None) -> str:
+    """Why ``path`` cannot be written ('' if it can), checked before a long run."""
+    if path is None or path == "-":
+        return ""
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        return f"directory '{parent}' does not exist"
+    if os.path.isdir(path):
+        return "it is a directory"
+    if not os.access(parent, os.W_OK):
+        return f"directory '{parent}' is not writable"
+    return ""
+
+
+def output_problem(*paths: str | None) -> str:
+    """Why the outputs cannot be written as asked ('' if they can)."""
+    for path in paths:
+        problem = unwritable(path)
+        if problem:
+            return f"pwsys: cannot write '{path}': {problem}"
+    if sum(p == "-" for p in paths) > 1:
+        return "pwsys: only one of --json/--csv may use standard output ('-')"
+    return ""
+
+
+def open_output(path: str) -> contextlib.AbstractContextManager[IO[str]]:
+    """Standard output for '-', else a file replaced atomically when complete."""
+    if path == "-":
+        return contextlib.nullcontext(sys.stdout)
+    return atomic_open(path)
+
+
+def human(args: argparse.Namespace) -> IO[str]:
+    """Where human-readable results go: stdout, unless stdout carries the JSON/CSV."""
+    return sys.stderr if "-" in (getattr(args, "json", None), getattr(args, "csv", None)) \
+        else sys.stdout
+
+
+def fail(message: str) -> int:
+    """Print one line to standard error; the bad-input exit code."""
+    print(message, file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def unknown_parameter(model, name: str) -> None:
+    if name not in model.parameter_names:
+        raise ParameterError(f"unknown parameter '{name}' (parameters: "
+                             f"{', '.join(model.parameter_names)})")

@@ -1,0 +1,180 @@
+"""``pwsys sweep``: steady-state frequency-response sweeps, checkpointed and resumable."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from ..analysis.boundaries import boundaries
+from ..analysis.checkpoint import Checkpoint, sweep_header
+from ..analysis.sweep import sweep
+from ..core.options import N_MAX, SWEEP_CHUNK, TOL
+from ..errors import ParameterError, SimulationError
+from ..outputs.export import write_json
+from ..outputs.progress import CountBar
+from ..spec import load
+from .common import (
+    EXIT_OK,
+    add_method,
+    add_params,
+    add_rerun,
+    fail,
+    family,
+    human,
+    open_output,
+    output_problem,
+    positive,
+    unknown_parameter,
+    vary,
+)
+
+
+def add(sub: argparse._SubParsersAction) -> None:
+    sw = sub.add_parser("sweep", help="steady-state frequency-response sweep")
+    sw.add_argument("model", help="model YAML file")
+    sw.add_argument("--param", required=True, help="parameter to sweep, e.g. f")
+    sw.add_argument("--range", nargs=2, type=float, required=True, metavar=("A", "B"))
+    sw.add_argument("--num", type=int, default=50, help="number of values (default 50)")
+    add_params(sw)
+    sw.add_argument("--vary", type=vary, metavar="NAME=V1,V2,...",
+                    help="a family of sweeps, one per value of a second parameter")
+    sw.add_argument("--outputs", nargs="+", metavar="NAME", help="outputs to plot/tabulate")
+    sw.add_argument("--mode", help="locked mode for the shaded linear-theory regime "
+                                   "(default: the initial mode)")
+    add_method(sw)
+    sw.add_argument("--n-max", type=int, default=N_MAX)
+    sw.add_argument("--tol", type=positive, default=TOL)
+    sw.add_argument("--workers", type=int, default=1, help="local processes (default 1)")
+    sw.add_argument("--scheduler", metavar="ADDRESS",
+                    help="run on a Dask distributed scheduler (e.g. tcp://host:8786)")
+    sw.add_argument("--json", metavar="FILE", help="results as JSON ('-' for stdout)")
+    sw.add_argument("--csv", metavar="FILE", help="results table as CSV ('-' for stdout)")
+    sw.add_argument("--plot", metavar="FILE.png", help="frequency-response plot (Fig 13 style)")
+    sw.add_argument("--checkpoint", metavar="FILE",
+                    help="where finished points are saved as they come (default: next to "
+                         "the first output, '<output>.partial.jsonl')")
+    sw.add_argument("--resume", action="store_true",
+                    help="continue an interrupted sweep from its checkpoint")
+    add_rerun(sw)
+
+
+def run(args: argparse.Namespace) -> int:
+    problem = output_problem(args.json, args.csv, args.plot, args.checkpoint, args.rerun)
+    if problem:
+        return fail(problem)
+    if args.num < 1 or args.workers < 1 or args.n_max < 1:
+        return fail("pwsys: --num, --workers and --n-max must be at least 1")
+    model = load(args.model)
+    unknown_parameter(model, args.param)
+    if args.mode is not None and args.mode not in model.mode_names:
+        raise ParameterError(f"unknown mode '{args.mode}' (modes: "
+                             f"{', '.join(model.mode_names)})")
+    outputs = args.outputs or [_default_output(model)]
+    signals = model.state_names + model.output_names
+    for o in outputs:
+        if o not in signals:
+            raise ParameterError(f"unknown output '{o}' (have: {', '.join(signals)})")
+    curves = family(args)
+    for fixed in curves:  # a bad override fails now, not after the first curve
+        model.parameters({**fixed, args.param: args.range[0]})
+    values = np.linspace(args.range[0], args.range[1], args.num)
+    executor, client = None, None
+    if args.scheduler:
+        try:
+            from distributed import Client
+        except ImportError:
+            return fail("pwsys: --scheduler needs dask.distributed (pip install 'pwsys[dask]')")
+        try:
+            client = Client(args.scheduler, timeout="5s")
+        except OSError as exc:
+            return fail(f"pwsys: cannot reach the Dask scheduler at {args.scheduler}: {exc}")
+        executor = client.get_executor()
+    ckpt_path = args.checkpoint or (next((p for p in (args.json, args.csv, args.plot)
+                                          if p and p != "-"), "pwsys-sweep") + ".partial.jsonl")
+    header = sweep_header(model.fingerprint, args.param, values.tolist(), curves, args.n_max,
+                          args.tol, SWEEP_CHUNK, args.method)
+    ckpt = Checkpoint(ckpt_path, header, resume=args.resume)
+    bar = CountBar(len(values) * len(curves), "sweep")
+    results = []
+    try:
+        for k, fixed in enumerate(curves):
+            offset = k * len(values)
+            results.append(sweep(model, args.param, values, params=fixed, workers=args.workers,
+                                 executor=executor, n_max=args.n_max, tol=args.tol,
+                                 checkpoint=ckpt, curve=k, method=args.method,
+                                 progress=lambda d, t, o=offset: bar.update(o + d)))
+    except KeyboardInterrupt:
+        ckpt.close()
+        saved = sum(len(p) for p in ckpt.chunks.values())
+        print(f"\npwsys: interrupted; {saved} finished points are saved in '{ckpt_path}'; "
+              "run the same command with --resume to continue", file=sys.stderr)
+        return 130
+    finally:
+        if client is not None:
+            client.close()
+    regimes = []
+    for fixed in curves:
+        try:
+            regimes.append(boundaries(model, args.param, *args.range, params=fixed,
+                                      mode=args.mode))
+        except SimulationError as exc:
+            print(f"pwsys: no linear-theory regime shading: {exc}", file=sys.stderr)
+            regimes = []
+            break
+    out = human(args)
+    failed = sum(not p.converged for r in results for p in r.points)
+    print(f"{model.name}: {len(values) * len(curves)} steady states of {args.param} in "
+          f"[{args.range[0]:g}, {args.range[1]:g}], {failed} not periodic", file=out)
+    name = args.vary[0] if args.vary else None
+    if args.json:
+        doc = {"model": model.name, "parameter": args.param, "vary": name,
+               "curves": [r.as_dict() for r in results],
+               "boundaries": [r.as_dict() for r in regimes]}
+        with open_output(args.json) as fh:
+            write_json(doc, fh)
+    if args.csv:
+        with open_output(args.csv) as fh:
+            _csv(results, outputs, name, fh)
+    if args.plot:
+        from ..outputs.plots import plot_sweep
+
+        plot_sweep(results, outputs, args.plot, vary=name, regimes=regimes)
+        print(f"plot written to {args.plot}", file=sys.stderr)
+    if args.rerun or args.spawn:
+        from ..outputs.rerun_sink import record_sweep
+
+        record_sweep(results, model, args.rerun, outputs=outputs, spawn=args.spawn,
+                     recording_name=model.name)
+        if args.rerun:
+            print(f"recording written to {args.rerun}", file=sys.stderr)
+    ckpt.close(remove=True)
+    errors = [p for r in results for p in r.points if p.method == "error"]
+    for p in errors[:5]:
+        print(f"pwsys: {args.param}={p.value:g} failed: {p.message}", file=sys.stderr)
+    return EXIT_OK
+
+
+def _default_output(model) -> str:
+    names = [n for n, c in zip(model.state_names, model.cyclic, strict=True) if not c]
+    return "delta2" if "delta2" in names else names[0]
+
+
+def _csv(results, outputs, vary_name, fh) -> None:
+    import csv
+
+    w = csv.writer(fh)
+    head = ([vary_name] if vary_name else []) + [results[0].parameter, "converged", "periods",
+                                                 "transitions_per_period"]
+    for o in outputs:
+        head += [f"{o}_max", f"{o}_min", f"{o}_mean", f"{o}_rms"]
+    w.writerow(head)
+    for r in results:
+        for p in r.points:
+            row = ([r.fixed.get(vary_name)] if vary_name else []) + [
+                repr(p.value), p.converged, p.periods, p.transitions_per_period]
+            for o in outputs:
+                s = p.outputs.get(o, {})
+                row += [repr(s.get(k, float("nan"))) for k in ("max", "min", "mean", "rms")]
+            w.writerow(row)
