@@ -143,6 +143,13 @@ class KernelMap:
         self.cyclic = model.structure.cyclic
         self.maps = 0
 
+    def use(self, model: NumericModel, t0: float, T: float) -> None:
+        """Map another parameter set of the same model from now on."""
+        self.runner.use(model)
+        self.model = model
+        self.t0, self.T = t0, T
+        self.moving = moving_states(model)
+
     def __call__(self, x: np.ndarray, mode: int, n: int, sensitivity: bool = True
                  ) -> PeriodImage:
         self.maps += 1
@@ -259,12 +266,28 @@ def floquet(jacobian: np.ndarray | None, active: np.ndarray
     stability (all inside the unit circle; None without a Jacobian)."""
     if jacobian is None:
         return np.zeros(0, dtype=complex), None
-    idx = np.flatnonzero(active)
-    if not idx.size:
-        return np.zeros(0, dtype=complex), True
-    block = jacobian[np.ix_(idx, idx)]
-    if not np.isfinite(block).all():
-        return np.full(idx.size, np.nan, dtype=complex), False
-    mults = np.linalg.eigvals(block)
-    mults = mults[np.argsort(-np.abs(mults), kind="stable")]
+    mults = _multipliers(np.ascontiguousarray(jacobian), active)
+    if mults.size and np.isnan(mults[0].real):
+        return mults, False
     return mults, bool(np.all(np.abs(mults) < 1.0))
+
+
+@njit(cache=True)
+def _multipliers(J, act):
+    # Compiled: LAPACK without numpy's per-call overhead (one call per sweep point).
+    idx = np.flatnonzero(act)
+    k = idx.shape[0]
+    A = np.empty((k, k), dtype=np.complex128)
+    finite = True
+    for a in range(k):
+        for b in range(k):
+            A[a, b] = J[idx[a], idx[b]]
+            if not np.isfinite(J[idx[a], idx[b]]):
+                finite = False
+    if not finite:
+        return np.full(k, np.nan + 0j)
+    if k == 0:
+        return np.zeros(0, dtype=np.complex128)
+    w = np.linalg.eigvals(A)
+    order = np.argsort(-np.abs(w), kind="mergesort")
+    return w[order]

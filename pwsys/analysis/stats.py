@@ -418,12 +418,12 @@ def segment_stats(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,
         table = raw.copy()
         table[2] = raw[2] / span
         table[3] = np.sqrt(np.maximum(raw[3] / span, 0.0))
-    general = sorted({s for per in st.general for s, _ in per})
+    general = list(st.general_signals)
     if general:
         sampled = _sampled_general(model, seg_t, seg_mode, seg_z, t0, t1)
         table[:, general] = sampled[:, general]
-    return {name: OutputStats(*map(float, table[:, i]))
-            for i, name in enumerate(st.signal_names)}
+    return dict(zip(st.signal_names, (OutputStats(*c) for c in table.T.tolist()),
+                    strict=True))
 
 
 def _sampled_general(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,

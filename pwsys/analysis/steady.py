@@ -33,12 +33,20 @@ from .stats import SAMPLES, OutputStats, mode_fractions, sampled_stats, segment_
 Guess = PeriodicOrbit | OrbitGuess | tuple[np.ndarray, str | int] | None
 
 
-def period_map(model: NumericModel, options: SimOptions | None = None) -> PeriodMap:
-    """The period map of one parameter set: exact, or ``solve_ivp`` for a smoothed model."""
+def period_map(model: NumericModel, options: SimOptions | None = None,
+               like: PeriodMap | None = None) -> PeriodMap:
+    """The period map of one parameter set: exact, or ``solve_ivp`` for a smoothed model.
+
+    ``like``, an exact map of another set of the same model with the same options, is
+    re-pointed at this set and returned (its work buffers serve a whole sweep chunk).
+    """
     T = model.forcing_period()
     t0 = model.structure.t0
     if model.smooth:
         return SmoothMap(model, t0, T)
+    if isinstance(like, KernelMap) and like.runner.options is (options or like.runner.options):
+        like.use(model, t0, T)
+        return like
     return KernelMap(model, t0, T, options)
 
 
@@ -84,7 +92,15 @@ def steady_state(model: ModelLike, *, params: Mapping[str, float | str] | None =
     nm = numeric_model(model, params)
     if method:
         nm = nm.with_solver(method=method)
-    pmap = period_map(nm, options)
+    return find_orbit(period_map(nm, options), nm, n_max=n_max, tol=tol, guess=guess,
+                      warmup_periods=warmup_periods, max_periods=max_periods,
+                      max_newton=max_newton)
+
+
+def find_orbit(pmap: PeriodMap, nm: NumericModel, *, n_max: int = N_MAX, tol: float = TOL,
+               guess: Guess = None, warmup_periods: int = WARMUP_PERIODS,
+               max_periods: int = MAX_PERIODS, max_newton: int = MAX_NEWTON) -> PeriodicOrbit:
+    """The search of :func:`steady_state` on a period map of ``nm`` (one parameter set)."""
     if isinstance(pmap, SmoothMap):
         tol = max(tol, pmap.tol_floor)
     st = nm.structure

@@ -27,7 +27,8 @@ from ..core.options import N_MAX, SWEEP_CHUNK, SWEEP_MAX_EVENTS, TOL, SimOptions
 from ..errors import ParameterError, PwsysError
 from .checkpoint import Checkpoint
 from .orbit import OrbitGuess, PeriodicOrbit
-from .steady import steady_state
+from .shooting import PeriodMap
+from .steady import find_orbit, period_map
 
 
 @dataclass
@@ -150,6 +151,7 @@ def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str
     out: list[SweepPoint] = []
     last: PeriodicOrbit | None = None
     before: PeriodicOrbit | None = None
+    pmap: PeriodMap | None = None
     for i, v in enumerate(values):
         if progress:
             progress(i)
@@ -158,8 +160,10 @@ def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str
             last = before = None
             continue
         try:
-            orbit = steady_state(model[i], n_max=n_max, tol=tol,
-                                 guess=predict(last, before, values, i), options=options)
+            nm = model[i]
+            pmap = period_map(nm, options, like=pmap)
+            orbit = find_orbit(pmap, nm, n_max=n_max, tol=tol,
+                               guess=predict(last, before, values, i))
         except failures as exc:
             # A failure at one point must not end a long sweep; the chain restarts.
             msg = str(exc) if isinstance(exc, PwsysError) else f"{type(exc).__name__}: {exc}"

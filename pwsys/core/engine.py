@@ -151,6 +151,14 @@ class Runner:
         self.state = kernel.new_state(N, n, max(1, model.guards.shape[2]),
                                       max(self.options.zeno_events, 12))
 
+    def use(self, model: NumericModel) -> None:
+        """Run another parameter set of the same model from now on (the buffers stay)."""
+        model = model.single()
+        if model.structure is not self.model.structure:
+            raise ValueError("a runner serves the parameter sets of one model")
+        self.model = model
+        self.pm = kernel.pack_of(model, 0, self.options.h_max)
+
     def run(self, t0: float, t_end: float, x0: np.ndarray, mode: int, *,
             sensitivity: bool = False, listener: Listener | None = None,
             max_events: int | None = None) -> RunRecord:

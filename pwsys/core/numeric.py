@@ -22,6 +22,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
+from functools import cached_property
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -96,10 +97,15 @@ class Structure:
         """States, then outputs."""
         return self.state_names + self.output_names
 
-    @property
+    @cached_property
     def smooth(self) -> bool:
         """True if the model's mode is non-linear (integrated with solve_ivp)."""
         return bool(self.nonlinear.any())
+
+    @cached_property
+    def general_signals(self) -> tuple[int, ...]:
+        """Signals with no affine or quadratic form in some mode (sampled statistics)."""
+        return tuple(sorted({s for per in self.general for s, _ in per}))
 
     def mode_index(self, mode: str | int) -> int:
         """Index of a mode given by name or index."""
