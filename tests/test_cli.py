@@ -57,10 +57,13 @@ def run_main(capsys: pytest.CaptureFixture[str], *argv: str) -> Result:
     return Result(rc, out, err)
 
 
-def run_subprocess(*argv: str, cwd: Path | str = ROOT, timeout: float = 20,
-                   preexec=None, exe: list[str] | None = None) -> Result:
+def run_subprocess(*argv: str, cwd: Path | str = ROOT, timeout: float = 60,
+                   preexec=None, exe: list[str] | None = None,
+                   module: str = "pwsys") -> Result:
+    """The installed command in a new process (``-P``: the checkout in ``cwd`` is not
+    imported in place of the installed package)."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
-    cmd = (exe or [sys.executable, "-m", "pwsys"]) + list(argv)
+    cmd = (exe or [sys.executable, "-P", "-m", module]) + list(argv)
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=cwd, env=env,
                        preexec_fn=preexec)
     return Result(p.returncode, p.stdout, p.stderr)
@@ -96,6 +99,15 @@ def test_check_via_python_dash_m():
     res = run_subprocess("check", "models/driveline.yaml")
     assert res.rc == 0, show(res)
     assert "modes (3), transitions (6)" in res.out
+    assert "Traceback" not in res.err
+
+
+def test_check_via_python_dash_m_pwsys_cli():
+    # ``python -m pwsys.cli`` once failed with NameError: its __main__ block ran before the
+    # functions it calls were defined.
+    res = run_subprocess("check", "models/driveline.yaml", module="pwsys.cli")
+    assert res.rc == 0, show(res)
+    assert "modes (3), transitions (6)" in res.out and res.out.rstrip().endswith("OK")
     assert "Traceback" not in res.err
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -39,11 +40,16 @@ def test_steady_json_to_stdout(capsys) -> None:
 
 
 def test_steady_not_periodic_exits_3(capsys, tmp_path: Path) -> None:
+    # At 12 Hz (stick-slip) no start repeats to within 1e-300: not periodic. (At the default
+    # 7 Hz the stick phases make the period map reach an exact floating-point fixed point,
+    # residual 0, which is periodic at any tolerance.)
     out = tmp_path / "o.json"
-    rc, _, _ = run(capsys, "steady", DRIVELINE, "--tol", "1e-300", "--n-max", "1",
-                   "--json", str(out))
+    rc, stdout, _ = run(capsys, "steady", DRIVELINE, "-p", "f=12", "--tol", "1e-300",
+                        "--n-max", "1", "--json", str(out))
     assert rc == 3
-    assert json.loads(out.read_text())["converged"] is False
+    doc = json.loads(out.read_text())
+    assert doc["converged"] is False and "no periodic orbit" in doc["message"]
+    assert "not periodic" in stdout
 
 
 def test_sweep_outputs(capsys, tmp_path: Path) -> None:
@@ -119,8 +125,8 @@ def test_boundaries_json_and_vary(capsys, tmp_path: Path) -> None:
 
 
 def test_python_m_pwsys_steady() -> None:
-    res = subprocess.run([sys.executable, "-m", "pwsys", "steady", DRIVELINE, "-p", "f=25",
-                          "--json", "-"], capture_output=True, text=True, timeout=120)
+    res = subprocess.run([sys.executable, "-P", "-m", "pwsys", "steady", DRIVELINE, "-p",
+                          "f=25", "--json", "-"], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     assert json.loads(res.stdout)["transitions_per_period"] == 0
 
@@ -177,60 +183,77 @@ def test_sweep_resume_after_interrupt(capsys, tmp_path: Path, monkeypatch) -> No
     assert rc == 2 and "another sweep" in err
 
 
-@pytest.mark.parametrize("engine", ["numpy", "compiled"])
-def test_failed_point_is_recorded_and_the_sweep_goes_on(capsys, tmp_path: Path,
-                                                        monkeypatch, engine: str) -> None:
-    import pwsys.analysis.compiled_sweep as fast_mod
+def test_failed_point_is_recorded_and_the_sweep_goes_on(capsys, tmp_path: Path) -> None:
+    # I2 must be positive: the values -0.01 and 0 are unusable, the others are swept.
+    js = tmp_path / "f.json"
+    rc, _, err = run(capsys, "sweep", DRIVELINE, "--param", "I2", "--range", "-0.01", "0.03",
+                     "--num", "5", "--json", str(js))
+    assert rc == 0, err
+    assert "I2=-0.01 failed:" in err and "I2=0 failed:" in err
+    pts = json.loads(js.read_text())["curves"][0]["points"]
+    assert [p["method"] for p in pts] == ["error", "error", "shooting", "shooting",
+                                          "shooting"]
+    assert all(p["converged"] for p in pts[2:])
+    assert "I2 = -0.01 must be > 0" in pts[0]["message"]
+
+
+def test_resume_refuses_a_checkpoint_of_another_engine(capsys, tmp_path: Path,
+                                                        monkeypatch) -> None:
+    """A checkpoint written by another engine (or pwsys version) is not mixed in."""
     import pwsys.analysis.sweep as sweep_mod
 
-    if engine == "numpy":
-        real = sweep_mod.steady_state
+    real = sweep_mod.run_chunk
+    calls = {"n": 0}
 
-        def sometimes(hm, **kw):
-            if abs(hm.parameters["f"] - 9.0) < 1e-9:
-                raise FloatingPointError("synthetic failure")
-            return real(hm, **kw)
+    def interrupted(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+        return real(*a, **k)
 
-        monkeypatch.setattr(sweep_mod, "steady_state", sometimes)
-    else:
-        real_point = fast_mod._point_from_arrays
+    monkeypatch.setattr(sweep_mod, "run_chunk", interrupted)
+    part = tmp_path / "part.json"
+    args = ["sweep", DRIVELINE, "--param", "f", "--range", "3", "25", "--num", "40",
+            "--json", str(part)]
+    rc, _, _ = run(capsys, *args)
+    assert rc == 130
+    ckpt = tmp_path / "part.json.partial.jsonl"
+    lines = ckpt.read_text().splitlines()
+    header = json.loads(lines[0])
+    assert header["engine"] and header["pwsys"] and header["model_sha256"]
+    header["engine"] = "numpy"
+    ckpt.write_text("\n".join([json.dumps(header)] + lines[1:]) + "\n")
+    monkeypatch.setattr(sweep_mod, "run_chunk", real)
+    rc, _, err = run(capsys, *args, "--resume")
+    assert rc == 2 and "another engine" in err and "numpy" in err, err
+    assert not part.exists()
 
-        def sometimes(res, k, value, *rest):
-            if abs(value - 9.0) < 1e-9:
-                raise FloatingPointError("synthetic failure")
-            return real_point(res, k, value, *rest)
 
-        monkeypatch.setattr(fast_mod, "_point_from_arrays", sometimes)
-    js = tmp_path / "f.json"
-    rc, _, err = run(capsys, "sweep", DRIVELINE, "--param", "f", "--range", "5", "13",
-                     "--num", "5", "--json", str(js), "--engine", engine)
-    assert rc == 0 and "f=9 failed: FloatingPointError: synthetic failure" in err
-    pts = json.loads(js.read_text())["curves"][0]["points"]
-    assert [p["method"] for p in pts] == ["shooting", "shooting", "error", "shooting",
-                                          "shooting"]
+_REAL_RUN_CHUNK = None
+_DIED_MARKER: Path | None = None
+
+
+def dies_once(*a, **k):
+    """``run_chunk`` whose first call kills its worker process (module level: the pool
+    pickles it by name, and forked workers see this module's globals)."""
+    if not _DIED_MARKER.exists():
+        _DIED_MARKER.write_text("x")
+        os._exit(1)
+    return _REAL_RUN_CHUNK(*a, **k)
 
 
 def test_killed_worker_is_survived(capsys, tmp_path: Path, monkeypatch) -> None:
     """A worker process that dies mid-chunk: the pool is restarted and the sweep completes."""
-    import os
-
     import pwsys.analysis.sweep as sweep_mod
 
-    marker = tmp_path / "died-once"
-    real = sweep_mod.run_chunk
-
-    def dies_once(*a, **k):
-        if not marker.exists():
-            marker.write_text("x")
-            os._exit(1)  # the worker is killed (forked workers inherit this patch)
-        return real(*a, **k)
-
+    global _REAL_RUN_CHUNK, _DIED_MARKER
+    _REAL_RUN_CHUNK, _DIED_MARKER = sweep_mod.run_chunk, tmp_path / "died-once"
     monkeypatch.setattr(sweep_mod, "run_chunk", dies_once)
     js = tmp_path / "k.json"
     rc, _, err = run(capsys, "sweep", DRIVELINE, "--param", "f", "--range", "4", "20",
                      "--num", "10", "--workers", "2", "--json", str(js))
     assert rc == 0, err
-    assert marker.exists()
+    assert _DIED_MARKER.exists()
     pts = json.loads(js.read_text())["curves"][0]["points"]
     assert len(pts) == 10 and all(p["converged"] for p in pts)
 

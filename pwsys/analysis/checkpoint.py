@@ -34,6 +34,11 @@ def sweep_header(fingerprint: str, parameter: str, values: list[float],
             "n_max": n_max, "tol": tol, "chunk": chunk, "method": method}
 
 
+def _sweep_of(header: dict[str, Any]) -> dict[str, Any]:
+    """What a header says about the sweep itself, without who computed it."""
+    return {k: v for k, v in header.items() if k not in ("engine", "pwsys")}
+
+
 class Checkpoint:
     """Finished sweep chunks on disk.
 
@@ -69,8 +74,7 @@ class Checkpoint:
             found = None
         if found != header:
             what = "another sweep (model, parameter, values or options differ)"
-            if isinstance(found, dict) and (found.get("engine"), found.get("pwsys")) != (
-                    header["engine"], header["pwsys"]):
+            if isinstance(found, dict) and _sweep_of(found) == _sweep_of(header):
                 what = (f"another engine or pwsys version (written by "
                         f"{found.get('engine', 'an older engine')} of pwsys "
                         f"{found.get('pwsys', '< 0.2')}; its points would mix with this one's)")

@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
             raise ParameterError(f"unknown output '{o}' (have: {', '.join(signals)})")
     curves = family(args)
     for fixed in curves:  # a bad override fails now, not after the first curve
-        model.parameters({**fixed, args.param: args.range[0]})
+        model.parameters(fixed)
     values = np.linspace(args.range[0], args.range[1], args.num)
     executor, client = None, None
     if args.scheduler:
@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             regimes.append(boundaries(model, args.param, *args.range, params=fixed,
                                       mode=args.mode))
-        except SimulationError as exc:
+        except (SimulationError, ParameterError) as exc:
             print(f"pwsys: no linear-theory regime shading: {exc}", file=sys.stderr)
             regimes = []
             break
