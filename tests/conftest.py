@@ -1,24 +1,34 @@
-"""Session set-up: compile the numba kernel once, before the first test, if it is not cached.
+"""Session set-up shared by every test module.
 
-On a fresh install (CI) numba compiles the kernel the first time it is used.
-Compiling every entry point in one go here (``pwsys warmup``, about 2.5 min
-on a loaded 2-core machine) is cheaper than letting the first tests of each
-entry point compile them one by one; afterwards every test, and every
-subprocess a test starts, loads the machine code from numba's on-disk cache.
-Nothing here changes what a test checks. ``PWSYS_NO_WARMUP=1`` skips it.
+* The numba kernel is compiled (or loaded from numba's disk cache) once, before
+  the first test, with :func:`pwsys.warmup`: a few seconds when the cache is
+  warm, a minute or two on a fresh machine; afterwards every test, and every
+  subprocess or worker a test starts, loads the machine code from the cache.
+  ``PWSYS_NO_WARMUP=1`` skips it. Nothing here changes what a test checks.
+* Hypothesis keeps no example database (nothing is written into the checkout)
+  and has no deadline (kernel timings vary on a loaded machine).
+
+Shared paths and the session's loaded models are in ``helpers.py``; the
+independent references in ``reference.py``.
 """
 
 from __future__ import annotations
 
 import os
 
+import pytest
+from hypothesis import HealthCheck, settings
 
-def pytest_sessionstart(session) -> None:  # noqa: ARG001 - pytest's hook signature
+import pwsys
+
+settings.register_profile(
+    "pwsys", database=None, deadline=None, print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
+                           HealthCheck.function_scoped_fixture])
+settings.load_profile("pwsys")
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:  # noqa: ARG001 - pytest's signature
     if os.environ.get("PWSYS_NO_WARMUP"):
         return
-    from pwsys.core.compiled import cache_is_warm
-
-    if not cache_is_warm():
-        from pwsys.cli import main
-
-        main(["warmup"])
+    pwsys.warmup()

@@ -35,22 +35,20 @@ What is verified against what
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import scipy.linalg
+from helpers import load_model
 from scipy.optimize import brentq
 
 import pwsys
 
-MODEL = Path(__file__).resolve().parents[1] / "models" / "driveline.yaml"
 REL = 1e-9
 
 
 @pytest.fixture(scope="module")
 def model() -> pwsys.CompiledModel:
-    return pwsys.load(str(MODEL))
+    return load_model("driveline")
 
 
 class PositiveSlip:
@@ -116,8 +114,8 @@ SLIP_CASES = [
 
 @pytest.mark.parametrize("overrides,x0,t0,t_end", SLIP_CASES)
 def test_positive_slip_matches_eigen_closed_form(model, overrides, x0, t0, t_end):
-    hm = model.instantiate(overrides)
-    p = hm.parameters
+    hm = model.numeric(overrides)
+    p = hm.parameter_values()
     x0 = np.array(x0)
     run = pwsys.simulate(hm, t_end, x0=x0, mode="slip_pos", t0=t0, dt_out=1e-4)
     assert run.status == "completed"
@@ -135,7 +133,7 @@ def test_positive_slip_matches_eigen_closed_form(model, overrides, x0, t0, t_end
 
 def test_closed_form_satisfies_the_paper_equations(model):
     """Self-check of the reference: residuals of eqs (18)-(19) by finite differences."""
-    p = model.instantiate({}).parameters
+    p = model.numeric({}).parameter_values()
     ref = PositiveSlip(p, 0.0, np.array([0.0, 1500.0, 0.35, 1.0]))
     t = np.linspace(0.01, 0.29, 57)
     h = 1e-5
@@ -159,8 +157,8 @@ def test_closed_form_satisfies_the_paper_equations(model):
                                    ([0.5, 400.0, 0.34, 2.0], 0.05)])
 def test_end_of_slip_at_closed_form_root(model, x0, t0):
     """First ``delta1_dot = 0`` of the closed form is the engine's transition time."""
-    hm = model.instantiate({})
-    p = hm.parameters
+    hm = model.numeric({})
+    p = hm.parameter_values()
     x0 = np.array(x0)
     ref = PositiveSlip(p, t0, x0)
     grid = np.linspace(t0, t0 + 1.0, 100_001)
@@ -219,11 +217,11 @@ modes:
     {"x0": 0.3},                          # stops at the first turning point
 ])
 def test_coulomb_free_decay(params):
-    hm = pwsys.loads(COULOMB).instantiate(params)
-    p = hm.parameters
+    hm = pwsys.loads(COULOMB).numeric(params)
+    p = hm.parameter_values()
     m, k, F, x0 = p["m"], p["k"], p["F"], p["x0"]
     if x0 < 0:  # start moving up
-        hm = pwsys.loads(COULOMB.replace("mode: slip_neg", "mode: slip_pos")).instantiate(params)
+        hm = pwsys.loads(COULOMB.replace("mode: slip_neg", "mode: slip_pos")).numeric(params)
     wn = np.sqrt(k / m)
     xs = F / k
     # Turning points x_n = (-1)^n (x0 - 2 n F/k sgn(x0)) until |x_n| <= F/k.

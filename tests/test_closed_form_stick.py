@@ -37,15 +37,13 @@ and 0.25 Hz are used with Table 1; the 1-3 Hz cases raise ``Tsf``.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from helpers import load_model
 from scipy.optimize import brentq
 
 import pwsys
 
-MODEL = Path(__file__).resolve().parents[1] / "models" / "driveline.yaml"
 REL = 1e-9
 
 # (parameter overrides, label): every case must stay in pure stick.
@@ -60,7 +58,7 @@ STICK_CASES = [
 
 @pytest.fixture(scope="module")
 def model() -> pwsys.CompiledModel:
-    return pwsys.load(str(MODEL))
+    return load_model("driveline")
 
 
 def eq8_solution(p: dict[str, float], t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -103,8 +101,8 @@ def rel_err(a: np.ndarray, b: np.ndarray) -> float:
 @pytest.mark.parametrize("overrides,label", STICK_CASES, ids=[c[1] for c in STICK_CASES])
 @pytest.mark.parametrize("t_end", [2.0, 30.0])
 def test_stick_matches_eq8_with_transient(model, overrides, label, t_end):
-    hm = model.instantiate(overrides)
-    p = hm.parameters
+    hm = model.numeric(overrides)
+    p = hm.parameter_values()
     run = pwsys.simulate(hm, t_end, dt_out=1e-3)
     assert run.status == "completed"
     assert run.transitions == [], f"{label}: the clutch slipped"
@@ -128,30 +126,30 @@ def test_stick_matches_eq8_with_transient(model, overrides, label, t_end):
                          ids=[STICK_CASES[0][1], STICK_CASES[-1][1]])
 def test_stick_matches_eq8_at_arbitrary_times(model, overrides, label):
     """Non-uniform sample times (the per-sample ``expm`` path) over a 30 s run."""
-    hm = model.instantiate(overrides)
+    hm = model.numeric(overrides)
     rng = np.random.default_rng(8)
     t_out = np.sort(np.r_[0.0, rng.uniform(0.0, 30.0, 400), 30.0])
     run = pwsys.simulate(hm, 30.0, t_out=t_out)
     assert run.transitions == []
     np.testing.assert_array_equal(run.t, t_out)
-    delta, delta_dot = eq8_solution(hm.parameters, t_out)
+    delta, delta_dot = eq8_solution(hm.parameter_values(), t_out)
     assert rel_err(run["delta2"], delta) <= REL
     assert rel_err(run["delta2_dot"], delta_dot) <= REL
 
 
 def test_initial_condition_is_the_default_stick_state(model):
-    hm = model.instantiate({"f": 0.5})
-    p = hm.parameters
-    assert hm.mode_names[hm.initial_mode] == "stick"
-    np.testing.assert_array_equal(hm.initial_state, [0.0, 0.0, p["Tm"] / p["K"], 0.0])
+    hm = model.numeric({"f": 0.5})
+    p = hm.parameter_values()
+    assert hm.mode_names[hm.structure.initial_mode] == "stick" and hm.structure.t0 == 0.0
+    np.testing.assert_array_equal(hm.x0[0], [0.0, 0.0, p["Tm"] / p["K"], 0.0])
     d0, v0 = eq8_solution(p, np.array([0.0]))
     assert abs(d0[0] - p["Tm"] / p["K"]) < 1e-15 and abs(v0[0]) < 1e-13
 
 
 def test_stick_to_slip_onset_at_closed_form_root(model):
     """Table 1 at f = 1 Hz: eq (8)'s Gamma first reaches Tsf; slip starts exactly there."""
-    hm = model.instantiate({"f": 1.0})
-    p = hm.parameters
+    hm = model.numeric({"f": 1.0})
+    p = hm.parameter_values()
 
     def excess(t: float) -> float:
         d, v = eq8_solution(p, np.array([t]))

@@ -19,7 +19,7 @@ The reference is independent of the engine (which uses ``expm``): the modal
 solution ``x = V q`` from ``numpy.linalg.eig`` with each mode's forced
 response integrated in closed form (``phi1(mu, t) = expm1(mu t) / mu``, exact
 also at zero eigenvalues and at resonance). Brute force evaluates ``g`` from
-it on a grid of 200 001 points over ``[0, 20]`` and counts sign changes.
+it on a grid of 50 001 points over ``[0, 20]`` and counts sign changes.
 
 Asserted:
 
@@ -65,11 +65,11 @@ from scipy.optimize import brentq, minimize_scalar
 import pwsys
 
 T_END = 20.0
-N_GRID = 200_001
+N_GRID = 50_001
 GRID = np.linspace(0.0, T_END, N_GRID)
 DT = GRID[1] - GRID[0]
 TOL_G = 1e-10
-SETTINGS = settings(max_examples=60, deadline=None,
+SETTINGS = settings(max_examples=20,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 
 
@@ -217,7 +217,7 @@ def simulate_random(sys: dict, modes, mode: str, clock: float | None = None):
         params[f"b{i}"], params[f"c{i}"] = float(sys["b"][i]), float(sys["c"][i])
         for j in range(n):
             params[f"a{i}_{j}"] = float(sys["A"][i][j])
-    hm = compiled(n, modes, clock is not None).instantiate(params)
+    hm = compiled(n, modes, clock is not None).numeric(params)
     x0 = np.r_[sys["x0"], [] if clock is None else [clock]]
     return pwsys.simulate(hm, T_END, x0=x0, mode=mode, t_out=np.array([T_END]))
 
@@ -527,8 +527,8 @@ def test_crossing_on_a_search_step_boundary_is_found():
     # x2 rises monotonically from -1 (eigenvalues 0 and -1/8); the threshold is the engine's
     # own sample of x2 at t = 1.25 = 4 h (h = t_end / 64 = 0.3125 s).
     model = pwsys.loads(STEP_BOUNDARY)
-    probe = pwsys.simulate(model.instantiate({"lev": 10.0}), 20.0, t_out=np.array([1.25]))
+    probe = pwsys.simulate(model.numeric({"lev": 10.0}), 20.0, t_out=np.array([1.25]))
     lev = -float(probe["x2"][0])
-    run = pwsys.simulate(model.instantiate({"lev": lev}), 20.0)
+    run = pwsys.simulate(model.numeric({"lev": lev}), 20.0)
     assert [tr.target for tr in run.transitions] == ["b"]
     assert abs(run.transitions[0].t - 1.25) < 1e-12

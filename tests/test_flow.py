@@ -3,12 +3,20 @@
 * resonance: x'' + w^2 x = F cos(w t) from rest has x = F t sin(w t) / (2 w)
   (the augmented matrix is defective: a Jordan block);
 * a singular A: the double integrator x'' = a gives x = x0 + v0 t + a t^2 / 2;
-* a stiff, heavily damped mode next to a slow one.
+* a stiff, heavily damped mode next to a slow one (variation of constants);
+* random matrices with mixed units (diagonal similarity 1e+-3, spectral radii
+  from 1e-3 to 1e3) against ``scipy.linalg.expm`` of the matrix written here;
+* sample times: explicit ``t_out``, the uniform grid keeps its last point at
+  ``t_end`` (``0.1 * 3 > 0.3``), shapes of the trajectory's arrays.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
+import scipy.linalg
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import pwsys
 
@@ -48,8 +56,7 @@ def test_resonance_secular_growth() -> None:
     t = run.t
     exact = F * t * np.sin(w * t) / (2 * w)
     exact_v = F * (np.sin(w * t) + w * t * np.cos(w * t)) / (2 * w)
-    scale = np.max(np.abs(exact))
-    assert np.max(np.abs(run["x"] - exact)) < 1e-11 * scale
+    assert np.max(np.abs(run["x"] - exact)) < 1e-11 * np.max(np.abs(exact))
     assert np.max(np.abs(run["v"] - exact_v)) < 1e-11 * np.max(np.abs(exact_v))
 
 
@@ -77,29 +84,63 @@ def test_samples_at_requested_times_and_shapes() -> None:
     times = np.array([0.0, 0.1, 0.25, 1.0, 2.5])
     run = pwsys.simulate(model, 2.5, t_out=times)
     assert np.array_equal(run.t, times)
-    assert run.x.shape == (5, 2) and run.mode.shape == (5,)
+    assert run.x.shape == (5, 2) and run.mode.shape == (5,) and run.y.shape[0] == 5
+    assert run.state_names == ("x", "v") and run.mode_name_at_samples() == ["run"] * 5
     exact = 2.0 * times * np.sin(3 * times) / 6
     assert np.allclose(run["x"], exact, atol=1e-13)
+    assert np.array_equal(run["t"], times)
+    with pytest.raises(KeyError, match="no state or output 'nope'"):
+        run["nope"]
 
 
-def test_series_matches_scipy_expm_on_badly_scaled_matrices() -> None:
-    """The Taylor series (its powers built by doubling) is expm to rounding within its
-    reach, for matrices of any size and with mixed units (diagonal similarity 1e+-3)."""
-    import scipy.linalg
+@pytest.mark.parametrize("t_out", [np.array([0.5, 0.2]), np.array([-1.0, 1.0]),
+                                   np.array([0.0, 3.0])])
+def test_unsorted_or_outside_sample_times_are_refused(t_out) -> None:
+    with pytest.raises(ValueError, match="t_out"):
+        pwsys.simulate(pwsys.loads(RESONANCE), 2.5, t_out=t_out)
 
-    from pwsys.core.flow import SERIES_REACH, THETA, Series, balanced_norm
 
-    rng = np.random.default_rng(1)
-    worst = 0.0
-    for _ in range(200):
-        n = int(rng.integers(2, 9))
-        D = np.diag(10.0 ** rng.uniform(-3, 3, n))
-        M = D @ rng.normal(size=(n, n)) @ np.linalg.inv(D) * 10.0 ** rng.uniform(-3, 9)
-        rho = float(np.max(np.abs(np.linalg.eigvals(M))))
-        reach = min(THETA / rho, SERIES_REACH / balanced_norm(M))
-        ser = Series(M, reach)
-        for t in (reach, 0.37 * reach):
-            ref = scipy.linalg.expm(M * t)
-            got = ser.matrices(np.array([t]))[0]
-            worst = max(worst, float(np.abs(got - ref).max() / max(np.abs(ref).max(), 1.0)))
-    assert worst <= 1e-13
+@pytest.mark.parametrize(("t_end", "dt"), [(0.3, 0.1), (0.7, 0.1), (2.9, 0.1), (1.0, 1 / 3)])
+def test_last_sample_at_t_end_is_kept(t_end: float, dt: float) -> None:
+    run = pwsys.simulate(pwsys.loads(RESONANCE), t_end, dt_out=dt)
+    assert run.t[-1] == t_end and len(run.t) == round(t_end / dt) + 1
+    assert np.all(np.diff(run.t) > 0)
+
+
+def _matrix_model(n: int) -> pwsys.CompiledModel:
+    """x' = A x with every entry of A a parameter (one terminal mode)."""
+    return pwsys.build({
+        "model": f"linear_{n}",
+        "parameters": {f"a{i}_{j}": 0.0 for i in range(n) for j in range(n)},
+        "states": {f"x{i}": None for i in range(n)},
+        "flow": {f"x{i}": " + ".join(f"a{i}_{j}*x{j}" for j in range(n)) for i in range(n)},
+        "modes": {"run": {"terminal": True}},
+        "initial": {"mode": "run"},
+    })
+
+
+MATRIX_MODELS = {n: _matrix_model(n) for n in (2, 4, 6)}
+
+
+@settings(max_examples=30)
+@given(n=st.sampled_from([2, 4, 6]), seed=st.integers(0, 2**32 - 1),
+       log_rho=st.floats(-3.0, 3.0))
+def test_flow_of_badly_scaled_matrices_is_expm(n: int, seed: int, log_rho: float) -> None:
+    """Mixed units (states scaled by 1e-3..1e3) and any speed: the run's end state is
+    ``expm(A t) x0`` to rounding, in the coordinates the matrix was balanced in."""
+    rng = np.random.default_rng(seed)
+    d = 10.0 ** rng.uniform(-3, 3, n)
+    B = rng.normal(size=(n, n))
+    B -= (np.max(np.real(np.linalg.eigvals(B))) + 0.3) * np.eye(n)  # stable, so expm is tame
+    B *= 10.0**log_rho / np.max(np.abs(np.linalg.eigvals(B)))
+    A = np.diag(d) @ B @ np.diag(1 / d)
+    x0 = d * rng.normal(size=n)
+    t_end = 7.3 / 10.0**log_rho  # a few time constants of the fastest mode, many steps
+    params = {f"a{i}_{j}": float(A[i, j]) for i in range(n) for j in range(n)}
+    run = pwsys.simulate(MATRIX_MODELS[n], t_end, params=params, x0=x0,
+                         t_out=np.array([0.37 * t_end, t_end]))
+    assert run.completed
+    for t, x in zip(run.t, run.x, strict=True):
+        ref = scipy.linalg.expm(A * t) @ x0
+        # Normwise in the balanced coordinates y = x / d (where B is of order one).
+        assert np.max(np.abs((x - ref) / d)) <= 1e-11 * max(1.0, np.max(np.abs(x0 / d)))

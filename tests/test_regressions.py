@@ -1,9 +1,16 @@
-"""Regressions from the engine review: each test pins one fixed defect."""
+"""Regressions: each test pins one defect found and fixed in the engine.
+
+* a chain of two transitions at one instant (a reset lands on the next mode's
+  guard): its saltation Jacobian equals central finite differences of runs;
+* a scaled copy of the crossed guard (``2x - 1`` after ``x - 0.5``) does not fire
+  again at the same instant;
+* a diverging flow is reported (status ``diverged``), with every finite sample kept;
+* the Jacobian of a run without transitions is ``expm(A t)`` (finite differences).
+"""
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 import pwsys
 
@@ -47,14 +54,8 @@ initial: {mode: a, state: {x: 1}}
 """
 
 
-@pytest.mark.parametrize(("t_end", "dt"), [(0.3, 0.1), (0.7, 0.1), (2.9, 0.1), (1.0, 1 / 3)])
-def test_last_sample_at_t_end_is_kept(t_end: float, dt: float) -> None:
-    run = pwsys.simulate(pwsys.loads(SCALED), t_end, dt_out=dt)
-    assert run.t[-1] == t_end and len(run.t) == round(t_end / dt) + 1
-
-
 def test_saltation_of_a_chain_at_one_instant_matches_finite_differences() -> None:
-    hm = pwsys.loads(CHAIN).instantiate()
+    hm = pwsys.loads(CHAIN).numeric()
     x0 = np.array([1.0, 5.0])
     run = pwsys.simulate(hm, 2.0, x0=x0, sensitivity=True)
     assert [tr.immediate for tr in run.transitions] == [False, True]
@@ -87,3 +88,12 @@ def test_a_diverging_flow_is_reported_not_completed() -> None:
         run = pwsys.simulate(pwsys.loads(guarded), 20.0)
     assert run.status == "diverged" and run.final_time < 20.0
     assert len(run.t) > 0 and np.all(np.isfinite(run.x))
+
+
+def test_jacobian_without_transitions_is_the_flow_exponential() -> None:
+    model = pwsys.loads(SCALED.replace("guard: x - 0.5", "guard: x + 5"))
+    run = pwsys.simulate(model, 1.3, x0=[0.5, 1.0], sensitivity=True)
+    assert run.completed and not run.transitions
+    w = 2.0  # x'' = -4 x
+    c, s = np.cos(w * 1.3), np.sin(w * 1.3)
+    np.testing.assert_allclose(run.jacobian, [[c, s / w], [-w * s, c]], rtol=0, atol=1e-13)

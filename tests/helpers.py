@@ -1,0 +1,21 @@
+"""Paths and models shared by the test modules (loaded once per session)."""
+
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+
+import pwsys
+
+ROOT = Path(__file__).resolve().parents[1]
+MODELS = ROOT / "models"
+TESTS = ROOT / "tests"
+BUNDLED = ("driveline", "driveline_smooth", "bilinear", "clearance", "ferri_heck", "hartung")
+LINEAR = ("driveline", "bilinear", "clearance", "ferri_heck", "hartung")
+
+
+@cache
+def load_model(name: str) -> pwsys.CompiledModel:
+    """``models/<name>.yaml``, or a path relative to the checkout, loaded once."""
+    path = MODELS / f"{name}.yaml" if "/" not in name else ROOT / name
+    return pwsys.load(path)
