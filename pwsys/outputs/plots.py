@@ -4,14 +4,17 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import matplotlib as mpl
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..analysis.boundaries import BoundaryResult
-from ..analysis.sweep import SweepResult
 from .export import atomic_open
+
+if TYPE_CHECKING:  # results are drawn, never computed here
+    from ..analysis.boundaries import BoundaryResult
+    from ..analysis.sweep import SweepResult
 
 _STYLES = ["o", "--", "x", "-.", "-", ":", "s", "^"]
 

@@ -22,12 +22,13 @@ from __future__ import annotations
 
 import logging
 import threading
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numba.core import event as _event
 
-from ..numeric import NumericModel
+if TYPE_CHECKING:  # the kernel works on arrays; the model is only passed through
+    from ..numeric import NumericModel
 
 _LOG = logging.getLogger("pwsys")
 _said = threading.Event()
