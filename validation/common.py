@@ -13,17 +13,13 @@ from pathlib import Path
 from typing import Any
 
 import matplotlib
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from scipy.linalg import expm
 
-matplotlib.use("Agg")  # files only, never a display
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from scipy.linalg import expm  # noqa: E402
-
-import pwsys  # noqa: E402
-from pwsys import CompiledModel, HybridModel, Trajectory  # noqa: E402
-from pwsys.analysis.boundaries import BoundaryResult  # noqa: E402
-from pwsys.analysis.periodic import PeriodicOrbit  # noqa: E402
-from pwsys.core.trajectory import Segment  # noqa: E402
+import pwsys
+from pwsys import BoundaryResult, CompiledModel, NumericModel, PeriodicOrbit, Segment, Trajectory
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "models"
@@ -46,20 +42,14 @@ def model(name: str) -> CompiledModel:
     return pwsys.load(model_path(name))
 
 
-def model_text(name: str) -> tuple[str, str]:
-    """``(yaml_text, file)`` of a model, the arguments of ``pwsys.analysis.sweep.sweep``."""
-    path = model_path(name)
-    return path.read_text(encoding="utf-8"), str(path)
-
-
-def one_period(hm: HybridModel, orbit: PeriodicOrbit, periods: int = 1,
+def one_period(hm: NumericModel, orbit: PeriodicOrbit, periods: int = 1,
                dt: float | None = None, samples: int = 2001) -> Trajectory:
     """Exact samples of whole forcing periods of an orbit, re-simulated from its point.
 
     Parameters
     ----------
-    hm : HybridModel
-        The model the orbit belongs to.
+    hm : NumericModel
+        The model the orbit belongs to (one parameter set, ``CompiledModel.numeric``).
     orbit : PeriodicOrbit
         A converged orbit (its ``t0``, ``x0``, ``mode0`` start the run).
     periods : int
@@ -200,19 +190,24 @@ def eq29_gamma(p: Mapping[str, float], t: np.ndarray, delta2: np.ndarray,
 
 
 # ------------------------------------------------------- exact energy balance
-def segment_work(hm: HybridModel, seg: Segment, nodes: int = 24) -> float:
+def _signal_index(hm: NumericModel, name: str) -> int:
+    """Column of output ``name`` in :meth:`NumericModel.signals` (states come first)."""
+    return hm.n + hm.output_names.index(name)
+
+
+def segment_work(hm: NumericModel, seg: Segment, nodes: int = 24) -> float:
     """``int (power_in - power_loss) dt`` over one flow segment, exactly.
 
     A ``Segment(t0, t1, mode, z0)`` is the exact flow ``z(t) = expm(M (t - t0)) z0``;
     it is cut into pieces of at most one radian of the mode's fastest eigenvalue and
     integrated with ``nodes``-point Gauss-Legendre (exact to rounding for these
     smooth pieces). Rows of ``Z`` are augmented states ``[x, generator]``; the
-    generator part is set from ``hm.generator.states(t)``.
+    generator part is set from ``hm.generator(t)``.
 
     Parameters
     ----------
-    hm : HybridModel
-        A model with outputs ``power_in`` and ``power_loss``.
+    hm : NumericModel
+        A model (one parameter set) with outputs ``power_in`` and ``power_loss``.
     seg : Segment
         One piece of a run's exact flow (``run.segments``).
     nodes : int
@@ -224,31 +219,30 @@ def segment_work(hm: HybridModel, seg: Segment, nodes: int = 24) -> float:
         The work over ``[seg.t0, seg.t1]``.
     """
     x, wts = np.polynomial.legendre.leggauss(nodes)
-    i_in = hm.output_names.index("power_in")
-    i_loss = hm.output_names.index("power_loss")
-    mode = hm.modes[seg.mode]
-    rho = float(np.max(np.abs(np.linalg.eigvals(mode.M))))
+    i_in = _signal_index(hm, "power_in")
+    i_loss = _signal_index(hm, "power_loss")
+    M = hm.M[0, seg.mode]
+    rho = float(np.max(np.abs(np.linalg.eigvals(M))))
     pieces = max(1, int(np.ceil((seg.t1 - seg.t0) * rho)))
     edges = np.linspace(seg.t0, seg.t1, pieces + 1)
     total = 0.0
     for a, b in zip(edges[:-1], edges[1:], strict=True):
         s = a + (b - a) * (x + 1.0) / 2.0
-        Z = np.array([expm(mode.M * (si - seg.t0)) @ seg.z0 for si in s])
-        Z[:, hm.n:] = hm.generator.states(s)  # (len(s), generator size)
-        Y = mode.outputs(Z)
+        Z = np.array([expm(M * (si - seg.t0)) @ seg.z0 for si in s])
+        Z[:, hm.n:] = hm.generator(s)  # (len(s), generator size)
+        Y = hm.signals(seg.mode, Z)
         total += (b - a) / 2.0 * float(wts @ (Y[:, i_in] - Y[:, i_loss]))
     return total
 
 
-def segment_end_output(hm: HybridModel, seg: Segment, name: str) -> float:
+def segment_end_output(hm: NumericModel, seg: Segment, name: str) -> float:
     """The output ``name`` at the end ``t1`` of a segment, on the exact flow."""
-    mode = hm.modes[seg.mode]
-    z = expm(mode.M * (seg.t1 - seg.t0)) @ seg.z0
-    z[hm.n:] = hm.generator.states(np.array([seg.t1]))[0]
-    return float(mode.outputs(z[None, :])[0, hm.output_names.index(name)])
+    z = expm(hm.M[0, seg.mode] * (seg.t1 - seg.t0)) @ seg.z0
+    z[hm.n:] = hm.generator(seg.t1)
+    return float(hm.signals(seg.mode, z[None, :])[0, _signal_index(hm, name)])
 
 
-def exact_work(hm: HybridModel, run: Trajectory) -> float:
+def exact_work(hm: NumericModel, run: Trajectory) -> float:
     """``int (power_in - power_loss) dt`` over a whole run, segment by segment."""
     return float(sum(segment_work(hm, seg) for seg in run.segments))
 
@@ -269,8 +263,12 @@ MARKERS: list[str] = ["o", "x", "D", "s", "^", "v"]
 
 
 def figure(rows: int, cols: int, width: float = 10.0, height: float | None = None
-           ) -> tuple[plt.Figure, np.ndarray]:
+           ) -> tuple[Figure, np.ndarray]:
     """A figure with a ``rows x cols`` grid of axes in the suite's (paper-like) style.
+
+    The figure is a plain :class:`matplotlib.figure.Figure`, not one of pyplot's:
+    it needs no display and no backend choice (``savefig`` renders with Agg), and
+    it leaves pyplot's figures and backend alone.
 
     Parameters
     ----------
@@ -284,26 +282,26 @@ def figure(rows: int, cols: int, width: float = 10.0, height: float | None = Non
     fig, axes
         The figure and a 2-d array of axes.
     """
-    plt.rcParams.update({"font.size": 8.5, "axes.titlesize": 9, "legend.fontsize": 7.5,
-                         "axes.grid": False})
+    style = {"font.size": 8.5, "axes.titlesize": 9, "legend.fontsize": 7.5, "axes.grid": False}
+    matplotlib.rcParams.update(style)  # the suite runs each case inside an rc_context
     h = height if height is not None else 2.9 * rows
-    fig, axes = plt.subplots(rows, cols, figsize=(width, h), squeeze=False)
+    fig = Figure(figsize=(width, h))
+    axes = fig.subplots(rows, cols, squeeze=False)
     for ax in axes.flat:
         ax.tick_params(direction="in", top=True, right=True)
     return fig, axes
 
 
-def shade(ax: plt.Axes, intervals: Sequence[Sequence[float]], color: str = "0.85",
+def shade(ax: Axes, intervals: Sequence[Sequence[float]], color: str = "0.85",
           label: str | None = None) -> None:
     """Shade stick-slip intervals (linear theory) on a frequency axis."""
     for k, (lo, hi) in enumerate(intervals):
         ax.axvspan(lo, hi, color=color, lw=0, zorder=0, label=label if k == 0 else None)
 
 
-def save(fig: plt.Figure, path: Path, title: str | None = None) -> None:
-    """Write the figure as PNG and close it."""
+def save(fig: Figure, path: Path, title: str | None = None) -> None:
+    """Write the figure as PNG."""
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110, format="png")
-    plt.close(fig)

@@ -6,7 +6,8 @@ Entry point (the ``pwsys validate`` command is wired to it)::
     exit_code = run("/tmp/val")                  # every case
     exit_code = run("/tmp/val", ["clearance"])   # some cases
 
-or, from the repository root, ``python -m validation.suite /tmp/val [--case NAME ...]``.
+or, from the repository root with pwsys installed, ``python -m validation /tmp/val
+[--case NAME ...]`` (``python -m validation.suite`` is the same).
 
 Each case (``validation/cases/``) reproduces one figure or claim of Duan &
 Singh, J. Sound Vib. 289 (2006) 657-688, writes one PNG figure into the
@@ -15,6 +16,9 @@ output directory and returns its checks. The suite writes
 threshold, measured, PASS/FAIL, and a header line with the total time),
 prints progress per case to standard error and a one-line summary to
 standard output. The exit code is 0 if every check passed, else 1.
+
+Figures are plain :class:`matplotlib.figure.Figure` objects written to PNG files:
+the suite needs no display and does not touch pyplot's backend.
 """
 
 from __future__ import annotations
@@ -187,8 +191,8 @@ def run(out_dir: str, cases: list[str] | None = None) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m validation.suite OUT_DIR [--case NAME ...] [--list]``."""
-    ap = argparse.ArgumentParser(prog="python -m validation.suite",
+    """``python -m validation [OUT_DIR] [--case NAME ...] [--list] [--snippet FILE]``."""
+    ap = argparse.ArgumentParser(prog="python -m validation",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("out_dir", nargs="?", default="validation_out",
                     help="directory for the figures and report.md")
@@ -209,7 +213,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     if args.snippet:
         report = (Path(args.out_dir) / "report.md").read_text(encoding="utf-8")
-        command = (f"python -m validation.suite {args.out_dir}   # or: python -c \"from "
+        command = (f"python -m validation {args.out_dir}   # or: python -c \"from "
                    f"validation.suite import run; raise SystemExit(run('{args.out_dir}'))\"")
         Path(args.snippet).write_text(readme_snippet(report, command), encoding="utf-8")
     return code

@@ -16,9 +16,10 @@ So the check accepts ``|d2_plain - d2_pwsys| <= 1e-6 |x| / (1 - rho) + 10 (1e-8
 |d2| + 1e-10)`` at every frequency compared, with ``rho`` from pwsys's orbit
 (numbers of this run, nothing fixed in advance).
 
-pwsys's two engines are both exact up to the shooting tolerance ``1e-10``
-(relative residual ``|P(x) - x| / (1 + |x|)``): they may differ by twice
-``1e-10 (1 + |x|) / (1 - rho)`` plus rounding.
+Two pwsys orbits of the same point -- the sweep's, continued from its
+neighbours, and ``steady_state``'s from rest -- are both exact up to the shooting
+tolerance ``1e-10`` (relative residual ``|P(x) - x| / (1 + |x|)``): they may differ
+by twice ``1e-10 (1 + |x|) / (1 - rho)`` plus rounding.
 """
 
 from __future__ import annotations
@@ -39,8 +40,8 @@ def plain_tolerance(d2: float, x_active_norm: float, rho: float) -> float:
     return REPEAT_TOL * x_active_norm / (1 - rho) + 10 * (RTOL * abs(d2) + ATOL)
 
 
-def engines_tolerance(d2: float, x_norm: float, rho: float) -> float:
-    """Allowed difference of d2 max between the compiled and the numpy engine."""
+def orbits_tolerance(d2: float, x_norm: float, rho: float) -> float:
+    """Allowed difference of d2 max between two pwsys orbits of one point (sweep, from rest)."""
     if not rho < 1:
         return float("inf")
     return 2 * PWSYS_TOL * (1 + x_norm) / (1 - rho) + 1e-12 * (1 + abs(d2))

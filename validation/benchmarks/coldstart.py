@@ -1,11 +1,12 @@
-"""Start-up cost of the compiled path: the first ``steady_state(engine="compiled")`` call.
+"""Start-up cost of the kernel: the first ``pwsys.steady_state`` call in a fresh process.
 
 Measured in fresh interpreters (``python -m validation.benchmarks.coldstart``
 is the child): *cold* with an empty temporary ``NUMBA_CACHE_DIR`` (every
-kernel is compiled), *warm start* with the default cache after one run has
-filled it (kernels are loaded from the cache). The child prints one JSON line:
-the import time of pwsys, the first and the second call (7 Hz) and whether
-the compiled path is available at all.
+kernel entry point a steady state needs is compiled), *warm start* with the
+default cache (the caller's ``NUMBA_CACHE_DIR``, or numba's own) after one run
+has filled it (loaded from the cache). The child prints one JSON line: the
+import time of pwsys, the first and the second call (7 Hz), and whether the
+call succeeded at all.
 """
 
 from __future__ import annotations
@@ -26,21 +27,19 @@ CHILD_TIMEOUT = 300.0
 def _child() -> dict[str, Any]:
     t = time.perf_counter()
     import pwsys
-    from pwsys.analysis.periodic import steady_state
-    from pwsys.errors import SimulationError
 
     t_import = time.perf_counter() - t
-    hm = pwsys.load(ROOT / "models" / "driveline.yaml").instantiate({"f": 7.0})
+    model = pwsys.load(ROOT / "models" / "driveline.yaml")
     out: dict[str, Any] = {"import": t_import, "available": True, "message": ""}
     try:
         t = time.perf_counter()
-        orbit = steady_state(hm, engine="compiled")
+        orbit = pwsys.steady_state(model, params={"f": 7.0})
         out["first_call"] = time.perf_counter() - t
         t = time.perf_counter()
-        steady_state(hm, engine="compiled")
+        pwsys.steady_state(model, params={"f": 7.0})
         out["second_call"] = time.perf_counter() - t
-        out["engine"] = orbit.engine
-    except SimulationError as exc:
+        out["note"] = "converged" if orbit.converged else "not converged"
+    except pwsys.PwsysError as exc:
         out.update(available=False, message=str(exc))
     return out
 

@@ -88,11 +88,15 @@ def scaling_table(sc: dict[str, Any]) -> list[str]:
     out = []
     for r in sc["rows"]:
         t = r["timing"]
-        out.append([r["engine"], str(r["points"]), str(r["workers"]),
+        out.append([str(r["points"]), str(r["workers"]),
                     fmt_s(t["median"]) if t else "–", fmt_range(t),
                     fmt_s(r["per_point"]) if t else "–", r["note"]])
-    return table(["engine", "points", "workers", "median", "min–max", "per point", "note"],
-                 out)
+    return table(["points", "workers", "median", "min–max", "per point", "note"], out)
+
+
+def simulate_table(sim: dict[str, Any]) -> list[str]:
+    out = [[r["approach"], _median(r), fmt_range(r["timing"]), r["note"]] for r in sim["rows"]]
+    return table(["approach", "median", "min–max", "note"], out)
 
 
 def compile_table(comp: dict[str, Any] | None) -> list[str]:
@@ -105,7 +109,7 @@ def compile_table(comp: dict[str, Any] | None) -> list[str]:
             out.append([name, "–", "–", "–", c.get("message", "")])
         else:
             out.append([name, fmt_s(c["import"]), fmt_s(c["first_call"]),
-                        fmt_s(c["second_call"]), f"engine {c.get('engine', '?')}"])
+                        fmt_s(c["second_call"]), c.get("note", "")])
     return table(["fresh process", "import pwsys", "first steady state", "second", "note"],
                  out)
 
@@ -115,7 +119,7 @@ def accuracy_table(acc: dict[str, Any]) -> list[str]:
             f"{a['rel_err']:.2e}"] for a in acc["at_f"]]
     lines = table(["approach", f"d2 max at {acc['f']:g} Hz (rad)", "abs err", "rel err"], out)
     lines.append("")
-    lines.append(f"pwsys exact (numpy path): d2 max = {acc['exact_d2_max']:.10f} rad")
+    lines.append(f"pwsys exact: d2 max = {acc['exact_d2_max']:.10f} rad")
     for key, w in acc["subset_worst"].items():
         lines.append(f"worst over the sweep subset, {key}: abs {w['abs_err']:.2e}, "
                      f"rel {w['rel_err']:.2e}")
@@ -138,6 +142,7 @@ def check_lines(acc: dict[str, Any]) -> list[str]:
 def render(rep: dict[str, Any]) -> str:
     """All tables of a report, as Markdown."""
     sw = rep["sweep"]
+    sim = rep["simulate"]
     lines = [f"Machine: {summary(rep['machine'])}.",
              f"Run: `{rep['command']}`, wall time {rep['wall_time']:.0f} s"
              + (" (--quick)" if rep["settings"]["quick"] else "") + ".", "",
@@ -149,9 +154,13 @@ def render(rep: dict[str, Any]) -> str:
              *sweep_table(sw), "",
              "**(c) pwsys scaling with points and workers**", "",
              *scaling_table(rep["scaling"]), "",
-             "**Compiled path start-up** (first call in a fresh process, 7 Hz)", "",
+             "**Kernel start-up** (first steady state in a fresh process, 7 Hz)", "",
              *compile_table(rep.get("compile")), "",
              "**(d) Accuracy** (against pwsys's exact d2 max)", "",
              *accuracy_table(rep["accuracy"]), "",
-             *check_lines(rep["accuracy"])]
+             *check_lines(rep["accuracy"]), "",
+             f"**(e) One run: the README's first command** (`pwsys simulate "
+             f"models/driveline.yaml -p f={sim['f']:g} --t-end {sim['t_end']:g} --dt-out "
+             f"{sim['dt_out']:g}`, as `pwsys.simulate` in this process)", "",
+             *simulate_table(sim)]
     return "\n".join(lines) + "\n"

@@ -25,9 +25,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from pwsys.core import simulate
+import pwsys
 from pwsys.outputs.rerun_sink import RerunRecorder
-from pwsys.spec import load
 
 ROOT = Path(__file__).resolve().parents[2]
 MODEL = ROOT / "models" / "driveline.yaml"
@@ -72,7 +71,7 @@ def main() -> None:
     ap.add_argument("--end-to-end", type=int, default=3, metavar="N",
                     help="also time N fresh-interpreter runs each way (0: skip)")
     args = ap.parse_args()
-    hybrid = load(MODEL).instantiate({"f": args.f})
+    hybrid = pwsys.load(MODEL).numeric({"f": args.f})
     plain: list[float] = []
     recorded: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -80,13 +79,13 @@ def main() -> None:
 
         def without() -> float:
             t = time.perf_counter()
-            simulate(hybrid, args.t_end, dt_out=args.dt_out)
+            pwsys.simulate(hybrid, args.t_end, dt_out=args.dt_out)
             return time.perf_counter() - t
 
         def with_rerun() -> float:
             t = time.perf_counter()
             rec = RerunRecorder(path, parameters={"f": args.f})
-            simulate(hybrid, args.t_end, dt_out=args.dt_out, observer=rec)
+            pwsys.simulate(hybrid, args.t_end, dt_out=args.dt_out, observer=rec)
             return time.perf_counter() - t  # on_end has finalised the file
 
         without()
@@ -95,7 +94,7 @@ def main() -> None:
             plain.append(without())
             recorded.append(with_rerun())
         size = path.stat().st_size
-        run = simulate(hybrid, args.t_end, dt_out=args.dt_out)
+        run = pwsys.simulate(hybrid, args.t_end, dt_out=args.dt_out)
     m0, m1 = statistics.median(plain), statistics.median(recorded)
     print(f"driveline, f={args.f:g} Hz, t_end={args.t_end:g} s, dt_out={args.dt_out:g}: "
           f"{len(run.t)} samples, {len(run.transitions)} transitions, "

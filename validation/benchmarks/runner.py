@@ -16,6 +16,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import pwsys
+
 from . import coldstart, machine, readme, report, work
 from .timing import progress
 
@@ -58,24 +60,25 @@ def _clean(obj: Any) -> Any:
 def run(settings: work.Settings, command: str) -> dict[str, Any]:
     """All work items; the report as a dict (also the JSON document)."""
     b = work.Bench(settings)
-    progress("probing the compiled path")
-    b.probe_compiled()
-    if b.compiled_note:
-        progress(f"compiled path {b.compiled_note}")
+    progress("loading (or compiling) the kernel: pwsys.warmup()")
+    warm = pwsys.warmup()
+    progress(f"kernel ready in {warm:.1f} s")
     single = work.single(b)
     sw = work.sweep_work(b, single)
     sc = work.scaling(b, sw)
     acc = work.accuracy_work(b, single, sw)
+    sim = work.simulate_work(b)
     comp = None
     if settings.compile_timing:
-        progress("compiled path start-up in fresh processes (cold, warm start)")
+        progress("kernel start-up in fresh processes (cold, warm start)")
         comp = coldstart.cold_and_warm()
-    sw = {k: v for k, v in sw.items() if k not in ("pwsys_numpy", "pwsys_compiled")}
+    sw = {k: v for k, v in sw.items() if k != "pwsys_compiled"}  # the SweepResult object
     return {"command": command, "machine": machine.describe(),
             "settings": settings.__dict__ | {"scaling_points": list(settings.scaling_points),
                                               "workers": list(settings.workers)},
             "single": single, "sweep": sw, "scaling": sc, "compile": comp, "accuracy": acc,
-            "passed": acc["passed"], "wall_time": b.elapsed()}
+            "simulate": sim,
+            "warmup": warm, "passed": acc["passed"], "wall_time": b.elapsed()}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -20,23 +20,22 @@ from pathlib import Path
 
 import numpy as np
 
-from pwsys.analysis.periodic import forcing_period
-from pwsys.analysis.sweep import sweep
-from pwsys.core import simulate
-from pwsys.spec import load
+import pwsys
 
 ROOT = Path(__file__).resolve().parents[2]
 MODEL = ROOT / "models" / "driveline.yaml"
 
 
-def plain_steady_state(model, f: float, tol: float = 1e-10, max_periods: int = 2000) -> int:
+def plain_steady_state(model: pwsys.CompiledModel, f: float, tol: float = 1e-10,
+                       max_periods: int = 2000) -> int:
     """Periods of plain integration until the stroboscopic state repeats to ``tol``."""
-    hm = model.instantiate({"f": f})
-    T = forcing_period(hm)
-    x, m = hm.initial_state, hm.initial_mode
-    act = ~hm.cyclic
+    hm = model.numeric({"f": f})
+    T = hm.forcing_period()
+    t0 = hm.structure.t0
+    x, m = hm.x0[0].copy(), hm.structure.initial_mode
+    act = ~hm.structure.cyclic
     for k in range(1, max_periods + 1):
-        run = simulate(hm, hm.t0 + T, t0=hm.t0, x0=x, mode=m, t_out=np.array([hm.t0 + T]))
+        run = pwsys.simulate(hm, t0 + T, t0=t0, x0=x, mode=m, t_out=np.array([t0 + T]))
         gap = np.linalg.norm(run.final_state[act] - x[act]) / (1 + np.linalg.norm(x[act]))
         x, m = run.final_state, run.final_mode
         if gap < tol:
@@ -50,20 +49,19 @@ def main() -> None:
     ap.add_argument("--num", type=int, default=200)
     ap.add_argument("--workers", type=int, default=1)
     args = ap.parse_args()
-    text = MODEL.read_text(encoding="utf-8")
+    model = pwsys.load(MODEL)
     values = np.linspace(1.0, 40.0, args.num)
-    sweep(text, str(MODEL), "f", values[:10])  # warm-up: imports, caches
+    pwsys.sweep(model, "f", values[:10])  # warm-up: imports, caches, the kernel
     times = []
     for _ in range(args.repeat):
         t = time.perf_counter()
-        res = sweep(text, str(MODEL), "f", values, workers=args.workers)
+        res = pwsys.sweep(model, "f", values, workers=args.workers)
         times.append(time.perf_counter() - t)
     med = statistics.median(times)
     failed = sum(not p.converged for p in res.points)
     print(f"pwsys sweep, {args.num} frequencies 1-40 Hz, workers={args.workers}: median "
           f"{med:.3f} s (min {min(times):.3f}, max {max(times):.3f}, n={args.repeat}); "
           f"{med / args.num * 1e3:.2f} ms per point; {failed} not periodic")
-    model = load(MODEL)
     base = []
     for f in (3.0, 7.0, 12.0, 25.0):
         t = time.perf_counter()

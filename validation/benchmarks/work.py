@@ -3,7 +3,12 @@
 (a) one steady state at 7 Hz; (b) the sweep f = linspace(1, 40, 200), for the
 hand-written approaches on every 10th value; (c) pwsys's scaling with points
 and workers; (d) d2 max of each approach against pwsys's exact value, and the
-PASS/FAIL check of :mod:`.accuracy`. Results are plain dicts (the JSON report).
+PASS/FAIL check of :mod:`.accuracy`; (e) the run of the README's first command
+(``pwsys simulate models/driveline.yaml -p f=7 --t-end 20 --dt-out 0.001``) as
+:func:`pwsys.simulate` in this process. Results are plain dicts (the JSON report).
+
+pwsys has one exact engine (the compiled numba kernel); its rows keep the key
+``pwsys_compiled``.
 """
 
 from __future__ import annotations
@@ -18,9 +23,7 @@ from typing import Any
 import numpy as np
 
 import pwsys
-from pwsys.analysis.periodic import PeriodicOrbit, steady_state
-from pwsys.analysis.sweep import SweepResult, sweep
-from pwsys.errors import SimulationError
+from pwsys import PeriodicOrbit, SweepResult
 
 from . import accuracy, plain, smoothed
 from .timing import Timing, progress, timed
@@ -29,6 +32,7 @@ ROOT = Path(__file__).resolve().parents[2]
 MODEL = ROOT / "models" / "driveline.yaml"
 SMOOTH_MODEL = ROOT / "models" / "driveline_smooth.yaml"
 SIGMA = 100.0
+README_RUN = {"f": 7.0, "t_end": 20.0, "dt_out": 1e-3}  # the README's first command
 
 
 @dataclass(frozen=True)
@@ -37,7 +41,7 @@ class Settings:
 
     quick: bool = False
     repeat: int = 5  # timed runs per row of (a) and (b)
-    # The compiled rows take tens of ms: one pause of this shared machine or one full
+    # The pwsys rows take tens of ms: one pause of this shared machine or one full
     # garbage collection (~0.1 s with a sympy-sized heap) is a large share of a run, so
     # they take more runs for a median that says what a run costs.
     fast_repeat: int = 15
@@ -48,17 +52,16 @@ class Settings:
     workers: tuple[int, ...] = (1, 2)
     scaling_repeat: int = 3
     scaling_budget: float = 15.0  # seconds of timed runs per scaling cell
-    numpy_scaling_max: int = 2000  # the numpy path is scaled up to this many points
     rk45_periods: int = 3  # RK45 periods timed for the per-period cost
     full_rk45: bool = False  # also run the whole RK45 steady state at 7 Hz once
     pwsys_smooth: bool = True  # time pwsys's own smooth path (driveline_smooth.yaml, LSODA)
-    compile_timing: bool = True  # cold / warm start of the compiled path (subprocesses)
+    compile_timing: bool = True  # cold / warm start of the kernel (subprocesses)
     deadline: float = 200.0  # scaling cells are skipped once the run is this many seconds old
 
 
 FULL = Settings()
 QUICK = Settings(quick=True, repeat=2, fast_repeat=2, num=20, stride=10, scaling_points=(20,),
-                 scaling_repeat=1, scaling_budget=5.0, numpy_scaling_max=20, rk45_periods=1,
+                 scaling_repeat=1, scaling_budget=5.0, rk45_periods=1,
                  pwsys_smooth=False, compile_timing=False, deadline=30.0)
 
 
@@ -68,14 +71,12 @@ class Bench:
     def __init__(self, settings: Settings) -> None:
         self.s = settings
         self.start = time.perf_counter()
-        self.text = MODEL.read_text(encoding="utf-8")
         self.cm = pwsys.load(MODEL)
         names = [f.name for f in dataclasses.fields(plain.Driveline)]
         self.params = {k: v for k, v in self.cm.defaults.items() if k in names}
         # The hand-written models use this state order; the comparison relies on it.
         if tuple(self.cm.state_names) != ("delta1", "delta1_dot", "delta2", "delta2_dot"):
             raise RuntimeError(f"{MODEL}: unexpected states {self.cm.state_names}")
-        self.compiled_note = ""  # why the compiled path is not available ("" if it is)
 
     def elapsed(self) -> float:
         return time.perf_counter() - self.start
@@ -84,21 +85,11 @@ class Bench:
         """The hand-written model with the parameters of models/driveline.yaml."""
         return plain.Driveline(**{**self.params, "f": float(f)})
 
-    def pwsys_steady(self, f: float, engine: str) -> PeriodicOrbit:
-        return steady_state(self.cm.instantiate({"f": float(f)}), engine=engine)
+    def pwsys_steady(self, f: float) -> PeriodicOrbit:
+        return pwsys.steady_state(self.cm, params={"f": float(f)})
 
-    def pwsys_sweep(self, values: np.ndarray, engine: str, workers: int = 1) -> SweepResult:
-        return sweep(self.text, str(MODEL), "f", values, workers=workers, engine=engine)
-
-    def probe_compiled(self) -> None:
-        """Record whether ``engine="compiled"`` runs here (the kernel may not have landed)."""
-        try:
-            orbit = self.pwsys_steady(self.s.f, "compiled")
-        except SimulationError as exc:
-            self.compiled_note = f"not available: {exc}"
-            return
-        if orbit.engine != "compiled":
-            self.compiled_note = f"not available: engine '{orbit.engine}' ran instead"
+    def pwsys_sweep(self, values: np.ndarray, workers: int = 1) -> SweepResult:
+        return pwsys.sweep(self.cm, "f", values, workers=workers)
 
 
 def row(approach: str, key: str, timing: Timing | None, *, note: str = "",
@@ -115,19 +106,11 @@ def single(b: Bench) -> dict[str, Any]:
     """One steady state at ``f``: every approach, median of ``repeat`` runs."""
     s, f = b.s, b.s.f
     rows = []
-    progress(f"(a) steady state at {f:g} Hz: pwsys numpy")
-    t_np, orbit = timed(lambda: b.pwsys_steady(f, "numpy"), s.repeat)
+    progress(f"(a) steady state at {f:g} Hz: pwsys")
+    t_c, orbit = timed(lambda: b.pwsys_steady(f), s.fast_repeat)
     exact = orbit.outputs["delta2"].max
-    rows.append(row("pwsys, numpy path", "pwsys_numpy", t_np, d2_max=exact,
-                    engine=orbit.engine))
-    progress("(a) pwsys compiled")
-    if b.compiled_note:
-        rows.append(row("pwsys, compiled path", "pwsys_compiled", None, note=b.compiled_note))
-    else:
-        t_c, oc = timed(lambda: b.pwsys_steady(f, "compiled"), s.fast_repeat)
-        rows.append(row("pwsys, compiled path", "pwsys_compiled", t_c,
-                        d2_max=oc.outputs["delta2"].max, engine=oc.engine,
-                        note="after one warm-up call (compile time: see below)"))
+    rows.append(row("pwsys steady_state (compiled kernel)", "pwsys_compiled", t_c,
+                    d2_max=exact, note="after one warm-up call (compile time: see below)"))
     progress("(a) plain solve_ivp RK45 + events")
     p = b.driveline(f)
     t_pl, res = timed(lambda: plain.steady_state(p), s.repeat)
@@ -147,13 +130,11 @@ def single(b: Bench) -> dict[str, Any]:
         sm = pwsys.load(SMOOTH_MODEL)
 
         def run_smooth() -> PeriodicOrbit:
-            hm = sm.instantiate({"f": f, "sigma": SIGMA})
-            hm.solver["method"] = "LSODA"
-            return steady_state(hm)
+            return pwsys.steady_state(sm, params={"f": f, "sigma": SIGMA}, method="LSODA")
 
         t_ps, ops = timed(run_smooth, s.repeat, warmup=False)
         rows.append(row("smoothed tanh: pwsys steady_state, LSODA", "pwsys_smooth_lsoda", t_ps,
-                        d2_max=ops.outputs["delta2"].max, engine=ops.engine,
+                        d2_max=ops.outputs["delta2"].max,
                         note="Newton shooting, FD Jacobian, period map at rtol 1e-10"))
     return {"f": f, "exact_d2_max": exact, "rows": rows, "orbit": _orbit_info(orbit),
             "smooth_x0": sres.x0.tolist(), "smooth_periods": sres.periods}
@@ -205,20 +186,13 @@ def sweep_work(b: Bench, single_res: dict[str, Any]) -> dict[str, Any]:
     values = np.linspace(1.0, 40.0, s.num)
     subset = values[::s.stride]
     rows = []
-    b.pwsys_sweep(values[:8], "numpy")  # warm-up: model cache, imports
-    progress(f"(b) {s.num}-point sweep: pwsys numpy x{s.repeat}")
-    t_np, res_np = timed(lambda: b.pwsys_sweep(values, "numpy"), s.repeat, warmup=False)
-    rows.append(_sweep_row("pwsys, numpy path", "pwsys_numpy", t_np, res_np, s.num))
-    if b.compiled_note:
-        rows.append(row("pwsys, compiled path", "pwsys_compiled", None, note=b.compiled_note))
-        res_c = None
-    else:
-        progress(f"(b) {s.num}-point sweep: pwsys compiled x{s.fast_repeat}")
-        # One untimed run first: it loads the sweep entry point from the JIT cache (the
-        # cold and warm start are timed on their own, in fresh processes).
-        t_c, res_c = timed(lambda: b.pwsys_sweep(values, "compiled"), s.fast_repeat)
-        rows.append(_sweep_row("pwsys, compiled path", "pwsys_compiled", t_c, res_c, s.num))
-    exact = {float(p.value): p for p in res_np.points}
+    progress(f"(b) {s.num}-point sweep: pwsys x{s.fast_repeat}")
+    # One untimed run first: it loads the sweep's parts from the JIT cache (the cold and
+    # warm start are timed on their own, in fresh processes).
+    t_c, res_c = timed(lambda: b.pwsys_sweep(values), s.fast_repeat)
+    rows.append(_sweep_row("pwsys sweep (compiled kernel)", "pwsys_compiled", t_c, res_c,
+                           s.num))
+    exact = {float(p.value): p for p in res_c.points}
     points: list[dict[str, Any]] = [{"f": float(f)} for f in subset]
     progress(f"(b) plain approach on {len(subset)} points")
     rows.append(_per_point_rows(
@@ -230,15 +204,14 @@ def sweep_work(b: Bench, single_res: dict[str, Any]) -> dict[str, Any]:
         lambda f: smoothed.steady_state(b.driveline(f), "LSODA", SIGMA), s.num))
     rows.append(_rk45_sweep(b, subset, points, exact, single_res))
     return {"num": s.num, "subset": subset.tolist(), "rows": rows, "points": points,
-            "pwsys_numpy": res_np, "pwsys_compiled": res_c}
+            "pwsys_compiled": res_c}
 
 
 def _sweep_row(approach: str, key: str, t: Timing, res: SweepResult, num: int
                ) -> dict[str, Any]:
     failed = sum(not p.converged for p in res.points)
-    engines = sorted({p.engine for p in res.points})
     return row(approach, key, t, per_point=t.scaled(1 / num).as_dict(), points_run=num,
-               engines=engines, failed=failed,
+               failed=failed,
                note=f"all {num} points, continuation" + (f", {failed} not periodic"
                                                          if failed else ""))
 
@@ -299,37 +272,28 @@ def _rk45_sweep(b: Bench, subset: np.ndarray, points: list[dict[str, Any]],
 # (c) --------------------------------------------------------------------------------------
 
 def scaling(b: Bench, sweep_res: dict[str, Any]) -> dict[str, Any]:
-    """pwsys sweep time against points and workers: compiled first, then numpy."""
+    """pwsys sweep time against points and workers."""
     s = b.s
     rows = []
     base = {r["key"]: r for r in sweep_res["rows"]}
-    for engine in ("compiled", "numpy"):
-        for n in s.scaling_points:
-            for w in s.workers:
-                cell = {"engine": engine, "points": n, "workers": w}
-                if engine == "compiled" and b.compiled_note:
-                    rows.append({**cell, "timing": None, "note": b.compiled_note})
-                    continue
-                if engine == "numpy" and n > s.numpy_scaling_max:
-                    rows.append({**cell, "timing": None,
-                                 "note": f"numpy path scaled up to {s.numpy_scaling_max} "
-                                         "points only (time budget)"})
-                    continue
-                if n == s.num and w == 1:  # measured in (b) already
-                    t = Timing(base[f"pwsys_{engine}"]["timing"]["times"])
-                    rows.append({**cell, "timing": t.as_dict(), "per_point": t.median / n,
-                                 "note": "from (b)"})
-                    continue
-                if b.elapsed() > s.deadline:
-                    rows.append({**cell, "timing": None,
-                                 "note": f"skipped: benchmark past {s.deadline:.0f} s"})
-                    continue
-                progress(f"(c) scaling: {engine}, {n} points, {w} worker(s)")
-                values = np.linspace(1.0, 40.0, n)
-                t, _ = timed(lambda v=values, e=engine, w=w: b.pwsys_sweep(v, e, w),
-                             s.scaling_repeat, budget=s.scaling_budget, warmup=False)
+    for n in s.scaling_points:
+        for w in s.workers:
+            cell = {"points": n, "workers": w}
+            if n == s.num and w == 1:  # measured in (b) already
+                t = Timing(base["pwsys_compiled"]["timing"]["times"])
                 rows.append({**cell, "timing": t.as_dict(), "per_point": t.median / n,
-                             "note": "incl. process-pool start" if w > 1 else ""})
+                             "note": "from (b)"})
+                continue
+            if b.elapsed() > s.deadline:
+                rows.append({**cell, "timing": None,
+                             "note": f"skipped: benchmark past {s.deadline:.0f} s"})
+                continue
+            progress(f"(c) scaling: {n} points, {w} worker(s)")
+            values = np.linspace(1.0, 40.0, n)
+            t, _ = timed(lambda v=values, w=w: b.pwsys_sweep(v, w), s.scaling_repeat,
+                         budget=s.scaling_budget, warmup=False)
+            rows.append({**cell, "timing": t.as_dict(), "per_point": t.median / n,
+                         "note": "incl. process-pool start" if w > 1 else ""})
     return {"rows": rows}
 
 
@@ -337,13 +301,18 @@ def scaling(b: Bench, sweep_res: dict[str, Any]) -> dict[str, Any]:
 
 def accuracy_work(b: Bench, single_res: dict[str, Any], sweep_res: dict[str, Any]
                   ) -> dict[str, Any]:
-    """d2 max of every approach against pwsys (numpy path), and the PASS/FAIL check."""
+    """d2 max of every approach against pwsys, and the PASS/FAIL check.
+
+    The exact reference at each subset point is pwsys's steady state found from rest
+    (no continuation); the sweep's orbit there (continued from its neighbours) is
+    compared with it too, within the shooting tolerance.
+    """
     f = single_res["f"]
     exact = single_res["exact_d2_max"]
     info = single_res["orbit"]
     at_f = []
     for r in single_res["rows"]:
-        if r.get("d2_max") is None or r["key"] == "pwsys_numpy":
+        if r.get("d2_max") is None or r["key"] == "pwsys_compiled":
             continue
         at_f.append({"approach": r["approach"], "key": r["key"],
                      **accuracy.errors(r["d2_max"], exact)})
@@ -353,11 +322,10 @@ def accuracy_work(b: Bench, single_res: dict[str, Any], sweep_res: dict[str, Any
                                    else float("nan"), exact, accuracy.plain_tolerance(
                                        exact, pl["x_active_norm"], info["rho"])))
     progress("(d) exact references at the subset points")
-    res_c = sweep_res["pwsys_compiled"]
-    comp = {float(p.value): p for p in res_c.points} if res_c is not None else {}
+    comp = {float(p.value): p for p in sweep_res["pwsys_compiled"].points}
     worst: dict[str, dict[str, float]] = {}
     for pt in sweep_res["points"]:
-        orbit = b.pwsys_steady(pt["f"], "numpy")
+        orbit = b.pwsys_steady(pt["f"])
         ex = orbit.outputs["delta2"].max
         oi = _orbit_info(orbit)
         pt["exact"] = {"d2_max": ex, **oi}
@@ -373,14 +341,29 @@ def accuracy_work(b: Bench, single_res: dict[str, Any], sweep_res: dict[str, Any
             ex, accuracy.plain_tolerance(ex, plp["x_active_norm"], oi["rho"])))
         if pt["f"] in comp and comp[pt["f"]].converged:
             checks.append(accuracy.compare(
-                "compiled vs numpy", pt["f"], comp[pt["f"]].outputs["delta2"]["max"], ex,
-                accuracy.engines_tolerance(ex, oi["x_norm"], oi["rho"])))
-    comp_row = next(r for r in single_res["rows"] if r["key"] == "pwsys_compiled")
-    if comp_row["available"]:
-        checks.append(accuracy.compare("compiled vs numpy", f, comp_row["d2_max"], exact,
-                                       accuracy.engines_tolerance(exact, info["x_norm"],
-                                                                  info["rho"])))
+                "sweep vs steady_state", pt["f"], comp[pt["f"]].outputs["delta2"]["max"], ex,
+                accuracy.orbits_tolerance(ex, oi["x_norm"], oi["rho"])))
     return {"f": f, "exact_d2_max": exact, "at_f": at_f, "subset_worst": worst,
             "checks": checks, "passed": all(c["ok"] for c in checks),
             "tolerance": "|d2_plain - d2_pwsys| <= 1e-6 |x| / (1 - rho) "
-                         "+ 10 (1e-8 |d2| + 1e-10); engines: 2e-10 (1 + |x|) / (1 - rho)"}
+                         "+ 10 (1e-8 |d2| + 1e-10); sweep vs steady_state: "
+                         "2e-10 (1 + |x|) / (1 - rho)"}
+
+
+# (e) --------------------------------------------------------------------------------------
+
+def simulate_work(b: Bench) -> dict[str, Any]:
+    """The README's first command as ``pwsys.simulate`` (no JSON writing), timed."""
+    r = README_RUN
+    progress(f"(e) simulate: driveline, f = {r['f']:g} Hz, {r['t_end']:g} s, "
+             f"dt_out = {r['dt_out']:g}")
+
+    def run() -> pwsys.Trajectory:
+        return pwsys.simulate(b.cm, r["t_end"], params={"f": r["f"]}, dt_out=r["dt_out"])
+
+    t, traj = timed(run, b.s.fast_repeat)
+    return {**r, "samples": len(traj.t), "transitions": len(traj.transitions),
+            "status": traj.status,
+            "rows": [row("pwsys simulate (compiled kernel)", "pwsys_compiled", t,
+                         note=f"{len(traj.t)} samples, {len(traj.transitions)} transitions, "
+                              "after one warm-up call; without writing JSON")]}

@@ -8,11 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pwsys.analysis.boundaries import boundaries
-from pwsys.analysis.periodic import steady_state
-from pwsys.analysis.sweep import SweepResult, sweep
+import pwsys
+from pwsys import SweepResult
 
-from ..common import LINES, figure, model, model_text, one_period, save, shade, width_of
+from ..common import LINES, figure, model, one_period, save, shade, width_of
 from ..registry import Check, at_most, equal, monotone, register, reported
 
 # ------------------------------------------------------------------ Ferri & Heck
@@ -69,16 +68,16 @@ def fig17_18_ferri_heck(fig_path: Path) -> list[Check]:
     """
     checks: list[Check] = []
     disc = model("ferri_heck")
-    text, file = model_text("ferri_heck")
-    stext, sfile = model_text("ferri_heck_smooth")
+    smooth_model = model("ferri_heck_smooth")
     plots = {}
     for tag, fixed in FH_CASES.items():
-        p = disc.instantiate(fixed).parameters
-        band = boundaries(disc.instantiate, "omega", 0.3, 2.5, mode="stick", fixed=fixed)
-        res = sweep(text, file, "omega", FH_OMEGA, fixed=fixed)
+        p = disc.parameters(fixed)
+        band = pwsys.boundaries(disc, "omega", 0.3, 2.5, mode="stick", params=fixed)
+        res = pwsys.sweep(disc, "omega", FH_OMEGA, params=fixed)
         amp = _half(res, "y2")
         lin = fh_linear_amplitude(p, FH_OMEGA)
-        smooth = {s: sweep(stext, sfile, "omega", FH_SMOOTH_OMEGA, fixed={**fixed, "sigma": s})
+        smooth = {s: pwsys.sweep(smooth_model, "omega", FH_SMOOTH_OMEGA,
+                                 params={**fixed, "sigma": s})
                   for s in FH_SIGMAS}
         bad = sum(not q.converged for q in res.points)
         bad_s = sum(not q.converged for s in smooth.values() for q in s.points)
@@ -118,13 +117,13 @@ def fig17_18_ferri_heck(fig_path: Path) -> list[Check]:
                                        float(np.max(dev[keep]))))
         plots[tag] = (p, band, res, amp, smooth)
     # Fig 17b: time histories at omega = 0.94.
-    hm_d = disc.instantiate({"omega": FH_17B})
-    orb_d = steady_state(hm_d)
+    hm_d = disc.numeric({"omega": FH_17B})
+    orb_d = pwsys.steady_state(hm_d)
     hist = {"discontinuous": one_period(hm_d, orb_d)}
     amps = {"discontinuous": 0.5 * (orb_d.outputs["y2"].max - orb_d.outputs["y2"].min)}
     for s in FH_SIGMAS:
-        hm_s = model("ferri_heck_smooth").instantiate({"omega": FH_17B, "sigma": s})
-        orb_s = steady_state(hm_s)
+        hm_s = smooth_model.numeric({"omega": FH_17B, "sigma": s})
+        orb_s = pwsys.steady_state(hm_s)
         hist[f"sigma = {s:g}"] = one_period(hm_s, orb_s)
         amps[f"sigma = {s:g}"] = 0.5 * (orb_s.outputs["y2"].max - orb_s.outputs["y2"].min)
     checks.append(at_most(f"Fig 17b, omega = {FH_17B}: |amplitude(sigma = 10) - amplitude("
@@ -205,13 +204,12 @@ def fig20_hartung(fig_path: Path) -> list[Check]:
     """
     checks: list[Check] = []
     hart = model("hartung")
-    text, file = model_text("hartung")
     data = {}
     for rho in RHO:
-        p = hart.instantiate({"rho_s": rho}).parameters
-        res = sweep(text, file, "omega", H_OMEGA, fixed={"rho_s": rho})
-        band = boundaries(hart.instantiate, "omega", 0.2, 3.0, mode="stick",
-                          fixed={"rho_s": rho}, num=400)
+        p = hart.parameters({"rho_s": rho})
+        res = pwsys.sweep(hart, "omega", H_OMEGA, params={"rho_s": rho})
+        band = pwsys.boundaries(hart, "omega", 0.2, 3.0, mode="stick",
+                                params={"rho_s": rho}, num=400)
         data[rho] = (p, res, band)
     checks.append(equal(f"orbits not converged (of {len(RHO) * len(H_OMEGA)})",
                         sum(not q.converged for _, r, _ in data.values() for q in r.points), 0))

@@ -6,9 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+import pwsys
 from pwsys import CompiledModel
-from pwsys.analysis.boundaries import boundaries
-from pwsys.analysis.periodic import steady_state
 
 from ..common import LINES, edges_of, figure, model, save, width_of
 from ..registry import Check, equal, monotone, register
@@ -54,7 +53,7 @@ def fig05_boundaries(fig_path: Path) -> list[Check]:
     """
     drive = model("driveline")
     checks: list[Check] = []
-    family_res = {k: [boundaries(drive.instantiate, "f", F_LO, F_HI, fixed={k: v}, num=200)
+    family_res = {k: [pwsys.boundaries(drive, "f", F_LO, F_HI, params={k: v}, num=200)
                       for v in vals] for k, vals in FAMILIES.items()}
 
     uppers = [res.intervals[-1][1] if res.intervals else np.nan for res in family_res["I2"]]
@@ -74,7 +73,7 @@ def fig05_boundaries(fig_path: Path) -> list[Check]:
             for e in edges_of(res):
                 for rel in SIDES:
                     for f in (e * (1 - rel), e * (1 + rel)):
-                        orbit = steady_state(drive.instantiate({key: v, "f": f}))
+                        orbit = pwsys.steady_state(drive, params={key: v, "f": f})
                         total += 1
                         if not orbit.converged:
                             unconverged += 1
@@ -101,8 +100,7 @@ def _plot(fig_path: Path, drive: CompiledModel, points: dict[str, list[tuple[flo
     for ax, (key, grid), tag in zip(axes[0], DENSE.items(), "abc", strict=True):
         lower, upper = [], []
         for v in grid:
-            res = boundaries(drive.instantiate, "f", 0.2, 45.0, fixed={key: float(v)},
-                             num=120)
+            res = pwsys.boundaries(drive, "f", 0.2, 45.0, params={key: float(v)}, num=120)
             iv = res.intervals
             # An interval starting at the scan's lower end has no lower edge: slip down to 0.
             lower.append(iv[0][0] if iv and iv[0][0] > res.range[0] else np.nan)

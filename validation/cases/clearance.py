@@ -8,16 +8,13 @@ from pathlib import Path
 import numpy as np
 
 import pwsys
-from pwsys.analysis.boundaries import BoundaryResult, boundaries
-from pwsys.analysis.periodic import steady_state
-from pwsys.analysis.sweep import SweepResult, sweep
+from pwsys import BoundaryResult, SweepResult
 
 from ..common import (
     LINES,
     exact_work,
     figure,
     model,
-    model_text,
     one_period,
     save,
     segment_end_output,
@@ -76,16 +73,15 @@ def clearance(fig_path: Path) -> list[Check]:
     checks: list[Check] = []
     clr = model("clearance")
     fixed = {"F1": F1_SMALL}
-    p = clr.instantiate(fixed).parameters
-    band = boundaries(clr.instantiate, "omega", 0.3, 2.0, mode="contact_pos", fixed=fixed)
+    p = clr.parameters(fixed)
+    band = pwsys.boundaries(clr, "omega", 0.3, 2.0, mode="contact_pos", params=fixed)
     ref = contact_loss_edges(p)
     got = np.array([e for iv in band.intervals for e in iv])
     err = float(np.max(np.abs(got - ref))) if got.shape == ref.shape else np.nan
     checks.append(at_most("contact-loss edges of boundaries vs closed-form roots of |X| = "
                           "F0/k, max |difference|", err, EXACT, "rad/s"))
 
-    text, file = model_text("clearance")
-    res = sweep(text, file, "omega", OMEGA, fixed=fixed)
+    res = pwsys.sweep(clr, "omega", OMEGA, params=fixed)
     checks.append(equal(f"sweep orbits not converged (of {len(OMEGA)})",
                         sum(not q.converged for q in res.points), 0))
     impacts = np.array([q.transitions_per_period > 0 for q in res.points])
@@ -108,10 +104,10 @@ def clearance(fig_path: Path) -> list[Check]:
     not_linear = 0
     for i in outside_imp:
         w = float(OMEGA[i])
-        hm = clr.instantiate({**fixed, "omega": w})
         mean, amp, psi = linear_orbit(p, w)
         x0 = np.array([mean + amp * np.cos(-psi), -amp * w * np.sin(-psi)])
-        orbit = steady_state(hm, guess=(x0, "contact_pos"))
+        orbit = pwsys.steady_state(clr, params={**fixed, "omega": w},
+                                   guess=(x0, "contact_pos"))
         if not (orbit.converged and orbit.transitions_per_period == 0):
             not_linear += 1
     checks.append(reported("impacting orbits found outside the band by continuation "
@@ -123,7 +119,7 @@ def clearance(fig_path: Path) -> list[Check]:
     energy = {}
     for label, params in (("defaults (F1 = 0.2, omega = 0.6, double-sided)", {}),
                           ("F1 = 0.05, omega = 1 (single-sided)", {**fixed, "omega": 1.0})):
-        hm = clr.instantiate(params)
+        hm = clr.numeric(params)
         run = pwsys.simulate(hm, T_ENERGY, dt_out=0.02)
         work = exact_work(hm, run)
         e = run["energy"]
@@ -136,8 +132,8 @@ def clearance(fig_path: Path) -> list[Check]:
                               abs(change - work) / scale, EXACT))
         energy[label] = (hm, run)
 
-    hm0 = clr.instantiate({})
-    orbit0 = steady_state(hm0)
+    hm0 = clr.numeric()
+    orbit0 = pwsys.steady_state(hm0)
     _plot(fig_path, p, band, res, energy, (hm0, orbit0))
     return checks
 
@@ -166,7 +162,8 @@ def _plot(fig_path: Path, p: Mapping[str, float], band: BoundaryResult, res: Swe
     run = one_period(hm0, orbit0, periods=1, samples=3001)
     ax = axes[0][1]
     ax.plot(run["x"], run["v"], **LINES[0])
-    for s in (hm0.parameters["b"], -hm0.parameters["b"]):
+    b = hm0.parameter_values()["b"]
+    for s in (b, -b):
         ax.axvline(s, color="0.5", ls="--", lw=0.8)
     ax.set_xlabel("x (m)  (dashed: x = +-b)")
     ax.set_ylabel("v (m/s)")

@@ -6,16 +6,13 @@ from pathlib import Path
 
 import numpy as np
 
-from pwsys.analysis.boundaries import boundaries
-from pwsys.analysis.periodic import steady_state
-from pwsys.analysis.sweep import sweep
+import pwsys
 
 from ..common import (
     LINES,
     MARKERS,
     figure,
     model,
-    model_text,
     one_period,
     save,
     slips_per_period,
@@ -64,8 +61,8 @@ def fig14_15_saturation_torque(fig_path: Path) -> list[Check]:
     hist = {}
     for f in (10.0, 8.0):
         for tsf in TSF:
-            hm = drive.instantiate({"f": f, "Tsf": tsf})
-            orbit = steady_state(hm)
+            hm = drive.numeric({"f": f, "Tsf": tsf})
+            orbit = pwsys.steady_state(hm)
             s = orbit.outputs["delta1_dot"]
             stats[(f, tsf)] = (slips_per_period(orbit) if orbit.converged else np.nan,
                                1.0 - orbit.mode_fraction["stick"], max(s.max, -s.min))
@@ -83,9 +80,8 @@ def fig14_15_saturation_torque(fig_path: Path) -> list[Check]:
         checks.append(monotone(f"{f:g} Hz severity: peak |delta1_dot| (rad/s) vs Tsf",
                                [stats[(f, t)][2] for t in TSF], "decreasing", strict=False))
 
-    text, file = model_text("driveline")
-    sweeps = {t: sweep(text, file, "f", FREQS, fixed={"Tsf": t}) for t in TSF}
-    bands = {t: boundaries(drive.instantiate, "f", 0.5, 45.0, fixed={"Tsf": t}, num=200)
+    sweeps = {t: pwsys.sweep(drive, "f", FREQS, params={"Tsf": t}) for t in TSF}
+    bands = {t: pwsys.boundaries(drive, "f", 0.5, 45.0, params={"Tsf": t}, num=200)
              for t in TSF}
     checks.append(equal(f"sweep orbits not converged (of {len(TSF) * len(FREQS)})",
                         sum(not p.converged for s in sweeps.values() for p in s.points), 0))

@@ -6,12 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pwsys import HybridModel
-from pwsys.analysis.boundaries import boundaries
-from pwsys.analysis.periodic import steady_state
-from pwsys.analysis.sweep import sweep
+import pwsys
+from pwsys import NumericModel
 
-from ..common import LINES, MARKERS, figure, model, model_text, one_period, save, width_of
+from ..common import LINES, MARKERS, figure, model, one_period, save, width_of
 from ..registry import (
     Check,
     at_least,
@@ -33,10 +31,10 @@ FREQS = np.linspace(1.0, 40.0, 79)    # Hz, 0.5 Hz steps
 BOUND = 1e-11
 
 
-def _hm(ratio: float, f: float = F) -> HybridModel:
+def _hm(ratio: float, f: float = F) -> NumericModel:
     if ratio == 0.0:
-        return model("bilinear").instantiate({"f": f})
-    return model("driveline").instantiate({"f": f, "I2": f"{ratio}*I1"})
+        return model("bilinear").numeric({"f": f})
+    return model("driveline").numeric({"f": f, "I2": f"{ratio}*I1"})
 
 
 def _label(ratio: float) -> str:
@@ -68,9 +66,9 @@ def fig11_phase_planes(fig_path: Path) -> list[Check]:
     runs = {}
     for ratio in (0.0, 0.01):
         hm = _hm(ratio)
-        p = hm.parameters
+        p = hm.parameter_values()
         sat = p["Tsf"] / p["K"]
-        orbit = steady_state(hm)
+        orbit = pwsys.steady_state(hm)
         if not orbit.converged:
             checks.append(Check(f"{_label(ratio)}: 7 Hz steady state converged", "converged",
                                 orbit.message, False))
@@ -145,7 +143,7 @@ def fig12_13_secondary_inertia(fig_path: Path) -> list[Check]:
     neg, slip_time, peak_speed, stops, hist = {}, {}, {}, {}, {}
     for ratio in FIG12:
         hm = _hm(ratio)
-        orbit = steady_state(hm)
+        orbit = pwsys.steady_state(hm)
         neg[ratio] = (orbit.entries_per_period("slip_neg"), orbit.mode_fraction["slip_neg"])
         slip_time[ratio] = 1.0 - orbit.mode_fraction["stick"]
         s = orbit.outputs["delta1_dot"]
@@ -170,15 +168,13 @@ def fig12_13_secondary_inertia(fig_path: Path) -> list[Check]:
     sweeps, bands = {}, {}
     for ratio in RATIOS:
         if ratio == 0.0:
-            text, file = model_text("bilinear")
+            cm = model("bilinear")
             fixed: dict[str, str] = {}
-            inst = model("bilinear").instantiate
         else:
-            text, file = model_text("driveline")
+            cm = model("driveline")
             fixed = {"I2": f"{ratio}*I1"}
-            inst = model("driveline").instantiate
-        sweeps[ratio] = sweep(text, file, "f", FREQS, fixed=fixed)
-        bands[ratio] = boundaries(inst, "f", 0.5, 45.0, fixed=fixed, num=200)
+        sweeps[ratio] = pwsys.sweep(cm, "f", FREQS, params=fixed)
+        bands[ratio] = pwsys.boundaries(cm, "f", 0.5, 45.0, params=fixed, num=200)
     unconverged = sum(not p.converged for s in sweeps.values() for p in s.points)
     checks.append(equal(f"sweep orbits not converged (of {len(RATIOS) * len(FREQS)})",
                         unconverged, 0))

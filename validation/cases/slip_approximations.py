@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+import pwsys
 from pwsys import Trajectory, Transition
-from pwsys.analysis.periodic import steady_state
 
 from ..common import LINES, figure, model, one_period, save
 from ..registry import Check, at_most, register, reported
@@ -93,9 +93,9 @@ def fig09_10_slip_approximations(fig_path: Path) -> list[Check]:
         One report row per check.
     """
     checks: list[Check] = []
-    bil = model("bilinear").instantiate({"f": F})
-    pb = bil.parameters
-    orbit_b = steady_state(bil)
+    bil = model("bilinear").numeric({"f": F})
+    pb = bil.parameter_values()
+    orbit_b = pwsys.steady_state(bil)
     run_b = one_period(bil, orbit_b, dt=DT)
     i2d = bil.state_names.index("delta2_dot")
     a, b = _slips(run_b)[0]
@@ -116,9 +116,9 @@ def fig09_10_slip_approximations(fig_path: Path) -> list[Check]:
     drive = model("driveline")
     data = {}
     for ratio in RATIOS:
-        hm = drive.instantiate({"f": F, "I2": f"{ratio}*I1"})
-        p = hm.parameters
-        orbit = steady_state(hm)
+        hm = drive.numeric({"f": F, "I2": f"{ratio}*I1"})
+        p = hm.parameter_values()
+        orbit = pwsys.steady_state(hm)
         run = one_period(hm, orbit, dt=DT)
         j2d = hm.state_names.index("delta2_dot")
         errs = []

@@ -8,9 +8,8 @@ from pathlib import Path
 import numpy as np
 
 import pwsys
-from pwsys import HybridModel, Trajectory
-from pwsys.analysis.periodic import steady_state
-from pwsys.core.smooth import integrate
+from pwsys import NumericModel, Trajectory
+from pwsys.core.smooth import integrate  # one solve_ivp run, with scipy's counts (nfev)
 
 from ..common import LINES, figure, model, save
 from ..registry import Check, at_least, at_most, greater_than, monotone, register, reported
@@ -26,10 +25,9 @@ STIFF_WINDOW = 2e-3         # s: RK45 from the default state (clutch locked) ove
 STIFF_SIGMAS = (100.0, 1000.0, 2000.0)
 
 
-def _smooth(sigma: float, method: str = "LSODA") -> HybridModel:
-    hm = model("driveline_smooth").instantiate({"f": F, "sigma": sigma})
-    hm.solver["method"] = method
-    return hm
+def _smooth(sigma: float, method: str = "LSODA") -> NumericModel:
+    return model("driveline_smooth").numeric({"f": F, "sigma": sigma}).with_solver(
+        method=method)
 
 
 def _dev(run: Trajectory, ref: Trajectory, name: str = "delta2") -> float:
@@ -64,7 +62,7 @@ def fig06_07_smoothing(fig_path: Path) -> list[Check]:
     """
     checks: list[Check] = []
     drive = model("driveline")
-    exact_hm = drive.instantiate({"f": F})
+    exact_hm = drive.numeric({"f": F})
     t0 = time.perf_counter()
     exact = pwsys.simulate(exact_hm, T_RUN, dt_out=DT)
     wall_exact = time.perf_counter() - t0
@@ -99,10 +97,10 @@ def fig06_07_smoothing(fig_path: Path) -> list[Check]:
 
     # Steady state at 7 Hz: smoothed sigma = 100 (LSODA shooting) vs the exact orbit.
     t0 = time.perf_counter()
-    orbit_exact = steady_state(exact_hm)
+    orbit_exact = pwsys.steady_state(exact_hm)
     wall_ss_exact = time.perf_counter() - t0
     t0 = time.perf_counter()
-    orbit_s = steady_state(_smooth(100.0))
+    orbit_s = pwsys.steady_state(_smooth(100.0))
     wall_ss_smooth = time.perf_counter() - t0
     conv = orbit_exact.converged and orbit_s.converged
     worst = max(abs(getattr(orbit_s.outputs["delta2"], k) - getattr(orbit_exact.outputs[
@@ -117,9 +115,8 @@ def fig06_07_smoothing(fig_path: Path) -> list[Check]:
     steps: dict[float, float] = {}
     for method in ("RK45", "LSODA"):
         for s in STIFF_SIGMAS:
-            hm = hm0.instantiate({"f": F, "sigma": s})
-            hm.solver["method"] = method
-            sol = integrate(hm, hm.initial_mode, 0.0, STIFF_WINDOW, hm.initial_state)
+            hm = hm0.numeric({"f": F, "sigma": s}).with_solver(method=method)
+            sol = integrate(hm, hm.structure.initial_mode, 0.0, STIFF_WINDOW, hm.x0[0])
             evals[(method, s)] = sol.nfev / STIFF_WINDOW
             if method == "RK45":
                 steps[s] = STIFF_WINDOW / max(len(sol.t) - 1, 1)

@@ -8,10 +8,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 import pwsys
-from pwsys import CompiledModel
-from pwsys.analysis.boundaries import BoundaryResult, boundaries
-from pwsys.analysis.periodic import steady_state
-from pwsys.analysis.sweep import sweep
+from pwsys import BoundaryResult, CompiledModel
 
 from ..common import (
     LINES,
@@ -20,7 +17,6 @@ from ..common import (
     figure,
     half_range,
     model,
-    model_text,
     save,
     shade,
     stick_constants,
@@ -66,16 +62,16 @@ def eq09_pure_stick(fig_path: Path) -> list[Check]:
     checks: list[Check] = []
 
     # ---- steady states, eq (9)
-    band = boundaries(drive.instantiate, "f", 0.3, 45.0, num=200)
+    band = pwsys.boundaries(drive, "f", 0.3, 45.0, num=200)
     in_band = [f for f in STICK_FREQS if band.contains(f)]
     checks.append(equal("chosen frequencies inside the linear stick-slip band", len(in_band),
                         0))
     errs = {"amp": [], "mean": [], "rms": [], "phase": []}
     moving = 0
     for f in STICK_FREQS:
-        hm = drive.instantiate({"f": f})
-        orbit = steady_state(hm)
-        c = stick_constants(hm.parameters)
+        hm = drive.numeric({"f": f})
+        orbit = pwsys.steady_state(hm)
+        c = stick_constants(hm.parameter_values())
         if not orbit.converged or orbit.transitions_per_period > 0:
             moving += 1
             continue
@@ -95,8 +91,8 @@ def eq09_pure_stick(fig_path: Path) -> list[Check]:
                               max(errs[key], default=np.nan), REL))
 
     # ---- transient from rest in stick, eq (28) with t_d = 0
-    hm = drive.instantiate({"f": TRANSIENT_F})
-    p = hm.parameters
+    hm = drive.numeric({"f": TRANSIENT_F})
+    p = hm.parameter_values()
     run = pwsys.simulate(hm, TRANSIENT_T, dt_out=1e-3)
     d_cf, v_cf = eq28_solution(p, run.t, p["Tm"] / p["K"], 0.0)
     checks.append(equal(f"transient {TRANSIENT_F} Hz, {TRANSIENT_T:g} s: transitions",
@@ -111,8 +107,8 @@ def eq09_pure_stick(fig_path: Path) -> list[Check]:
     transient = (run.t, run["delta2"], d_cf)
 
     # ---- onset of slip at 1 Hz: the closed form's first root of Gamma - Tsf
-    hm1 = drive.instantiate({"f": ONSET_F})
-    p1 = hm1.parameters
+    hm1 = drive.numeric({"f": ONSET_F})
+    p1 = hm1.parameter_values()
 
     def excess(t: float) -> float:
         d, v = eq28_solution(p1, np.array([t]), p1["Tm"] / p1["K"], 0.0)
@@ -131,8 +127,8 @@ def eq09_pure_stick(fig_path: Path) -> list[Check]:
                           abs(first.t - t_root), T_REL, "s"))
 
     # ---- stick phases between slips at 7 Hz: eq (28) from each phase's start t_d
-    hm7 = drive.instantiate({"f": STICK_SLIP_F})
-    p7 = hm7.parameters
+    hm7 = drive.numeric({"f": STICK_SLIP_F})
+    p7 = hm7.parameter_values()
     run7 = pwsys.simulate(hm7, STICK_SLIP_T, dt_out=2e-4)
     i2, i2d = hm7.state_names.index("delta2"), hm7.state_names.index("delta2_dot")
     trs = run7.transitions
@@ -176,9 +172,8 @@ def _plot(fig_path: Path, drive: CompiledModel, band: BoundaryResult, transient:
     ax.set_title("(b) difference from the closed form")
     # (c) eq (9) amplitude over frequency, nonlinear orbits on top
     ax = axes[1][0]
-    text, file = model_text("driveline")
     fs = np.linspace(0.5, 40.0, 80)
-    res = sweep(text, file, "f", fs)
+    res = pwsys.sweep(drive, "f", fs)
     p = drive.defaults
     fine = np.linspace(0.3, 40.0, 600)
     amp = [stick_constants({**p, "f": f})["amp"] for f in fine]
