@@ -121,13 +121,15 @@ def predict(last: PeriodicOrbit | None, before: PeriodicOrbit | None, values: Se
     ``values[i-2]`` (``before``; None where there is none).
 
     After two orbits of the same structure (start mode, period, and the same
-    transitions in the same order), their secant extrapolation in the swept
-    value; else the last orbit as it is.
+    transitions in the same order, at least one), their secant extrapolation in
+    the swept value; else the last orbit as it is. An orbit without transitions
+    is not extrapolated: a state its mode holds (a locked damper's position) is
+    not unique, and moving it would move the sweep onto another orbit.
     """
     if last is None:
         return None
-    if before is None or before.mode0 != last.mode0 or before.periods != last.periods \
-            or before.sequence != last.sequence:
+    if before is None or not len(last.sequence) or before.mode0 != last.mode0 \
+            or before.periods != last.periods or before.sequence != last.sequence:
         return last
     dv = float(values[i - 1]) - float(values[i - 2])
     if dv == 0.0:
