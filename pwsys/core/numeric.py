@@ -255,13 +255,13 @@ class NumericModel:
 
     def generator(self, t: np.ndarray | float, k: int = 0) -> np.ndarray:
         """The input generator's states ``[1, sin w1 t, cos w1 t, ...]`` at times ``t``."""
+        from .kernel.linalg import generator_states  # the one generator formula
+
         t = np.asarray(t, dtype=float)
-        ph = t[..., None] * self.omegas[k]
-        w = np.empty(t.shape + (1 + 2 * ph.shape[-1],))
-        w[..., 0] = 1.0
-        w[..., 1::2] = np.sin(ph)
-        w[..., 2::2] = np.cos(ph)
-        return w
+        omegas = np.ascontiguousarray(self.omegas[k])
+        w = np.empty((t.size, 1 + 2 * omegas.shape[0]))
+        generator_states(omegas, np.ascontiguousarray(t.ravel()), w)
+        return w.reshape(t.shape + w.shape[1:])
 
     def augment(self, t: float, x: np.ndarray, k: int = 0) -> np.ndarray:
         """The augmented state at time ``t`` for physical state ``x``."""

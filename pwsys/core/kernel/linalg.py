@@ -138,6 +138,13 @@ def generator_state(omegas, t, z, n):
 
 
 @njit(cache=True)
+def generator_states(omegas, t, out):
+    """:func:`generator_state` at each time ``t[i]``, into row ``i`` of ``out``."""
+    for i in range(t.shape[0]):
+        generator_state(omegas, t[i], out[i], 0)
+
+
+@njit(cache=True)
 def balanced_norm(M):
     """1-norm of ``M`` after diagonal (power-of-two) balancing, Osborne's iteration.
 
