@@ -35,6 +35,7 @@ from ..core import kernel
 from ..core.kernel.flow import prepare_mode, propagate
 from ..core.kernel.linalg import (
     EPS,
+    copy_into,
     generator_state,
     horner_vec,
     matvec,
@@ -262,7 +263,7 @@ def orbit_stats(pm, sg, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
             matvec(Mm, z_end, w)
             matvec(Mm, w, u)
             matvec(Mm, u, v)
-            step_z[j] = z
+            copy_into(step_z[j], z)
             step_t[j] = t_a
             step_len[j] = L
             step_mode[j] = m

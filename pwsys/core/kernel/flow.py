@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .linalg import balanced_norm, expm_taylor_into, matmul, matvec
+from .linalg import balanced_norm, copy_into, expm_taylor_into, matmul, matvec
 
 THETA = 0.5  # radians of the fastest mode per search step
 BALANCED = 2.0  # largest balanced |M h| of a step
@@ -131,13 +131,13 @@ def propagate(PHI, T, h, z, tau, out):
     tmp = np.empty(N)
     for _ in range(k):
         matvec(PHI, w, tmp)
-        w[:] = tmp
+        copy_into(w, tmp)
     if r > 0.0:
         E = np.empty((N, N))
         expm_taylor_into(T, r, E)
         matvec(E, w, out)
     else:
-        out[:] = w
+        copy_into(out, w)
 
 
 @njit(cache=True)

@@ -138,6 +138,22 @@ def generator_state(omegas, t, z, n):
 
 
 @njit(cache=True)
+def copy_into(dst, src):
+    """``dst[:] = src`` for vectors of one length (a loop: numba's broadcasting
+    assignment compiles a shape-checking error path, seconds of a cold compile)."""
+    for i in range(dst.shape[0]):
+        dst[i] = src[i]
+
+
+@njit(cache=True)
+def copy_matrix(dst, src):
+    """``dst[:, :] = src`` for matrices of one shape (see :func:`copy_into`)."""
+    for i in range(dst.shape[0]):
+        for j in range(dst.shape[1]):
+            dst[i, j] = src[i, j]
+
+
+@njit(cache=True)
 def generator_states(omegas, t, out):
     """:func:`generator_state` at each time ``t[i]``, into row ``i`` of ``out``."""
     for i in range(t.shape[0]):

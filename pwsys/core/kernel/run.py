@@ -30,7 +30,7 @@ import numpy as np
 from numba import njit
 
 from .flow import prepare_mode, propagate_mat
-from .linalg import dot, generator_state, matmul, matvec, sign
+from .linalg import copy_into, copy_matrix, dot, generator_state, matmul, matvec, sign
 from .search import FOUND, NONE, entry_signs, search, workspace
 
 # Statuses of a call.
@@ -192,7 +192,7 @@ def fire(pm, rs, rule, imm, c_guard, c_dir, sensitivity, rec, counts):
         fm = np.empty(N)
         tmp = np.empty(N)
         if imm and ist[SALT] != 0 and fst[SALT_T] == t:
-            R_acc[:, :] = matmul(R, R_acc)
+            copy_matrix(R_acc, matmul(R, R_acc))
             S = R_acc.copy()
             rate = fst[SALT_RATE]
             if rate != 0.0:
@@ -201,12 +201,12 @@ def fire(pm, rs, rule, imm, c_guard, c_dir, sensitivity, rec, counts):
                 for a in range(N):
                     for b in range(N):
                         S[a, b] += (fm[a] - tmp[a]) * vst[SALT_G][b] / rate
-            J[:, :] = matmul(S, J0)
+            copy_matrix(J, matmul(S, J0))
         else:
             S = R.copy()
             ist[SALT] = 0
             if not imm:
-                vst[SALT_G][:] = G[src, TG[rule]]
+                copy_into(vst[SALT_G], G[src, TG[rule]])
                 matvec(M[src], z, vst[F_MINUS])
                 rate = dot(vst[SALT_G], vst[F_MINUS])
                 fst[SALT_RATE] = rate
@@ -218,37 +218,37 @@ def fire(pm, rs, rule, imm, c_guard, c_dir, sensitivity, rec, counts):
                             S[a, b] += (fm[a] - tmp[a]) * vst[SALT_G][b] / rate
                 ist[SALT] = 1
                 fst[SALT_T] = t
-                J0[:, :] = J
-                R_acc[:, :] = R
-            J[:, :] = matmul(S, J)
+                copy_matrix(J0, J)
+                copy_matrix(R_acc, R)
+            copy_matrix(J, matmul(S, J))
     k = counts[1]
     tr_t[k] = t
     tr_rule[k] = rule
     tr_imm[k] = imm
-    tr_zb[k] = z
-    tr_za[k] = z_new
+    copy_into(tr_zb[k], z)
+    copy_into(tr_za[k], z_new)
     tr_seg[k] = counts[0]
     counts[1] = k + 1
     if ist[EVENTS] == 0:
         fst[FIRST_T] = t
     ist[EVENTS] += 1
-    z[:] = z_new
+    copy_into(z, z_new)
     if imm:
         if ist[BACK] != 0 and ist[BACK_MODE] == dst and fst[BACK_T] == t:
             # Straight back into the mode just left (a grazing stop): its crossing is past.
             ist[CROSSED] = 1
-            vst[CROSSED_ROW][:] = vst[BACK_ROW]
+            copy_into(vst[CROSSED_ROW], vst[BACK_ROW])
             fst[CROSSED_DIR] = fst[BACK_DIR]
         ist[BACK] = 0
         ist[SAME] += 1
     else:
         ist[CROSSED] = 1
-        vst[CROSSED_ROW][:] = G[src, c_guard]
+        copy_into(vst[CROSSED_ROW], G[src, c_guard])
         fst[CROSSED_DIR] = c_dir
         ist[BACK] = 1
         ist[BACK_MODE] = src
         fst[BACK_T] = t
-        vst[BACK_ROW][:] = vst[CROSSED_ROW]
+        copy_into(vst[BACK_ROW], vst[CROSSED_ROW])
         fst[BACK_DIR] = c_dir
     ist[MODE] = dst
     ist[ENTERING] = 1
@@ -332,10 +332,10 @@ def record_segment(pm, rs, t_stop, sensitivity, rec, counts):
     seg_t[k, 0] = t
     seg_t[k, 1] = t_stop
     seg_mode[k] = m
-    seg_z[k] = z
+    copy_into(seg_z[k], z)
     counts[0] = k + 1
     if sensitivity:
-        rs[1][:, :] = propagate_mat(pm[P_PHI][m], pm[P_T][m], pm[P_H][m], rs[1], t_stop - t)
+        copy_matrix(rs[1], propagate_mat(pm[P_PHI][m], pm[P_T][m], pm[P_H][m], rs[1], t_stop - t))
 
 
 @njit(cache=True)
@@ -393,7 +393,7 @@ def run(pm, rs, restart, t0, x0, m0, t_end, sensitivity, max_events, max_iterati
                                           f_guard, f_t, f_dir, f_z, z_stop, ws)
             record_segment(pm, rs, t_stop, sensitivity, rec, counts)
             if found != FOUND:
-                z[:] = z_stop
+                copy_into(z, z_stop)
                 generator_state(OMEGAS, t_stop, z, n)
                 fst[TIME] = t_stop
                 if found != NONE:
@@ -407,7 +407,7 @@ def run(pm, rs, restart, t0, x0, m0, t_end, sensitivity, max_events, max_iterati
             t_ev = f_t[0]
             if fired < 0:
                 # Crossings no transition accepts: go on in this mode past them.
-                z[:] = f_z[0]
+                copy_into(z, f_z[0])
                 generator_state(OMEGAS, t_ev, z, n)
                 ist[SAME] = ist[SAME] + 1 if t_ev == fst[TIME] else 0
                 fst[TIME] = t_ev
@@ -418,7 +418,7 @@ def run(pm, rs, restart, t0, x0, m0, t_end, sensitivity, max_events, max_iterati
                 if ist[SAME] > max_iterations:
                     return STUCK
                 continue
-            z[:] = f_z[k_c]
+            copy_into(z, f_z[k_c])
             generator_state(OMEGAS, t_ev, z, n)
             ist[SAME] = ist[SAME] + 1 if t_ev == fst[TIME] else 1
             fst[TIME] = t_ev

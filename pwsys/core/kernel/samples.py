@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 from .flow import prepare_mode
-from .linalg import dot, generator_state, horner_vec, matvec, quad, taylor
+from .linalg import copy_into, dot, generator_state, horner_vec, matvec, quad, taylor
 
 AFFINE, QUADRATIC, GENERAL = 0, 1, 2
 
@@ -50,7 +50,7 @@ def sample_states(pm, seg_t, seg_mode, seg_z, n_seg, t_out, i0, Z):
             steps = int(np.floor(tau / h))
             while j < steps:
                 matvec(PHI[m], zj, tmp)
-                zj[:] = tmp
+                copy_into(zj, tmp)
                 j += 1
                 have_v = False
             r = tau - j * h

@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from .flow import propagate
-from .linalg import EPS, dot, horner, horner_vec, matvec, sign, sign_or, taylor
+from .linalg import EPS, copy_into, dot, horner, horner_vec, matvec, sign, sign_or, taylor
 
 XTOL = 1e-14  # absolute time tolerance of every root (s)
 FOUND, NONE, DIVERGED = 0, 1, 2
@@ -213,13 +213,13 @@ def entry_signs(M, L, ng, z, t, signs, at_zero):
             d[k, i] = s
             sc[k, i] = a
         matvec(M, v, tmp)
-        v[:] = tmp
+        copy_into(v, tmp)
         for r in range(N):
             s = 0.0
             for j in range(N):
                 s += abs(M[r, j]) * va[j]
             tmp[r] = s
-        va[:] = tmp
+        copy_into(va, tmp)
     for i in range(ng):
         signs[i] = 0.0
         at_zero[i] = False
@@ -290,7 +290,7 @@ def search(M, PHI, T, L, ng, h, t_a, z_a, t_end, signs, want, offsets, step_budg
             else:
                 matvec(PHI, z_b, z_n)
             if not finite(z_n):
-                z_stop[:] = z_b
+                copy_into(z_stop, z_b)
                 return 0, t_b, DIVERGED
             t_b = t_n
             done += 1
@@ -325,7 +325,7 @@ def search(M, PHI, T, L, ng, h, t_a, z_a, t_end, signs, want, offsets, step_budg
                     acc += PHI[r_, c_] * z_b[c_]
                 z_n[r_] = acc
         if not finite(z_n):
-            z_stop[:] = z_b
+            copy_into(z_stop, z_b)
             return 0, t_b, DIVERGED
         for q in range(3 * ng):
             v_n[q] = dot(L[q], z_n) - (offsets[q] if q < ng else 0.0)
