@@ -14,9 +14,12 @@ independent references in ``reference.py``.
 
 from __future__ import annotations
 
+import logging
 import os
+import sys
 
 import pytest
+from helpers import SESSION
 from hypothesis import HealthCheck, settings
 
 import pwsys
@@ -28,7 +31,27 @@ settings.register_profile(
 settings.load_profile("pwsys")
 
 
+class _Notices(logging.Handler):
+    """Counts the ``pwsys`` logger's compile notices, and shows them on standard error."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.INFO)
+        self.count = 0
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if "compiling" in record.getMessage():
+            self.count += 1
+        sys.stderr.write(record.getMessage() + "\n")
+
+
 def pytest_sessionstart(session: pytest.Session) -> None:  # noqa: ARG001 - pytest's signature
     if os.environ.get("PWSYS_NO_WARMUP"):
         return
-    pwsys.warmup()
+    notices = _Notices()
+    logging.getLogger("pwsys").addHandler(notices)
+    try:
+        pwsys.warmup()
+    finally:
+        logging.getLogger("pwsys").removeHandler(notices)
+    SESSION["warmed_up"] = True
+    SESSION["compiled_at_start"] = notices.count > 0

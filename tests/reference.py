@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -98,22 +99,29 @@ class Run:
             vals += [signal(p.mode, p.t0, p.sol(p.t0)), signal(p.mode, p.t1, p.sol(p.t1))]
         return max(vals), min(vals)
 
-    def mean_rms(self, signal: Callable[[str, float, np.ndarray], float],
-                 piece: float) -> tuple[float, float]:
-        """Mean and rms (about zero) of ``signal`` over the run: Gauss-Legendre (20 nodes)
-        on sub-intervals of at most ``piece`` seconds of every piece of flow."""
-        s1 = s2 = 0.0
+    def mean_rms(self, signals: Mapping[str, Callable[[str, np.ndarray, np.ndarray], object]],
+                 piece: float) -> dict[str, tuple[float, float]]:
+        """Mean and rms (about zero) of each signal over the run: Gauss-Legendre (20
+        nodes) on sub-intervals of at most ``piece`` seconds of every piece of flow.
+
+        ``signals[name](mode, ts, xs)`` is evaluated on arrays (``xs`` of shape
+        ``(n, len(ts))``) and may return a scalar for a signal constant in a mode.
+        """
+        s1 = dict.fromkeys(signals, 0.0)
+        s2 = dict.fromkeys(signals, 0.0)
         for p in self.pieces:
             k = max(1, int(np.ceil((p.t1 - p.t0) / piece)))
             edges = np.linspace(p.t0, p.t1, k + 1)
-            for a, b in zip(edges[:-1], edges[1:], strict=True):
-                ts = a + (b - a) * (NODES + 1) / 2
-                xs = p.sol(ts)
-                y = np.array([signal(p.mode, t, xs[:, i]) for i, t in enumerate(ts)])
-                s1 += (b - a) / 2 * float(WEIGHTS @ y)
-                s2 += (b - a) / 2 * float(WEIGHTS @ y**2)
+            half = np.diff(edges)[:, None] / 2
+            ts = (edges[:-1, None] + half * (NODES + 1)).ravel()
+            w = (half * WEIGHTS).ravel()
+            xs = p.sol(ts)
+            for name, fn in signals.items():
+                y = np.broadcast_to(np.asarray(fn(p.mode, ts, xs), dtype=float), ts.shape)
+                s1[name] += float(w @ y)
+                s2[name] += float(w @ y**2)
         span = self.pieces[-1].t1 - self.pieces[0].t0
-        return s1 / span, float(np.sqrt(s2 / span))
+        return {name: (s1[name] / span, float(np.sqrt(s2[name] / span))) for name in signals}
 
     def min_guard_margin(self, samples: int = 20) -> float:
         """Smallest ``|g|`` at the local extrema (dense samples) of every guard of each
@@ -148,7 +156,10 @@ class HybridSystem:
     atol: np.ndarray | float = 1e-14
 
     def run(self, t0: float, t1: float, x0: Sequence[float], mode: str, *,
-            zeros: Mapping[str, Fn] | None = None, max_events: int = 10_000) -> Run:
+            zeros: Mapping[str, Callable[[str, float, np.ndarray], float]] | None = None,
+            max_events: int = 10_000) -> Run:
+        """Integrate from ``(t0, x0, mode)`` to ``t1``; the zeros of each function
+        ``zeros[name](mode, t, x)`` are recorded (e.g. a signal's derivative)."""
         out = Run(self)
         zeros = dict(zeros or {})
         names = list(zeros)
@@ -158,7 +169,7 @@ class HybridSystem:
         while True:
             spec = self.modes[m]
             guards = [self._event(g.fn, g.direction, True) for g in spec.guards]
-            extra = [self._event(zeros[nm], 0, False) for nm in names]
+            extra = [self._event(partial(zeros[nm], m), 0, False) for nm in names]
             if t < t1:
                 sol = solve_ivp(spec.rhs, (t, t1), x, method="DOP853", rtol=RTOL,
                                 atol=self.atol, max_step=self.h_max, dense_output=True,

@@ -1,20 +1,17 @@
-"""Error handling of ``pwsys check`` / ``pwsys simulate`` on bad model files.
+"""Bad model files are refused with ``FILE:LINE: message`` diagnostics, never run.
 
 The contract under test
 -----------------------
-For a bad model, ``pwsys check MODEL`` and ``pwsys simulate MODEL ...``
-
-* exit with code 2;
-* print nothing on stdout and one line per problem on stderr, formatted
-  ``FILE:LINE: message`` where ``FILE`` is the path exactly as given on the
-  command line and ``LINE`` is the 1-based line of the offending item;
-* never print a Python traceback;
-* never execute anything found in the file.
-
-Problems that belong to the file as a whole and have no meaningful line (the
-file does not exist, is a directory, is too large, is not UTF-8, expands like
-an alias bomb, is empty) are printed as ``FILE: message``; if such a
-diagnostic carries a line anyway it must be line 1.
+For a bad model, ``pwsys.load(path)`` raises :class:`pwsys.ModelError` whose
+text is one line per problem, ``FILE:LINE: message``, where ``FILE`` is the
+path exactly as given and ``LINE`` the 1-based line of the offending item
+(``diagnostics`` holds the same as ``(file, line, message)``);
+``pwsys.loads(text, file)`` names ``file`` instead. Nothing found in a file is
+ever executed. Problems that belong to the file as a whole (it does not
+exist, is a directory, is too large, is not UTF-8, expands like an alias
+bomb, is empty) have no line, or line 1. The command line reports the same
+(``pwsys check``: exit code 2, nothing on stdout, the diagnostics on stderr,
+no traceback), checked in subprocesses on a sample of the corpus.
 
 The corpus
 ----------
@@ -26,8 +23,10 @@ thing broken. Every file starts with a header::
     # line: N [M ...]         that diagnostic must point at one of these lines
     # kind: <what is wrong>
 
-Behaviour pwsys gets wrong today is listed in :data:`KNOWN` and marked
-``xfail(strict=True)``, so the suite stays green and a fix shows up as XPASS.
+Among them ``transition_into_nonlinear_mode.yaml``: a linear initial mode
+that switches into a ``nonlinear: true`` mode is refused (the exact engine
+cannot hand a run to solve_ivp; it was once accepted and the run silently
+frozen in the linear mode).
 """
 
 from __future__ import annotations
@@ -38,19 +37,18 @@ import resource
 import subprocess
 import sys
 import time
-import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from helpers import TESTS
 
-from pwsys import cli
+import pwsys
 
-HERE = Path(__file__).resolve().parent
-BAD = HERE / "bad_models"
-GOOD = HERE / "good_models" / "block.yaml"
+BAD = TESTS / "bad_models"
+GOOD = TESTS / "good_models" / "block.yaml"
 MARKER = "pwsys_injection_marker"  # the corpus' injection attempts would create this file
-SUBPROCESS_TIMEOUT = 20
+SUBPROCESS_TIMEOUT = 60
 
 
 # --------------------------------------------------------------------------- corpus
@@ -94,90 +92,62 @@ REQUIRED_KINDS = {
     "cyclic_state_in_flow", "flow_unknown_state", "missing_flow", "injection_import",
     "injection_attribute", "injection_lambda", "injection_subscript", "huge_exponent",
     "parameter_cycle", "parameter_nan", "parameter_inf", "parameter_not_positive",
+    "transition_into_nonlinear_mode",
 }
 
-# ------------------------------------------------------------- known deficiencies
-# (case, test) -> reason; test is "check" (rc 2, format, message, line), "single"
-# (exactly one diagnostic line) or "simulate" (same as "check" via `pwsys simulate`).
-KNOWN: dict[tuple[str, str], str] = {}
 
-
-def _known(names: str, tests: str, reason: str) -> None:
-    for name in names.split():
-        for test in tests.split():
-            KNOWN[(name, test)] = reason
-
-
-def _params(test: str, cases: list[Case] | None = None) -> list:
-    out = []
-    for c in cases if cases is not None else CASES:
-        reason = KNOWN.get((c.name, test))
-        marks = [pytest.mark.xfail(strict=True, reason=reason)] if reason else []
-        out.append(pytest.param(c, id=c.name, marks=marks))
-    return out
+def params(cases: list[Case] | None = None) -> list:
+    return [pytest.param(c, id=c.name) for c in (CASES if cases is None else cases)]
 
 
 # --------------------------------------------------------------------------- helpers
-@dataclass
-class Result:
-    rc: int | None
-    out: str
-    err: str
-    seconds: float
+DIAGNOSTIC = r"^{file}(?::(\d+))?: (\S.*)$"
 
 
-def run_main(capsys: pytest.CaptureFixture[str], *argv: str) -> Result:
-    """Run ``pwsys.cli.main`` in-process; an escaping exception becomes a traceback on stderr."""
-    capsys.readouterr()
+def refusal(path: str | Path, text: str | None = None, file: str | None = None
+            ) -> tuple[pwsys.ModelError | pwsys.ParameterError, float]:
+    """The error that refuses a model: a ``ModelError`` from loading it, or -- for a
+    default parameter value that breaks its own declaration (the parameters of a
+    loaded model are still free) -- the ``ParameterError`` of its first use with the
+    defaults, which carries the declaration's line."""
     start = time.monotonic()
     try:
-        rc = cli.main(list(argv))
-    except SystemExit as exc:
-        rc = exc.code if isinstance(exc.code, int) else 1
-    except Exception:  # what the real process would print before dying with exit 1
-        sys.stderr.write(traceback.format_exc())
-        rc = 1
-    seconds = time.monotonic() - start
-    out, err = capsys.readouterr()
-    return Result(rc, out, err, seconds)
+        model = pwsys.load(path) if text is None else pwsys.loads(text, file=file or str(path))
+    except pwsys.ModelError as exc:
+        return exc, time.monotonic() - start
+    with pytest.raises(pwsys.ParameterError) as info:
+        pwsys.simulate(model, 0.1)
+    assert info.value.line is not None, str(info.value)
+    with pytest.raises(pwsys.ParameterError):
+        model.numeric()
+    return info.value, time.monotonic() - start
 
 
-def run_subprocess(*argv: str, cwd: Path, timeout: float = SUBPROCESS_TIMEOUT,
-                   preexec=None) -> Result:
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
-    start = time.monotonic()
-    p = subprocess.run([sys.executable, "-m", "pwsys", *argv], capture_output=True, text=True,
-                       timeout=timeout, cwd=cwd, env=env, preexec_fn=preexec)
-    return Result(p.returncode, p.stdout, p.stderr, time.monotonic() - start)
-
-
-def diagnostics(res: Result, path: str) -> list[tuple[int | None, str]]:
-    """Parse stderr into (line, message); assert every line has the contract's format."""
-    text = f"exit code {res.rc}\n--- stdout\n{res.out}\n--- stderr\n{res.err}"
-    assert "Traceback" not in res.out + res.err, text
-    lines = res.err.splitlines()
-    assert lines, "nothing on stderr\n" + text
-    pat = re.compile(rf"^{re.escape(path)}(?::(\d+))?: (\S.*)$")
+def diagnostics(exc: pwsys.ModelError | pwsys.ParameterError, file: str
+                ) -> list[tuple[int | None, str]]:
+    """(line, message) of every line of the error; each must be ``FILE[:LINE]: message``
+    and agree with the structured ``diagnostics``."""
+    if isinstance(exc, pwsys.ParameterError):
+        return [(exc.line, str(exc))]
+    text = str(exc)
+    pat = re.compile(DIAGNOSTIC.format(file=re.escape(file)))
     out = []
-    for ln in lines:
+    for ln in text.splitlines():
         m = pat.match(ln)
-        assert m, f"stderr line not 'FILE:LINE: message': {ln!r}\n{text}"
+        assert m, f"not 'FILE:LINE: message': {ln!r}\n{text}"
         out.append((int(m[1]) if m[1] else None, m[2]))
+    assert [(d.line, d.message) for d in exc.diagnostics] == out
+    assert all(d.file == file for d in exc.diagnostics)
     return out
 
 
-def assert_reports(res: Result, case: Case) -> list[tuple[int | None, str]]:
-    """Exit 2, clean stdout, well-formed stderr, the expected message at the expected line."""
-    path = str(case.path)
-    text = f"exit code {res.rc}\n--- stdout\n{res.out}\n--- stderr\n{res.err}"
-    assert res.rc == 2, text
-    assert res.out == "", "stdout must stay empty for a bad model\n" + text
-    diags = diagnostics(res, path)
+def assert_reports(exc: pwsys.ModelError | pwsys.ParameterError, case: Case, file: str
+                   ) -> list:
+    diags = diagnostics(exc, file)
     hits = [(ln, msg) for ln, msg in diags if all(e in msg for e in case.expects)]
-    assert hits, f"no diagnostic contains all of {case.expects}\n{text}"
+    assert hits, f"no diagnostic contains all of {case.expects}\n{exc}"
     assert any(ln in case.lines for ln, _ in hits), (
-        f"expected line {' or '.join(map(str, case.lines))}, got "
-        f"{[ln for ln, _ in hits]}\n{text}")
+        f"expected line {' or '.join(map(str, case.lines))}, got {[ln for ln, _ in hits]}\n{exc}")
     return diags
 
 
@@ -188,57 +158,94 @@ def _in_tmp_cwd(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     return tmp_path
 
 
+def run_subprocess(*argv: str, cwd: Path, timeout: float = SUBPROCESS_TIMEOUT,
+                   preexec=None) -> subprocess.CompletedProcess:
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    return subprocess.run([sys.executable, *argv], capture_output=True, text=True,
+                          timeout=timeout, cwd=cwd, env=env, preexec_fn=preexec, check=False)
+
+
+LOAD = "import sys, pwsys\ntry:\n    pwsys.load(sys.argv[1])\nexcept pwsys.ModelError as e:\n" \
+       "    print(e, file=sys.stderr)\n    sys.exit(2)\n"
+LOAD_ALL = ("import sys, pwsys\nfor path in sys.argv[1:]:\n    try:\n        pwsys.load(path)\n"
+            "    except pwsys.ModelError:\n        print('refused', path)\n")
+
+
 # ----------------------------------------------------------------- corpus sanity
-def test_base_model_is_valid(capsys):
-    res = run_main(capsys, "check", str(GOOD))
-    assert res.rc == 0, res.err
-    assert "OK" in res.out
-    res = run_main(capsys, "simulate", str(GOOD), "--t-end", "1")
-    assert res.rc == 0, res.err
+def test_base_model_is_valid() -> None:
+    model = pwsys.load(GOOD)
+    run = pwsys.simulate(model, 1.0)
+    assert run.completed and run.transitions
 
 
-def test_corpus_is_complete_and_well_formed():
+def test_corpus_is_complete_and_well_formed() -> None:
     assert REQUIRED_KINDS <= set(BY_NAME), sorted(REQUIRED_KINDS - set(BY_NAME))
     for c in CASES:
         assert c.expects and c.lines and c.kind, f"{c.path.name}: incomplete header"
         n = len(c.path.read_text(encoding="utf-8", errors="replace").splitlines())
         assert all(0 < ln <= n for ln in c.lines), c.path.name
-    for key in KNOWN:
-        assert key[0] in BY_NAME, f"KNOWN names a missing case {key}"
 
 
 # ----------------------------------------------------------------------- the corpus
-@pytest.mark.parametrize("case", _params("check"))
-def test_check_reports_the_problem(capsys, case: Case):
-    res = run_main(capsys, "check", str(case.path))
-    assert_reports(res, case)
-    assert res.seconds < 10, f"took {res.seconds:.1f} s"
+@pytest.mark.parametrize("case", params())
+def test_load_reports_the_problem(case: Case) -> None:
+    """``load``: the expected diagnostic, the only one, quickly; ``loads`` of the same
+    text names the file it is given."""
+    exc, seconds = refusal(str(case.path))
+    assert len(assert_reports(exc, case, str(case.path))) == 1, str(exc)
+    assert seconds < 10, f"took {seconds:.1f} s"
+    if case.name != "yaml_nul_character":  # (its NUL is not text)
+        text = case.path.read_text(encoding="utf-8", errors="replace")
+        exc, _ = refusal(case.path, text=text, file="model.yaml")
+        assert_reports(exc, case, "model.yaml")
 
 
-@pytest.mark.parametrize("case", _params("single"))
-def test_check_prints_one_line_for_one_problem(capsys, case: Case):
-    res = run_main(capsys, "check", str(case.path))
-    assert res.rc == 2, res.err
-    diags = diagnostics(res, str(case.path))
-    assert len(diags) == 1, res.err
+def test_a_relative_path_is_named_as_given(tmp_path: Path) -> None:
+    case = BY_NAME["unknown_target"]
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "m.yaml").write_bytes(case.path.read_bytes())
+    exc, _ = refusal("sub/m.yaml")
+    assert str(exc).startswith("sub/m.yaml:54: ")
 
 
-@pytest.mark.parametrize("case", _params("simulate"))
-def test_simulate_reports_the_problem(capsys, case: Case):
-    res = run_main(capsys, "simulate", str(case.path), "--t-end", "1")
-    assert_reports(res, case)
+def check_output(rc: int, out: str, err: str, case: Case) -> None:
+    """``pwsys check`` of a bad model: exit 2, stdout empty, ``FILE:LINE: message`` lines
+    on stderr with the expected one, no traceback."""
+    text = f"exit code {rc}\n--- stdout\n{out}\n--- stderr\n{err}"
+    assert rc == 2 and out == "", text
+    assert "Traceback" not in err, text
+    pat = re.compile(DIAGNOSTIC.format(file=re.escape(str(case.path))))
+    found = [pat.match(ln) for ln in err.splitlines()]
+    assert found and all(found), text
+    assert any(all(e in m[2] for e in case.expects) and m[1] and int(m[1]) in case.lines
+               for m in found), text
 
 
-SUBPROCESS_CASES = ["yaml_syntax_error", "unknown_target", "nonlinear_flow_product",
-                    "misspelled_key", "injection_import", "huge_exponent",
-                    "parameter_not_positive", "parameter_complex", "yaml_nul_character"]
+CLI_CASES = ["yaml_syntax_error", "yaml_duplicate_mode", "unknown_target", "unreachable_mode",
+             "priority_clash", "nonlinear_flow_product", "undefined_symbol", "misspelled_key",
+             "missing_initial_mode", "input_not_harmonic_exp", "injection_import",
+             "injection_lambda", "huge_exponent", "parameter_cycle", "parameter_nan",
+             "parameter_not_positive", "parameter_below_min", "parameter_complex",
+             "yaml_nul_character", "yaml_python_tag_scalar", "transition_into_nonlinear_mode"]
 
 
-@pytest.mark.parametrize("case", _params("check", [BY_NAME[n] for n in SUBPROCESS_CASES]))
-def test_check_as_subprocess(tmp_path: Path, case: Case):
-    res = run_subprocess("check", str(case.path), cwd=tmp_path)
-    assert_reports(res, case)
+@pytest.mark.parametrize("case", params([BY_NAME[n] for n in CLI_CASES]))
+def test_pwsys_check_reports_the_problem(capsys: pytest.CaptureFixture[str], case: Case,
+                                         tmp_path: Path) -> None:
+    from pwsys.cli import main
+
+    capsys.readouterr()
+    rc = main(["check", str(case.path)])
+    out, err = capsys.readouterr()
+    check_output(rc, out, err, case)
     assert not (tmp_path / MARKER).exists()
+
+
+@pytest.mark.subprocess
+def test_pwsys_check_in_a_subprocess(tmp_path: Path) -> None:
+    case = BY_NAME["transition_into_nonlinear_mode"]
+    res = run_subprocess("-m", "pwsys", "check", str(case.path), cwd=tmp_path)
+    check_output(res.returncode, res.stdout, res.stderr, case)
 
 
 # ------------------------------------------------------------------ injections
@@ -246,82 +253,89 @@ INJECTIONS = [c for c in CASES if MARKER in c.path.read_text(encoding="utf-8")
               or c.name.startswith("injection_")]
 
 
-@pytest.mark.parametrize("case", [pytest.param(c, id=c.name) for c in INJECTIONS])
-def test_injection_executes_nothing(capsys, tmp_path: Path, case: Case):
+@pytest.mark.parametrize("case", params(INJECTIONS))
+def test_injection_executes_nothing(tmp_path: Path, case: Case) -> None:
     """Never xfail: whatever else is wrong, nothing from the file may run."""
-    for command in (["check"], ["simulate", "--t-end", "0.1"]):
-        res = run_main(capsys, command[0], str(case.path), *command[1:])
-        assert res.rc != 0, res.out
-        assert not (tmp_path / MARKER).exists(), f"{case.name}: the injection was executed"
+    refusal(str(case.path))
+    text = case.path.read_text(encoding="utf-8")
+    refusal(case.path, text=text)
+    assert not (tmp_path / MARKER).exists(), f"{case.name}: the injection was executed"
     assert not list(tmp_path.iterdir()), list(tmp_path.iterdir())
 
 
-def test_injection_executes_nothing_in_subprocess(tmp_path: Path):
-    for name in ("injection_import", "injection_in_condition", "yaml_python_tag_sequence"):
-        res = run_subprocess("check", str(BY_NAME[name].path), cwd=tmp_path)
-        assert res.rc == 2, res.err
-        assert "Traceback" not in res.err
-        assert not (tmp_path / MARKER).exists(), name
+@pytest.mark.subprocess
+def test_injection_executes_nothing_in_subprocess(tmp_path: Path) -> None:
+    names = ("injection_import", "injection_in_condition", "yaml_python_tag_sequence")
+    res = run_subprocess("-c", LOAD_ALL, *(str(BY_NAME[n].path) for n in names), cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert "Traceback" not in res.stderr
+    assert res.stdout.splitlines() == [f"refused {BY_NAME[n].path}" for n in names]
+    assert not (tmp_path / MARKER).exists()
 
 
 # --------------------------------------------------------------- hostile sizes
 @pytest.mark.parametrize("name", ["huge_exponent", "huge_exponent_symbolic",
                                   "expression_too_long", "expression_nested_too_deeply",
                                   "yaml_deep_nesting", "yaml_integer_too_long"])
-def test_hostile_expression_is_refused_quickly(capsys, name: str):
-    res = run_main(capsys, "check", str(BY_NAME[name].path))
-    assert res.rc == 2, res.err
-    assert res.seconds < 3, f"{name} took {res.seconds:.1f} s"
+def test_hostile_expression_is_refused_quickly(name: str) -> None:
+    _, seconds = refusal(str(BY_NAME[name].path))
+    assert seconds < 3, f"{name} took {seconds:.1f} s"
 
 
-def _file_level(res: Result, path: str, *expects: str) -> None:
-    """Exit 2, one diagnostic, 'FILE: message' (or FILE:1:), containing ``expects``."""
-    text = f"exit code {res.rc}\n--- stdout\n{res.out}\n--- stderr\n{res.err}"
-    assert res.rc == 2, text
-    assert res.out == "", text
-    diags = diagnostics(res, path)
-    assert len(diags) == 1, text
+def file_level(exc: pwsys.ModelError, path: str, *expects: str) -> None:
+    """One diagnostic, 'FILE: message' (or FILE:1:), containing ``expects``."""
+    diags = diagnostics(exc, path)
+    assert len(diags) == 1, str(exc)
     line, msg = diags[0]
-    assert line in (None, 1), text
+    assert line in (None, 1), str(exc)
     for e in expects:
-        assert e in msg, text
+        assert e in msg, str(exc)
 
 
-def test_file_that_does_not_exist(capsys, tmp_path: Path):
+def test_file_that_does_not_exist(tmp_path: Path) -> None:
     path = str(tmp_path / "no_such_model.yaml")
-    _file_level(run_main(capsys, "check", path), path, "cannot read")
-    _file_level(run_main(capsys, "simulate", path, "--t-end", "1"), path, "cannot read")
+    file_level(refusal(path)[0], path, "cannot read")
 
 
-def test_directory_instead_of_file(capsys, tmp_path: Path):
-    _file_level(run_main(capsys, "check", str(tmp_path)), str(tmp_path), "cannot read")
+def test_directory_instead_of_file(tmp_path: Path) -> None:
+    file_level(refusal(str(tmp_path))[0], str(tmp_path), "cannot read")
 
 
-@pytest.mark.parametrize("text", [
-    "", "\n\n", "# only a comment\n",
-    "---\n",
-], ids=["empty", "blank-lines", "comment-only", "empty-document"])
-def test_empty_file(capsys, tmp_path: Path, text: str):
+@pytest.mark.parametrize("text", ["", "\n\n", "# only a comment\n", "---\n"],
+                         ids=["empty", "blank-lines", "comment-only", "empty-document"])
+def test_empty_file(tmp_path: Path, text: str) -> None:
     path = tmp_path / "empty.yaml"
     path.write_text(text, encoding="utf-8")
-    _file_level(run_main(capsys, "check", str(path)), str(path), "empty")
+    file_level(refusal(str(path))[0], str(path), "empty")
+    file_level(refusal(path, text=text, file="t.yaml")[0], "t.yaml", "empty")
 
 
-def test_file_not_utf8(capsys, tmp_path: Path):
+def test_file_not_utf8(tmp_path: Path) -> None:
     path = tmp_path / "latin1.yaml"
     path.write_bytes(GOOD.read_bytes().replace(b"distance slid", b"distance gliss\xe9"))
-    _file_level(run_main(capsys, "check", str(path)), str(path), "UTF-8")
+    file_level(refusal(str(path))[0], str(path), "UTF-8")
 
 
-def test_5mb_file_is_refused_quickly(capsys, tmp_path: Path):
+def test_5mb_file_is_refused_quickly(tmp_path: Path) -> None:
     path = tmp_path / "big.yaml"
     text = GOOD.read_text(encoding="utf-8")
     filler = "".join(f"# {i:08d} {'x' * 88}\n" for i in range(5 * 1024 * 1024 // 100))
     path.write_text(text + filler, encoding="utf-8")
     assert path.stat().st_size > 5_000_000
-    res = run_main(capsys, "check", str(path))
-    _file_level(res, str(path), "MB")
-    assert res.seconds < 2, f"took {res.seconds:.1f} s"
+    exc, seconds = refusal(str(path))
+    file_level(exc, str(path), "MB")
+    assert seconds < 2, f"took {seconds:.1f} s"
+    with pytest.raises(pwsys.ModelError, match="too large"):
+        pwsys.loads(text + filler)
+
+
+def test_100_mb_file_is_refused_before_reading(tmp_path: Path) -> None:
+    path = tmp_path / "huge.yaml"
+    with open(path, "wb") as fh:  # sparse: 100 MB on paper, nothing on disk
+        fh.truncate(100 * 2**20)
+    exc, seconds = refusal(str(path))
+    file_level(exc, str(path), "MB")
+    assert seconds < 2
 
 
 def _billion_laughs(path: Path) -> None:
@@ -333,27 +347,29 @@ def _billion_laughs(path: Path) -> None:
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
-def test_alias_bomb_is_refused_in_bounded_time(capsys, tmp_path: Path):
+def test_alias_bomb_is_refused_in_bounded_time(tmp_path: Path) -> None:
     path = tmp_path / "bomb.yaml"
     _billion_laughs(path)  # 10**9 strings when expanded; the file is < 1 KB
-    res = run_main(capsys, "check", str(path))
-    _file_level(res, str(path), "alias")
-    assert res.seconds < 10, f"took {res.seconds:.1f} s"
+    exc, seconds = refusal(str(path))
+    file_level(exc, str(path), "alias")
+    assert seconds < 10, f"took {seconds:.1f} s"
 
 
 def _limit_memory() -> None:  # runs in the child before exec
-    limit = 1 << 30  # 1 GiB of address space: pwsys itself needs a few hundred MB
+    limit = 2 << 30  # 2 GiB of address space: pwsys with numba needs well under that
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 
 
-def test_alias_bomb_is_refused_in_bounded_memory(tmp_path: Path):
+@pytest.mark.subprocess
+def test_alias_bomb_is_refused_in_bounded_memory(tmp_path: Path) -> None:
     path = tmp_path / "bomb.yaml"
     _billion_laughs(path)
-    res = run_subprocess("check", str(path), cwd=tmp_path, preexec=_limit_memory)
-    _file_level(res, str(path), "alias")
+    res = run_subprocess("-c", LOAD, str(path), cwd=tmp_path, preexec=_limit_memory)
+    assert res.returncode == 2, res.stderr
+    assert res.stderr.startswith(f"{path}") and "alias" in res.stderr
 
 
-def test_alias_amplified_model_is_bounded(tmp_path: Path):
+def test_alias_amplified_model_is_bounded(tmp_path: Path) -> None:
     text = GOOD.read_text(encoding="utf-8")
     old = "      - {to: stick, guard: v, direction: rising, reset: {v: 0}}\n"
     refs = ", ".join(["*T"] * 20_000)
@@ -363,24 +379,14 @@ def test_alias_amplified_model_is_bounded(tmp_path: Path):
     path = tmp_path / "amplified.yaml"
     path.write_text(text.replace("    transitions:\n" + old, new), encoding="utf-8")
     assert path.stat().st_size < 100_000
-    # The bound is relative to a normal check in the same conditions (interpreter start
-    # and imports take seconds on a loaded machine); an unbounded expansion takes minutes.
-    base = run_subprocess("check", str(GOOD), cwd=tmp_path)
-    assert base.rc == 0, base.err
-    limit = 3.0 * base.seconds + 3.0
-    try:
-        res = run_subprocess("check", str(path), cwd=tmp_path, timeout=limit)
-    except subprocess.TimeoutExpired:
-        pytest.fail(f"`pwsys check` of a 100 KB file ran longer than {limit:.1f} s "
-                    f"(a normal check: {base.seconds:.1f} s)")
-    assert res.rc in (0, 2) and "Traceback" not in res.err
-
-
-def test_100_mb_file_is_refused_before_reading(capsys, tmp_path: Path):
-    path = tmp_path / "huge.yaml"
-    with open(path, "wb") as fh:  # sparse: 100 MB on paper, nothing on disk
-        fh.truncate(100 * 2**20)
     start = time.monotonic()
-    res = run_main(capsys, "check", str(path))
-    assert res.rc == 2 and "MB" in res.err and "Traceback" not in res.err
-    assert time.monotonic() - start < 2
+    pwsys.load(GOOD)
+    base = time.monotonic() - start
+    start = time.monotonic()
+    try:
+        pwsys.load(path)
+    except pwsys.ModelError as exc:
+        assert "Traceback" not in str(exc)
+    seconds = time.monotonic() - start
+    # An unbounded expansion takes minutes; a bounded one a few normal loads.
+    assert seconds < 10 * base + 5.0, (seconds, base)

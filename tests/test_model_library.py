@@ -1,10 +1,10 @@
 """The model library beyond the driveline: four models, each written in YAML only.
 
 Every model (``models/bilinear.yaml``, ``ferri_heck.yaml``, ``hartung.yaml``,
-``clearance.yaml``) passes ``pwsys check`` (exit 0), simulates to the end, and
-keeps the energy balance ``E(t1) - E(t0) = int (power_in - power_loss) dt``
-to 1e-9 relative (the work integrated exactly, segment by segment, with
-Gauss-Legendre on the exact flow). Then each is checked against references
+``clearance.yaml``) loads, simulates to the end, and keeps the energy balance
+``E(t1) - E(t0) = int (power_in - power_loss) dt`` to 1e-9 relative (the work
+integrated by Gauss-Legendre on exact samples between events, where the power
+is smooth). Then each is checked against references
 computed here without pwsys:
 
 * **bilinear** (Duan & Singh 2006, Fig. 8, eqs 32-35, 40, 41): in slip
@@ -43,30 +43,44 @@ point by rounding).
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-from exact_work import exact_work
+import reference
+from helpers import load_model
+from reference import gauss_times
 from scipy.optimize import brentq, minimize_scalar
 
 import pwsys
-from pwsys.analysis.boundaries import boundaries
-from pwsys.analysis.periodic import steady_state
-from pwsys.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
 NAMES = ("bilinear", "ferri_heck", "hartung", "clearance")
-PATHS = {name: ROOT / "models" / f"{name}.yaml" for name in NAMES}
-MODELS = {name: pwsys.load(path) for name, path in PATHS.items()}
+MODELS = {name: load_model(name) for name in NAMES}
 BIL, FH, HART, CLR = (MODELS[n] for n in NAMES)
+
+
+def steady_state(model, **kwargs) -> pwsys.PeriodicOrbit:
+    return pwsys.steady_state(model, **kwargs)
+
+
+def exact_work(model, params: dict, t_end: float, run: pwsys.Trajectory) -> float:
+    """Integral of power_in - power_loss over the run: Gauss-Legendre (16 nodes) on
+    exact samples, on pieces of at most 0.1 rad of the fastest mode between events."""
+    nm = model.numeric(params)
+    rho = max(float(np.max(np.abs(np.linalg.eigvals(nm.M[0, m])))) for m in
+              range(len(nm.mode_names)))
+    cuts = np.r_[0.0, run.event_times, t_end]
+    ts, ws = gauss_times(cuts, 0.1 / rho)
+    fine = pwsys.simulate(nm, t_end, t_out=ts)
+    assert fine.completed and np.array_equal(fine.event_times, run.event_times)
+    return float(ws @ (fine["power_in"] - fine["power_loss"]))
 
 
 # ---------------------------------------------------------------- all models
 @pytest.mark.parametrize("name", NAMES)
-def test_check_exits_zero(name: str, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["check", str(PATHS[name])]) == 0
-    assert "OK" in capsys.readouterr().out
+def test_models_load_with_their_structure(name: str) -> None:
+    model = MODELS[name]
+    assert model.name == name and not model.smooth
+    assert {"energy", "power_in", "power_loss"} <= set(model.output_names)
+    assert model.summary().startswith(f"model {name} (")
 
 
 @pytest.mark.parametrize(("name", "t_end"), [("bilinear", 1.0), ("ferri_heck", 60.0),
@@ -85,10 +99,9 @@ def test_simulation_completes(name: str, t_end: float) -> None:
     ("clearance", 40.0, {}),                  # double-sided impacts
 ])
 def test_energy_balance(name: str, t_end: float, params: dict) -> None:
-    hm = MODELS[name].instantiate(params)
-    run = pwsys.simulate(hm, t_end, dt_out=t_end)
+    run = pwsys.simulate(MODELS[name], t_end, params=params, dt_out=t_end)
     assert run.completed and len(run.transitions) >= 4
-    work = exact_work(hm, run)
+    work = exact_work(MODELS[name], params, t_end, run)
     energy = run["energy"]
     change = energy[-1] - energy[0]
     scale = max(float(np.max(np.abs(energy))), abs(work))
@@ -97,7 +110,7 @@ def test_energy_balance(name: str, t_end: float, params: dict) -> None:
 
 # ------------------------------------------------------------------ bilinear
 def _bil_run(t_end: float, dt: float, **params: float):
-    hm = BIL.instantiate(params)
+    hm = BIL.numeric(params)
     run = pwsys.simulate(hm, t_end, dt_out=dt)
     assert run.completed, run.message
     return hm, run
@@ -105,7 +118,7 @@ def _bil_run(t_end: float, dt: float, **params: float):
 
 def test_bilinear_slip_holds_the_spring_at_saturation() -> None:
     hm, run = _bil_run(1.0, 1e-4)
-    p = hm.parameters
+    p = hm.parameter_values()
     sat = p["Tsf"] / p["K"]
     mode = np.array(run.mode_name_at_samples())
     for name, sign in (("slip_pos", 1.0), ("slip_neg", -1.0)):
@@ -125,7 +138,7 @@ def test_bilinear_slip_holds_the_spring_at_saturation() -> None:
 def test_bilinear_stick_to_slip_jump_is_eq40() -> None:
     hm, run = _bil_run(1.0, 1e-3)
     i1, i2, i2d = (hm.state_names.index(s) for s in ("delta1_dot", "delta2", "delta2_dot"))
-    p = hm.parameters
+    p = hm.parameter_values()
     sat = p["Tsf"] / p["K"]
     jumps = [tr for tr in run.transitions if tr.source == "stick"]
     assert len(jumps) >= 10
@@ -167,7 +180,7 @@ def _eq41(t: np.ndarray, tc: float, V: float, sign: float, p: dict,
 def test_bilinear_slip_phases_follow_eq41() -> None:
     t_end = 0.6
     hm, run = _bil_run(t_end, 2e-5)
-    p = hm.parameters
+    p = hm.parameter_values()
     i2d = hm.state_names.index("delta2_dot")
     trs = run.transitions
     phases = [(trs[k], trs[k + 1]) for k in range(len(trs) - 1) if trs[k].source == "stick"]
@@ -195,13 +208,13 @@ def test_bilinear_slip_phases_follow_eq41() -> None:
 
 def test_bilinear_7hz_steady_state_two_stops_per_cycle() -> None:
     """Fig. 11a/c: two stops per cycle, delta2 bounded by and reaching +-Tsf/K."""
-    hm = BIL.instantiate({"f": 7})
+    hm = BIL.numeric({"f": 7})
     orbit = steady_state(hm)
     assert orbit.converged and orbit.periods == 1, orbit.message
     assert orbit.entries_per_period("stick") == 2
     assert orbit.entries_per_period("slip_pos") == 1
     assert orbit.entries_per_period("slip_neg") == 1
-    sat = hm.parameters["Tsf"] / hm.parameters["K"]
+    sat = hm.parameter_values()["Tsf"] / hm.parameter_values()["K"]
     d2 = orbit.outputs["delta2"]
     # The stick phases end at |Re| = Tsf located to ~1e-14 s (delta2 moves at ~20 rad/s):
     # the bound holds to that rounding (measured: 2e-15 and 8e-15 relative).
@@ -234,8 +247,8 @@ def _one_period(hm, orbit, samples: int = 4001):
 
 @pytest.mark.parametrize("w", [0.5, 1.7])
 def test_ferri_heck_pure_stick_equals_closed_form(w: float) -> None:
-    hm = FH.instantiate({"omega": w})
-    p = hm.parameters
+    hm = FH.numeric({"omega": w})
+    p = hm.parameter_values()
     orbit = steady_state(hm)
     assert orbit.converged and orbit.transitions_per_period == 0, orbit.message
     assert orbit.mode_fraction["stick"] == pytest.approx(1.0)
@@ -276,26 +289,25 @@ def _fh_edges(p: dict) -> np.ndarray:
 
 
 def test_ferri_heck_boundaries_equal_closed_form() -> None:
-    res = boundaries(FH.instantiate, "omega", 0.3, 2.5, mode="stick")
+    res = pwsys.boundaries(FH, "omega", 0.3, 2.5, mode="stick")
     lo, hi = _fh_edges(FH.defaults)
     assert len(res.intervals) == 1
     assert res.intervals[0] == pytest.approx([lo, hi], abs=1e-9)
 
 
 def test_ferri_heck_slips_at_resonance() -> None:
-    hm = FH.instantiate({"omega": 0.94})
+    hm = FH.numeric({"omega": 0.94})
     orbit = steady_state(hm)
     assert orbit.converged and orbit.periods == 1, orbit.message
     assert orbit.entries_per_period("slip_pos") >= 1 and orbit.entries_per_period("slip_neg") >= 1
     assert orbit.mode_fraction["stick"] < 0.5
     g = orbit.outputs["g"]
     assert g.max <= 1 + 1e-12 and g.min >= -1 - 1e-12
-    i_gamma = hm.output_names.index("Gamma")
+    pp = hm.parameter_values()["p"]
     for tr in orbit.transitions:
         if tr.source == "stick":  # leaves stick where the contact force reaches +-1
-            z = hm.augment(tr.t, tr.state_before)
-            gamma = hm.modes[hm.mode_index("stick")].outputs(z[None, :])[0, i_gamma]
-            assert abs(abs(gamma) - 1) <= 1e-9
+            y1, _, y2, _ = tr.state_before
+            assert abs(abs(pp * (y2 - y1)) - 1) <= 1e-9  # Gamma = p (y2 - y1), eq (49)
 
 
 def _fh_linear_amplitude(p: dict, w: float, free: bool) -> float:
@@ -313,7 +325,7 @@ def test_ferri_heck_frequency_response_as_fig17() -> None:
     ws = np.round(np.arange(0.60, 1.80, 0.02), 10)
     amp, slips, prev = [], [], None
     for w in ws:
-        orbit = steady_state(FH.instantiate({"omega": w}), guess=prev)
+        orbit = steady_state(FH.numeric({"omega": w}), guess=prev)
         assert orbit.converged, (w, orbit.message)
         prev = orbit
         y2 = orbit.outputs["y2"]
@@ -365,8 +377,8 @@ def _hart_gamma_peak(p: dict) -> float:
 
 @pytest.mark.parametrize("w", [0.5, 1.0, 1.4, 2.0])
 def test_hartung_pure_stick_at_high_friction_is_linear(w: float) -> None:
-    hm = HART.instantiate({"omega": w, "rho_s": 10.0})
-    p = hm.parameters
+    hm = HART.numeric({"omega": w, "rho_s": 10.0})
+    p = hm.parameter_values()
     orbit = steady_state(hm)
     assert orbit.converged and orbit.transitions_per_period == 0, orbit.message
     assert orbit.mode_fraction["stick"] == pytest.approx(1.0)
@@ -401,7 +413,7 @@ def test_hartung_pure_stick_at_high_friction_is_linear(w: float) -> None:
 
 @pytest.mark.parametrize("rho_s", [0.5, 2.0])
 def test_hartung_stick_slip_at_low_friction(rho_s: float) -> None:
-    hm = HART.instantiate({"omega": 1.4, "rho_s": rho_s})
+    hm = HART.numeric({"omega": 1.4, "rho_s": rho_s})
     orbit = steady_state(hm)
     assert orbit.converged and orbit.periods == 1, orbit.message
     assert orbit.entries_per_period("slip_pos") >= 1 and orbit.entries_per_period("slip_neg") >= 1
@@ -409,7 +421,7 @@ def test_hartung_stick_slip_at_low_friction(rho_s: float) -> None:
     f = orbit.outputs["Ff"]
     assert f.max <= rho_s * (1 + 1e-12) and f.min >= -rho_s * (1 + 1e-12)
     # The friction limits the response far below the stuck system's linear resonance.
-    lin = _hart_closed_form(hm.parameters, 1.4, 0.0)[1]
+    lin = _hart_closed_form(hm.parameter_values(), 1.4, 0.0)[1]
     x1 = orbit.outputs["xi1"]
     assert (x1.max - x1.min) / 2 < 0.5 * lin
 
@@ -433,8 +445,8 @@ def test_hartung_boundaries_shrink_as_friction_grows() -> None:
     # (The scan of boundaries() has a step (hi - lo)/(num - 1): a band narrower than
     # that is missed -- at 0.999 of the peak the band is 0.0045 wide.)
     for rho in (1.0, 2.0, 4.0, 7.0, 0.98 * peak):
-        res = boundaries(HART.instantiate, "omega", lo_w, hi_w, mode="stick",
-                         fixed={"rho_s": rho}, num=400)
+        res = pwsys.boundaries(HART, "omega", lo_w, hi_w, mode="stick",
+                               params={"rho_s": rho}, num=400)
         assert len(res.intervals) == 1, (rho, res.intervals)
         a, b = res.intervals[0]
         assert [a, b] == pytest.approx(list(_hart_edges(p, rho)), abs=1e-9)
@@ -442,13 +454,13 @@ def test_hartung_boundaries_shrink_as_friction_grows() -> None:
             assert prev[0] < a < b < prev[1]  # nested, strictly narrower
         prev = (a, b)
         assert res.contains(np.sqrt((1 + p["k"]) / p["m"]))  # around the stuck resonance
-    res = boundaries(HART.instantiate, "omega", lo_w, hi_w, mode="stick",
-                     fixed={"rho_s": 1.001 * peak}, num=400)
+    res = pwsys.boundaries(HART, "omega", lo_w, hi_w, mode="stick",
+                           params={"rho_s": 1.001 * peak}, num=400)
     assert res.intervals == [] and res.locked_intervals == [[lo_w, hi_w]]
     # Below it the nonlinear orbits agree: rho_s = 2 slips inside the band, sticks outside.
     band = _hart_edges(p, 2.0)
     for w, slips in ((band[0] - 0.04, False), (1.4, True), (band[1] + 0.04, False)):
-        orbit = steady_state(HART.instantiate({"omega": w, "rho_s": 2.0}))
+        orbit = steady_state(HART.numeric({"omega": w, "rho_s": 2.0}))
         assert orbit.converged and (orbit.mode_fraction["stick"] < 1) == slips, w
 
 
@@ -464,8 +476,8 @@ def _clr_closed_form(p: dict, w: float) -> tuple[float, float, float]:
                                              (1.5, 0.2, 0.9), (2.0, 0.05, 1.0)])
 def test_clearance_without_impacts_is_the_linear_oscillator(F0: float, F1: float,
                                                             w: float) -> None:
-    hm = CLR.instantiate({"F0": F0, "F1": F1, "omega": w})
-    p = hm.parameters
+    hm = CLR.numeric({"F0": F0, "F1": F1, "omega": w})
+    p = hm.parameter_values()
     mean, amp, psi = _clr_closed_form(p, w)
     assert amp < F0 / p["k"]  # the case keeps contact by construction
     orbit = steady_state(hm)
@@ -489,21 +501,21 @@ def test_clearance_contact_loss_edges_equal_closed_form() -> None:
     """Contact is lost where |X(omega)| = F0/k: in s = omega^2,
     m^2 s^2 + (c^2 - 2 k m) s + k^2 - (k F1/F0)^2 = 0."""
     fixed = {"F1": 0.05}
-    res = boundaries(CLR.instantiate, "omega", 0.3, 2.0, mode="contact_pos", fixed=fixed)
-    p = CLR.instantiate(fixed).parameters
+    res = pwsys.boundaries(CLR, "omega", 0.3, 2.0, mode="contact_pos", params=fixed)
+    p = CLR.parameters(fixed)
     m, c, k = p["m"], p["c"], p["k"]
     s = np.roots([m**2, c**2 - 2 * k * m, k**2 - (k * p["F1"] / p["F0"]) ** 2])
     assert len(res.intervals) == 1
     assert res.intervals[0] == pytest.approx(list(np.sort(np.sqrt(s.real))), abs=1e-9)
     # And the nonlinear orbits: impacts inside the band, none outside.
     for w, impacts in ((0.65, False), (1.0, True), (1.3, False)):
-        orbit = steady_state(CLR.instantiate({**fixed, "omega": w}))
+        orbit = steady_state(CLR.numeric({**fixed, "omega": w}))
         assert orbit.converged and (orbit.transitions_per_period > 0) == impacts, w
 
 
 def test_clearance_impacts_obey_the_dead_zone() -> None:
-    hm = CLR.instantiate()
-    p = hm.parameters
+    hm = CLR.numeric()
+    p = hm.parameter_values()
     orbit = steady_state(hm)
     assert orbit.converged and orbit.periods == 1 and orbit.stable, orbit.message
     kinds = {(tr.source, tr.target) for tr in orbit.transitions}
@@ -535,16 +547,81 @@ def test_clearance_impacts_obey_the_dead_zone() -> None:
 ])
 def test_orbit_extrema_of_pure_stick_orbits(name: str, params: dict) -> None:
     """OutputStats.max/min of a pure-stick orbit against the closed form."""
-    hm = MODELS[name].instantiate(params)
+    hm = MODELS[name].numeric(params)
     orbit = steady_state(hm)
     assert orbit.converged and orbit.transitions_per_period == 0
     w = params["omega"]
     if name == "ferri_heck":
         sig = "y2"
-        mean, amp, _ = _fh_stick_closed_form(hm.parameters, w, orbit.x0[0])
+        mean, amp, _ = _fh_stick_closed_form(hm.parameter_values(), w, orbit.x0[0])
     else:
         sig = "xi1"
-        mean, amp, _ = _hart_closed_form(hm.parameters, w, orbit.x0[2])
+        mean, amp, _ = _hart_closed_form(hm.parameter_values(), w, orbit.x0[2])
     stats = orbit.outputs[sig]
     assert stats.max == pytest.approx(mean + amp, rel=1e-10, abs=1e-12 * amp)
     assert stats.min == pytest.approx(mean - amp, rel=1e-10, abs=1e-12 * amp)
+
+
+# ------------------------------------- every model's orbits against its reference
+REFERENCES = {"bilinear": reference.bilinear, "clearance": reference.clearance,
+              "ferri_heck": reference.ferri_heck, "hartung": reference.hartung}
+
+
+@pytest.mark.parametrize(("name", "params"), [
+    ("bilinear", {}), ("bilinear", {"f": 12.0}), ("bilinear", {"f": 3.0, "Tsf": 250.0}),
+    ("clearance", {}), ("clearance", {"omega": 0.4}), ("clearance", {"omega": 0.709}),
+    ("ferri_heck", {}), ("ferri_heck", {"omega": 0.9}), ("ferri_heck", {"omega": 1.2}),
+    ("hartung", {}), ("hartung", {"omega": 1.1}), ("hartung", {"omega": 0.8, "rho_s": 0.5}),
+])
+def test_orbits_match_the_hand_written_reference(name: str, params: dict) -> None:
+    """The steady state is periodic under the independent integrator, with the orbit's
+    transitions at its times, and the max/min/mean/rms of every state are the
+    reference's (extrema at solve_ivp's zeros of the state's rate, or piece ends)."""
+    orbit = steady_state(MODELS[name], params=params)
+    assert orbit.converged, orbit.message
+    system = REFERENCES[name](orbit.parameters)
+    n = len(orbit.state_names)
+    zeros = {f"d{i}": (lambda m, t, x, i=i: system.modes[m].rhs(t, x)[i]) for i in range(n)}
+    want = system.run(orbit.t0, orbit.t0 + orbit.period, orbit.x0, orbit.mode0, zeros=zeros)
+    assert want.min_guard_margin() > 1e-5  # no grazing: the structure is not in doubt
+    assert [(e.source, e.target) for e in want.events] == \
+        [(tr.source, tr.target) for tr in orbit.transitions]
+    if want.events:
+        assert np.max(np.abs(want.times - [tr.t for tr in orbit.transitions])) <= 1e-9
+    assert want.final_mode == orbit.mode0
+    scale = 1.0 + np.abs(orbit.x0)
+    active = [orbit.state_names.index(s) for s in orbit.active_states]
+    assert np.all(np.abs(want.final_state - orbit.x0)[active] <= 1e-9 * scale[active])
+    moments = want.mean_rms({s: (lambda m, t, x, i=i: x[i])
+                             for i, s in enumerate(orbit.state_names)}, 2.5 * system.h_max)
+    for i, state in enumerate(orbit.state_names):
+        if name == "bilinear" and state == "delta1":
+            continue  # cyclic: drifts over the orbit, its level is arbitrary
+        mx, mn = want.extremes(lambda m, t, x, i=i: x[i], f"d{i}")
+        mean, rms = moments[state]
+        got = orbit.outputs[state]
+        size = 1.0 + max(abs(mx), abs(mn))
+        for stat, value in (("max", mx), ("min", mn), ("mean", mean), ("rms", rms)):
+            assert abs(getattr(got, stat) - value) <= 1e-9 * size, (state, stat)
+
+
+@pytest.mark.parametrize(("omega", "periods"), [(0.709, 1), (0.935, 4), (0.313, None),
+                                                (0.991, None)])
+def test_clearance_orbits_found_from_rest_are_attractors(omega: float, periods) -> None:
+    """The backlash oscillator has coexisting orbits. What the search reports from rest is
+    stable and attracts: from its point, perturbed by 1e-3, 200 forcing periods later the
+    run is back on it (to rounding). Where no orbit of period <= 8 exists within 400
+    periods, it says so."""
+    orbit = steady_state(CLR, params={"omega": omega})
+    assert orbit.periods == periods
+    if periods is None:
+        assert not orbit.converged and "no periodic orbit" in orbit.message
+        return
+    assert orbit.converged and orbit.stable
+    assert np.all(np.abs(orbit.floquet_multipliers) < 1)
+    T = orbit.forcing_period
+    x = orbit.x0 + np.array([1e-3, -1e-3])
+    run = pwsys.simulate(CLR, orbit.t0 + 200 * T, params={"omega": omega}, t0=orbit.t0, x0=x,
+                         mode=orbit.mode0, t_out=[orbit.t0 + 200 * T])
+    assert run.mode_names[run.final_mode] == orbit.mode0
+    assert np.max(np.abs(run.final_state - orbit.x0)) <= 1e-10

@@ -17,13 +17,12 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pytest
+from helpers import MODELS, load_model
 
 rr = pytest.importorskip("rerun")
 from rerun.chunk import RrdReader  # noqa: E402
 
 import pwsys  # noqa: E402
-from pwsys.analysis.periodic import steady_state  # noqa: E402
-from pwsys.analysis.sweep import sweep  # noqa: E402
 from pwsys.outputs.rerun_sink import (  # noqa: E402
     RerunRecorder,
     ViewerError,
@@ -34,9 +33,8 @@ from pwsys.outputs.rerun_sink import (  # noqa: E402
     viewer_binary,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
-MODEL_FILE = ROOT / "models" / "driveline.yaml"
-DRIVELINE = pwsys.load(MODEL_FILE)
+MODEL_FILE = MODELS / "driveline.yaml"
+DRIVELINE = load_model("driveline")
 
 
 def chunks(path: Path, entity: str, *, static: bool = False) -> list[pa.RecordBatch]:
@@ -134,7 +132,7 @@ def test_delta2_and_other_series_equal_the_samples(run_20s) -> None:
 def test_mode_track_matches(run_20s) -> None:
     path, traj = run_20s
     states = [v[0] for v in column(path, "/mode", "StateChange:state", order="event")]
-    assert states == [DRIVELINE.instantiate({"f": 7}).mode_names[0]] + \
+    assert states == [DRIVELINE.mode_names[0]] + \
         [tr.target for tr in traj.transitions]
     # The mode in force at every sample (latest change at or before it) is the sample's mode.
     change_t = np.concatenate([[0.0], traj.event_times])
@@ -187,11 +185,10 @@ def test_verify_rejects_a_broken_file(tmp_path: Path) -> None:
 
 
 def test_record_orbit(tmp_path: Path) -> None:
-    hm = DRIVELINE.instantiate({"f": 7})
-    orbit = steady_state(hm)
+    orbit = pwsys.steady_state(DRIVELINE, params={"f": 7})
     assert orbit.converged
     path = tmp_path / "orbit.rrd"
-    traj = record_orbit(orbit, hm, path, samples=500)
+    traj = record_orbit(orbit, DRIVELINE, path, samples=500)
     t, delta2 = scalars(path, "/states/delta2")
     assert len(t) == 501
     np.testing.assert_array_equal(delta2, traj["delta2"])
@@ -207,11 +204,10 @@ def test_record_orbit(tmp_path: Path) -> None:
 
 
 def test_record_sweep(tmp_path: Path) -> None:
-    text = MODEL_FILE.read_text(encoding="utf-8")
     values = np.linspace(5.0, 10.0, 4)
-    res = sweep(text, str(MODEL_FILE), "f", values)
+    res = pwsys.sweep(DRIVELINE, "f", values)
     path = tmp_path / "sweep.rrd"
-    record_sweep([res], DRIVELINE.instantiate, path, outputs=["delta2", "Tf"], samples=200)
+    record_sweep([res], DRIVELINE, path, outputs=["delta2", "Tf"], samples=200)
     exact = np.ravel(column(path, "/sweep/points", "value", order="f_index"))
     np.testing.assert_array_equal(exact, values)
     f_ns = ns(path, "/sweep/response/delta2/max", order="f_index", timeline="f")
@@ -264,10 +260,12 @@ def test_spawn_and_replay_without_a_display(tmp_path: Path,
         RerunRecorder()
 
 
+@pytest.mark.subprocess
 def test_engine_never_imports_rerun() -> None:
-    code = ("import sys, pwsys, pwsys.core, pwsys.analysis.sweep, pwsys.analysis.periodic, "
+    code = ("import sys, pwsys, pwsys.core, pwsys.analysis.sweep, pwsys.analysis.steady, "
             "pwsys.outputs.export, pwsys.outputs.progress\n"
-            "pwsys.simulate(pwsys.load(sys.argv[1]), 0.1)\n"
+            "m = pwsys.load(sys.argv[1])\n"
+            "pwsys.simulate(m, 0.1); pwsys.steady_state(m); pwsys.sweep(m, 'f', [6.0, 7.0])\n"
             "assert 'rerun' not in sys.modules, 'rerun imported'")
     subprocess.run([sys.executable, "-c", code, str(MODEL_FILE)], check=True, timeout=120)
 

@@ -1,154 +1,206 @@
-"""Sweeps (serial, local processes, a real Dask LocalCluster) and linear-theory boundaries.
+"""Frequency sweeps and linear-theory stick-slip boundaries (Duan & Singh 2006, Sec. 4).
 
-The boundary intervals (Duan & Singh 2006, Section 4 / Fig 5) are checked
-against the nonlinear model: on a grid on both sides of every edge, inside a
-predicted pure-stick range the steady state has no transition; outside it,
-transitions occur. The Fig 5 trends (upper threshold falls with I2, the
-regime narrows with Tsf, widens with Tp) are checked too.
+Boundaries: the scan's margin equals the closed form of the locked driveline
+(eq 9's harmonic response put into eq 29: ``max |Gamma| - Tsf``), its edges
+are the closed form's roots, and the nonlinear model agrees: on both sides of
+every edge the steady state has transitions exactly where the linear theory
+says the clutch slips. The Fig 5 trends hold (the upper threshold falls with
+I2, the regime narrows as Tsf grows and widens with Tp).
+
+Sweeps: every point is the steady state found from rest at that value (the
+continuation from the previous points changes nothing but the start), through
+stick-slip and into pure stick; each point keeps what runs its orbit again
+(``t0``, ``period``, ``x0``, ``mode0``) and its stability is what its Floquet
+multipliers say; a point whose parameters are unusable fails alone.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from helpers import load_model
+from scipy.optimize import brentq
 
 import pwsys
-from pwsys.analysis.boundaries import boundaries, harmonic_response
-from pwsys.analysis.periodic import steady_state
-from pwsys.analysis.sweep import sweep
-
-ROOT = Path(__file__).resolve().parents[1]
-PATH = ROOT / "models" / "driveline.yaml"
-TEXT = PATH.read_text(encoding="utf-8")
-DRIVELINE = pwsys.load(PATH)
 
 
-def test_harmonic_response_is_the_stick_closed_form() -> None:
-    hm = DRIVELINE.instantiate({"f": 5.0})
-    X = harmonic_response(hm, hm.mode_index("stick"))
-    p = hm.parameters
-    Ieq = p["I3"] * (p["I1"] + p["I2"]) / (p["I1"] + p["I2"] + p["I3"])
-    Teq = p["Tp"] * p["I3"] / (p["I1"] + p["I2"] + p["I3"])
-    w = 2 * np.pi * 5.0
-    # delta2 = Tm/K + Teq/|Z| sin(wt - psi): coefficients of [1, sin wt, cos wt].
-    z = complex(p["K"] - Ieq * w**2, p["C"] * w)
-    amp, psi = Teq / abs(z), np.angle(z)
-    assert np.allclose(X[2], [p["Tm"] / p["K"], amp * np.cos(psi), -amp * np.sin(psi)],
-                       rtol=1e-12, atol=1e-15)
+def driveline() -> pwsys.CompiledModel:
+    return load_model("driveline")
+
+
+def margin_closed_form(p: dict, f: np.ndarray) -> np.ndarray:
+    """max |Gamma(t)| - Tsf over a period of the locked response (eqs 9, 29):
+    ``Gamma = Tm + Im(Z e^{i w t})`` with the phasor ``Z`` written out by hand."""
+    I1, I2, I3, C, K, Tm, Tp, Tsf = (p[k] for k in ("I1", "I2", "I3", "C", "K", "Tm", "Tp",
+                                                     "Tsf"))
+    w = 2 * np.pi * np.asarray(f, dtype=float)
+    Ieq = I3 * (I1 + I2) / (I1 + I2 + I3)
+    Teq = Tp * I3 / (I1 + I2 + I3)
+    # delta2 = Tm/K + Im(D e^{i w t}), D = Teq / (K - Ieq w^2 + i C w)  (eq 9)
+    D = Teq / (K - Ieq * w**2 + 1j * C * w)
+    # Gamma = [I2 (Te - C delta2') + I1 K delta2] / (I1 + I2)  (eq 29)
+    Z = (I2 * Tp + (I1 * K - 1j * I2 * C * w) * D) / (I1 + I2)
+    return abs(Tm) + np.abs(Z) - Tsf
 
 
 @pytest.mark.parametrize("fixed", [{}, {"I2": 0.08}, {"Tsf": 450.0}, {"Tp": 150.0}])
+def test_boundary_margin_and_edges_are_the_closed_form(fixed: dict) -> None:
+    res = pwsys.boundaries(driveline(), "f", 0.5, 40.0, params=fixed, num=200)
+    p = driveline().parameters(fixed)
+    assert res.mode == "stick" and res.parameter == "f" and res.range == (0.5, 40.0)
+    np.testing.assert_allclose(res.values, np.linspace(0.5, 40.0, 200))
+    want = margin_closed_form(p, res.values)
+    assert np.max(np.abs(res.margin - want)) <= 1e-9 * p["Tsf"]
+    edges = [e for iv in res.intervals for e in iv if 0.5 < e < 40.0]
+    roots = [brentq(lambda f: margin_closed_form(p, f), a, b, xtol=1e-14)
+             for a, b in zip(res.values[:-1], res.values[1:], strict=True)
+             if (margin_closed_form(p, a) > 0) != (margin_closed_form(p, b) > 0)]
+    assert len(edges) == len(roots) > 0
+    assert np.allclose(edges, roots, rtol=0, atol=1e-9)
+    for f in np.linspace(0.5, 40.0, 97):
+        assert res.contains(f) == (margin_closed_form(p, f) > 0) or \
+            min(abs(f - e) for e in edges) < 1e-9
+    # The locked intervals are the complement within the range.
+    cuts = sorted(x for iv in res.intervals + res.locked_intervals for x in iv)
+    assert cuts[0] == 0.5 and cuts[-1] == 40.0
+    assert res.as_dict()["intervals"] == res.intervals
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fixed", [{}, {"I2": 0.08}, {"Tsf": 450.0}, {"Tp": 150.0}])
 def test_boundaries_agree_with_nonlinear_steady_states(fixed: dict) -> None:
-    res = boundaries(DRIVELINE.instantiate, "f", 0.5, 40.0, fixed=fixed, num=200)
+    res = pwsys.boundaries(driveline(), "f", 0.5, 40.0, params=fixed, num=200)
     assert res.intervals, "a stick-slip regime exists for these parameters"
     edges = [e for iv in res.intervals for e in iv if 0.5 < e < 40.0]
     assert edges
     for e in edges:
         for rel in (1e-3, 1e-2):
             for f in (e * (1 - rel), e * (1 + rel)):
-                orbit = steady_state(DRIVELINE.instantiate({**fixed, "f": f}))
+                orbit = pwsys.steady_state(driveline(), params={**fixed, "f": f})
                 assert orbit.converged
                 slips = orbit.transitions_per_period > 0
                 assert slips == res.contains(f), (fixed, e, f, orbit.transitions_per_period)
 
 
 def test_fig5_trends() -> None:
-    def upper(**fixed: float) -> float:
-        return boundaries(DRIVELINE.instantiate, "f", 0.5, 40.0, fixed=fixed).intervals[-1][1]
+    def intervals(**fixed: float) -> list[list[float]]:
+        return pwsys.boundaries(driveline(), "f", 0.5, 40.0, params=fixed, num=100).intervals
 
-    def width(**fixed: float) -> float:
-        iv = boundaries(DRIVELINE.instantiate, "f", 0.5, 40.0, fixed=fixed).intervals
-        return sum(b - a for a, b in iv)
-
-    uppers = [upper(I2=v) for v in (0.002, 0.02, 0.04, 0.08)]
+    uppers = [intervals(I2=v)[-1][1] for v in (0.002, 0.02, 0.04, 0.08)]
     assert all(a > b for a, b in zip(uppers, uppers[1:], strict=False))  # Fig 5a
-    widths = [width(Tsf=v) for v in (250, 350, 450, 550)]
+    widths = [sum(b - a for a, b in intervals(Tsf=v)) for v in (250, 350, 450, 550)]
     assert all(a > b for a, b in zip(widths, widths[1:], strict=False))  # Fig 5b
-    widths = [width(Tp=v) for v in (150, 250, 350)]
+    widths = [sum(b - a for a, b in intervals(Tp=v)) for v in (150, 250, 350)]
     assert all(a < b for a, b in zip(widths, widths[1:], strict=False))  # Fig 5c
 
 
-def test_sweep_serial_matches_single_steady_states() -> None:
-    values = np.linspace(3.0, 30.0, 10)
-    ticks = []
-    res = sweep(TEXT, str(PATH), "f", values, progress=lambda d, t: ticks.append(d))
-    assert ticks[-1] == len(values)
-    assert all(p.converged for p in res.points)
-    for p in res.points[::3]:
-        single = steady_state(DRIVELINE.instantiate({"f": p.value}))
-        assert p.outputs["delta2"]["max"] == pytest.approx(single.outputs["delta2"].max,
-                                                           rel=1e-9)
+def test_boundaries_errors() -> None:
+    with pytest.raises(pwsys.ParameterError, match="unknown parameter 'g'"):
+        pwsys.boundaries(driveline(), "g", 1.0, 2.0)
+    with pytest.raises(pwsys.ParameterError, match="lo < hi"):
+        pwsys.boundaries(driveline(), "f", 2.0, 1.0)
+    with pytest.raises(pwsys.ParameterError, match="must be > 0"):
+        pwsys.boundaries(driveline(), "f", -1.0, 2.0)
+    with pytest.raises(KeyError, match="no mode"):
+        pwsys.boundaries(driveline(), "f", 1.0, 2.0, mode="glide")
 
 
-def test_numpy_sweep_with_predictors_matches_cold_steady_states() -> None:
-    """Through stick-slip (secant predictor, fixed-sequence solve) and into pure stick
-    (no transitions: one linear solve), the numpy path's continuation lands on the
-    orbits the compiled kernel finds from rest."""
-    values = np.linspace(6.0, 17.0, 12)
-    res = sweep(TEXT, str(PATH), "f", values, engine="numpy")
-    assert all(p.converged and p.engine == "numpy" for p in res.points)
+# ------------------------------------------------------------------------ sweeps
+@pytest.fixture(scope="module")
+def sweep_6_17() -> pwsys.SweepResult:
+    ticks: list[tuple[int, int]] = []
+    res = pwsys.sweep(driveline(), "f", np.linspace(6.0, 17.0, 12),
+                      progress=lambda d, t: ticks.append((d, t)))
+    assert ticks[-1] == (12, 12) and all(t == 12 for _, t in ticks)
+    assert [d for d, _ in ticks] == sorted(d for d, _ in ticks)
+    return res
+
+
+def test_sweep_points_are_the_cold_steady_states(sweep_6_17) -> None:
+    """Through stick-slip (two and six transitions per period) into pure stick, each
+    continued point is the orbit found from rest at its value."""
+    res = sweep_6_17
+    assert res.model == "driveline" and res.parameter == "f" and res.fixed == {}
+    assert np.array_equal(res.values, np.linspace(6.0, 17.0, 12))
+    assert all(p.converged and p.method in ("shooting", "integration") for p in res.points)
     assert {p.transitions_per_period for p in res.points} >= {0.0, 2.0, 6.0}
-    for p in res.points[::2]:
-        single = steady_state(DRIVELINE.instantiate({"f": p.value}), engine="compiled")
-        assert p.transitions_per_period == single.transitions_per_period
-        for key in ("delta2", "Tf"):
-            for stat in ("max", "min", "rms"):
+    for p in res.points:
+        cold = pwsys.steady_state(driveline(), params={"f": p.value})
+        assert p.transitions_per_period == cold.transitions_per_period
+        assert p.sequence == list(cold.sequence) and p.periods == cold.periods
+        for key in ("delta2", "Tf", "delta2_dot"):
+            for stat in ("max", "min", "mean", "rms"):
                 assert p.outputs[key][stat] == pytest.approx(
-                    getattr(single.outputs[key], stat), rel=1e-9, abs=1e-12), (p.value, key)
+                    getattr(cold.outputs[key], stat), rel=1e-9, abs=1e-9), (p.value, key)
+        assert res.metric("delta2", "max")[res.points.index(p)] == p.outputs["delta2"]["max"]
 
 
-def test_secant_predictor_only_between_orbits_of_one_structure() -> None:
-    from types import SimpleNamespace
-
-    from pwsys.analysis.periodic import OrbitGuess
-    from pwsys.analysis.sweep import _predict
-
-    def orbit(x, times, mode="stick", path=("stick", "slip", "stick"), period=1.0):
-        trs = [SimpleNamespace(t=t, source=path[k], target=path[k + 1],
-                               name=f"{path[k]}->{path[k + 1]}") for k, t in enumerate(times)]
-        return SimpleNamespace(x0=np.array(x, dtype=float), transitions=trs, mode0=mode,
-                               periods=1, t0=0.0, forcing_period=period)
-
-    values = [1.0, 1.5, 2.5]
-    a, b = orbit([1.0, 2.0], [0.2, 0.6]), orbit([2.0, 1.0], [0.6, 1.3], period=2.0)
-    g = _predict((b, a), values, 2)
-    assert isinstance(g, OrbitGuess) and g.mode0 == "stick" and g.periods == 1
-    assert np.allclose(g.x0, [4.0, -1.0])  # exact for x linear in the value
-    # Phases (fractions of each orbit's own period) extrapolated the same way.
-    assert np.allclose(g.phases, [0.3 + 2 * (0.3 - 0.2), 0.65 + 2 * (0.65 - 0.6)])
-    assert g.transitions == tuple(b.transitions)
-    # Extrapolated phases out of order or out of the period: the last orbit's own.
-    b2 = orbit([2.0, 1.0], [0.3, 0.5], period=2.0)
-    assert np.allclose(_predict((b2, a), values, 2).phases, [0.15, 0.25])
-    c = orbit([2.0, 1.0], [0.1, 0.2, 0.3, 0.4], path=("stick", "slip", "stick", "slip",
-                                                      "stick"))
-    assert _predict((c, a), values, 2) is c  # other structure: last orbit
-    d = orbit([2.0, 1.0], [0.3, 0.5], path=("stick", "back", "stick"))
-    assert _predict((d, a), values, 2) is d  # same count, other transitions
-    e = orbit([2.0, 1.0], [0.3, 0.5], "slip", path=("slip", "stick", "slip"))
-    assert _predict((e, a), values, 2) is e
-    f = orbit([2.0, 1.0], [])
-    assert _predict((f, a), values, 2) is f  # one mode: steady_state's step
-    assert _predict(None, values, 2) is None
+def test_sweep_points_run_their_orbit_again(sweep_6_17) -> None:
+    for p in sweep_6_17.points:
+        t1 = p.t0 + p.period
+        run = pwsys.simulate(driveline(), t1, params={"f": p.value}, t0=p.t0,
+                             x0=np.array(p.x0), mode=p.mode0, t_out=np.array([t1]))
+        assert [tr.name for tr in run.transitions] == p.sequence
+        assert np.allclose(run.final_state[1:], p.x0[1:], rtol=1e-9, atol=1e-9)
+        moduli = np.abs([complex(*m) for m in p.floquet_multipliers])
+        assert p.stable == bool(np.all(moduli < 1))
+        assert sum(p.mode_fraction.values()) == pytest.approx(1.0, abs=1e-12)
 
 
-def test_sweep_with_local_processes_equals_serial() -> None:
-    values = np.linspace(3.0, 30.0, 12)
-    serial = sweep(TEXT, str(PATH), "f", values, fixed={"Tsf": 300})
-    parallel = sweep(TEXT, str(PATH), "f", values, fixed={"Tsf": 300}, workers=2)
-    assert np.allclose(serial.metric("delta2", "max"), parallel.metric("delta2", "max"),
-                       rtol=1e-9)
-    assert [p.value for p in parallel.points] == list(values)
+def test_sweep_document_round_trip(sweep_6_17) -> None:
+    doc = sweep_6_17.as_dict()
+    back = [pwsys.SweepPoint.from_dict(d) for d in doc["points"]]
+    assert [b.as_dict() for b in back] == doc["points"]
 
 
-def test_sweep_on_a_dask_local_cluster() -> None:
-    distributed = pytest.importorskip("distributed")
-    values = np.linspace(5.0, 20.0, 8)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as client:
-        res = sweep(TEXT, str(PATH), "f", values, executor=client.get_executor(), chunk=3)
-    serial = sweep(TEXT, str(PATH), "f", values)
-    assert np.allclose(res.metric("delta2", "rms"), serial.metric("delta2", "rms"), rtol=1e-9)
+def test_sweep_with_fixed_parameters_and_errors() -> None:
+    res = pwsys.sweep(driveline(), "Tsf", [250.0, 450.0], params={"f": 10.0})
+    slips = [p.entries_per_period["slip_pos"] + p.entries_per_period["slip_neg"]
+             for p in res.points]
+    assert slips == [2.0, 1.0]  # Fig 15a
+    assert res.fixed == {"f": 10.0}
+    with pytest.raises(pwsys.ParameterError, match="unknown parameter"):
+        pwsys.sweep(driveline(), "g", [1.0])
+    with pytest.raises(pwsys.ParameterError, match="swept and fixed"):
+        pwsys.sweep(driveline(), "f", [1.0], params={"f": 2.0})
+    with pytest.raises(pwsys.ParameterError, match="finite"):
+        pwsys.sweep(driveline(), "f", [1.0, float("inf")])
+
+
+FORCED = """
+model: forced_mass
+parameters: {m: {value: 1.0, min: 0}, k: 1.0, c: 0.1, F: 1.0, w: 1.3}
+states: {x: , v: }
+inputs: {u: F*sin(w*t)}
+flow: {x: v, v: (u - k*x - c*v)/m}
+modes:
+  only:
+    transitions:
+      - {to: only, guard: x - 10, direction: rising}
+initial: {mode: only}
+"""
+
+
+@pytest.mark.parametrize(("model", "parameter", "values", "bad", "message"), [
+    ("bilinear", "C", [1.0, -1.0, 1.2], 1, "parameter C = -1 is below its minimum 0"),
+    ("bilinear", "C", [-1.0, 1.0, 1.2], 0, "parameter C = -1 is below its minimum 0"),
+    (FORCED, "m", [1.0, 0.0, 1.1], 1, "not finite"),
+])
+def test_bad_points_fail_alone(model, parameter, values, bad, message) -> None:
+    model = load_model(model) if model == "bilinear" else pwsys.loads(FORCED)
+    res = pwsys.sweep(model, parameter, values)
+    for k, p in enumerate(res.points):
+        assert p.converged == (k != bad), (k, p.message)
+    assert message in res.points[bad].message and res.points[bad].method == "error"
+    # The point after a failed one is still found (the continuation restarts).
+    good = pwsys.steady_state(model, params={parameter: values[-1]})
+    assert res.points[-1].outputs["x" if parameter == "m" else "delta2"]["max"] == \
+        pytest.approx(good.outputs["x" if parameter == "m" else "delta2"].max, rel=1e-9)
+
+
+def test_sweep_of_a_test_model_family() -> None:
+    """The README's example model: a sweep of f, the mean load follows nothing."""
+    osc = load_model("tests/models/coulomb_oscillator.yaml")
+    res = pwsys.sweep(osc, "f", [0.8, 1.2, 3.0])
+    assert all(p.converged for p in res.points)
+    assert res.points[0].transitions_per_period > 0
