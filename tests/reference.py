@@ -26,6 +26,7 @@ from functools import partial
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 RTOL = 1e-12
 NODES, WEIGHTS = np.polynomial.legendre.leggauss(20)
@@ -42,6 +43,9 @@ class Guard:
     direction: int  # +1 rising, -1 falling (solve_ivp's convention)
     action: Action
     text: str = ""
+    # The guard proper, where ``fn`` is shifted off zero (see coulomb_element): the event
+    # found on ``fn`` is moved back to the zero of ``exact`` just before it.
+    exact: Fn | None = None
 
 
 @dataclass(frozen=True)
@@ -159,7 +163,13 @@ class HybridSystem:
             zeros: Mapping[str, Callable[[str, float, np.ndarray], float]] | None = None,
             max_events: int = 10_000) -> Run:
         """Integrate from ``(t0, x0, mode)`` to ``t1``; the zeros of each function
-        ``zeros[name](mode, t, x)`` are recorded (e.g. a signal's derivative)."""
+        ``zeros[name](mode, t, x)`` are recorded (e.g. a signal's derivative).
+
+        solve_ivp compares a guard's signs at step ends only, so a guard that dips
+        through zero and back within one step would be missed: every guard is also
+        sampled on the dense output, 16 points per step, and the first crossing in its
+        direction found either way is the event (refined by brentq on the dense output).
+        """
         out = Run(self)
         zeros = dict(zeros or {})
         names = list(zeros)
@@ -170,6 +180,7 @@ class HybridSystem:
             spec = self.modes[m]
             guards = [self._event(g.fn, g.direction, True) for g in spec.guards]
             extra = [self._event(partial(zeros[nm], m), 0, False) for nm in names]
+            event = None
             if t < t1:
                 sol = solve_ivp(spec.rhs, (t, t1), x, method="DOP853", rtol=RTOL,
                                 atol=self.atol, max_step=self.h_max, dense_output=True,
@@ -177,28 +188,71 @@ class HybridSystem:
                 if sol.status < 0:
                     raise RuntimeError(sol.message)
                 t_end = float(sol.t[-1])
+                fired = [k for k in range(len(guards)) if sol.t_events[k].size]
+                if fired:
+                    event = (float(sol.t_events[fired[0]][0]), fired[0])
+                hidden = self._dense_crossing(spec, sol, t, t_end)
+                if hidden is not None and (event is None or hidden[0] < event[0]):
+                    event = hidden
+                    t_end = hidden[0]
                 out.pieces.append(Piece(m, t, t_end, sol.sol))
                 for k, nm in enumerate(names):
                     for te, ye in zip(sol.t_events[len(guards) + k],
                                       sol.y_events[len(guards) + k], strict=True):
-                        out.zeros[nm].append((float(te), m, ye.copy()))
-                fired = [k for k in range(len(guards)) if sol.t_events[k].size]
+                        if te <= t_end:
+                            out.zeros[nm].append((float(te), m, ye.copy()))
             else:
-                t_end, fired = t, []
                 sol = None
-            if not fired:
+            if event is None:
                 out.final_state = sol.y[:, -1].copy() if sol is not None else x
                 out.final_mode = m
                 return out
-            k = fired[0]
-            te = float(sol.t_events[k][0])
-            before = sol.y_events[k][0].copy()
+            te, k = event
             g = spec.guards[k]
+            if g.exact is not None:
+                te = self._unshift(g, sol.sol, t, te)
+                out.pieces[-1].t1 = te
+            before = sol.sol(te).copy()
             target, after = g.action(te, before.copy())
             out.events.append(Event(te, m, target, g.text, before, np.asarray(after, float)))
             if len(out.events) >= max_events:
                 raise RuntimeError("too many events in the reference")
             t, x, m = te, np.asarray(after, float), target
+
+    @staticmethod
+    def _unshift(g: Guard, dense, t0: float, te: float) -> float:
+        """The zero of ``g.exact`` just before ``te`` (where ``g.fn`` crossed)."""
+        after = g.exact(te, dense(te))
+        back = 1e-12
+        while te - back > t0:
+            if g.exact(te - back, dense(te - back)) * after < 0:
+                return float(brentq(lambda s: g.exact(s, dense(s)), te - back, te, xtol=1e-16,
+                                    rtol=4 * np.finfo(float).eps))
+            back *= 4
+        return te
+
+    @staticmethod
+    def _dense_crossing(spec: Mode, sol, t0: float, t1: float) -> tuple[float, int] | None:
+        """The first crossing, in its direction, of a guard sampled on the dense output."""
+        if not spec.guards or t1 <= t0:
+            return None
+        steps = np.asarray(sol.t, dtype=float)
+        ts = np.unique(np.concatenate([np.linspace(a, b, 17) for a, b in
+                                       zip(steps[:-1], steps[1:], strict=True)] or [[t0, t1]]))
+        ts = ts[(ts >= t0) & (ts <= t1)]
+        xs = sol.sol(ts)
+        best = None
+        for k, g in enumerate(spec.guards):
+            v = np.asarray(g.fn(ts, xs), dtype=float) * g.direction  # rising: - to +
+            cross = np.flatnonzero((v[:-1] < 0) & (v[1:] >= 0))
+            if not cross.size:
+                continue
+            j = int(cross[0])
+            te = brentq(lambda s, g=g: g.fn(s, sol.sol(s)), ts[j], ts[j + 1], xtol=1e-15,
+                        rtol=4 * np.finfo(float).eps)
+            if best is None or te < best[0]:
+                best = (float(te), k)
+        return best
 
     @staticmethod
     def _event(fn: Fn, direction: int, terminal: bool) -> Fn:
@@ -213,7 +267,8 @@ class HybridSystem:
 # ------------------------------------------------------------------ friction elements
 def coulomb_element(slip: Callable[[float, np.ndarray, float], np.ndarray],
                     stick: Rhs, gamma: Fn, capacity: float, speed: int,
-                    h_max: float, atol: np.ndarray | float) -> HybridSystem:
+                    h_max: float, atol: np.ndarray | float, creep: float = 1e-10
+                    ) -> HybridSystem:
     """Stick / positive slip / negative slip of one Coulomb contact (Table 2).
 
     ``slip(t, x, Tf)`` is the flow with the friction force ``Tf`` (``+capacity`` in
@@ -222,6 +277,12 @@ def coulomb_element(slip: Callable[[float, np.ndarray, float], np.ndarray],
     contact must carry to stay stuck (test and decision function). Stick is left
     when ``|gamma|`` reaches ``capacity``; a slip ends when its speed reaches zero,
     into stick if ``|gamma| <= capacity`` there, else into the opposite slip.
+
+    A slip starts at zero speed with zero acceleration (``gamma = +-capacity`` at
+    breakaway): its speed grows like ``t^2`` and the first steps' rounding may put it
+    on either side of zero. So a slip's end is searched where its speed passes
+    ``-+creep`` (1e-10 in the speed's units): a crossing of rounding noise at the
+    start is no event. The end found is then moved back to the speed's own zero.
     """
     F = capacity
 
@@ -240,9 +301,11 @@ def coulomb_element(slip: Callable[[float, np.ndarray, float], np.ndarray],
             Guard(lambda t, x: gamma(t, x) - F, +1, keep("slip_pos"), "Gamma - F"),
             Guard(lambda t, x: gamma(t, x) + F, -1, keep("slip_neg"), "Gamma + F"))),
         "slip_pos": Mode(lambda t, x: slip(t, x, F), (
-            Guard(lambda t, x: x[speed], -1, lambda t, x: stop(t, x, 1.0), "speed"),)),
+            Guard(lambda t, x: x[speed] + creep, -1, lambda t, x: stop(t, x, 1.0), "speed",
+                  lambda t, x: x[speed]),)),
         "slip_neg": Mode(lambda t, x: slip(t, x, -F), (
-            Guard(lambda t, x: x[speed], +1, lambda t, x: stop(t, x, -1.0), "speed"),)),
+            Guard(lambda t, x: x[speed] - creep, +1, lambda t, x: stop(t, x, -1.0), "speed",
+                  lambda t, x: x[speed]),)),
     }
     return HybridSystem(modes, h_max, atol)
 

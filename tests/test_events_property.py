@@ -58,6 +58,7 @@ import functools
 
 import numpy as np
 import pytest
+import scipy.linalg
 from hypothesis import HealthCheck, assume, given, note, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq, minimize_scalar
@@ -129,6 +130,25 @@ class LinearReference:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         du = self.U1 * self.w * np.cos(self.w * t)
         return self.A @ self.xdot(t) + self.b[:, None] * du[None, :]
+
+
+def reference_is_accurate(ref: LinearReference, x0: np.ndarray) -> bool:
+    """The modal solution against ``scipy.linalg.expm`` of the input-augmented system
+    ``z = [x, 1, sin w t, cos w t]`` at a few times: a nearly defective drawn matrix
+    (two eigenvalues a rounding apart) can make the eigenbasis lose digits."""
+    n = len(x0)
+    M = np.zeros((n + 3, n + 3))
+    M[:n, :n] = ref.A
+    M[:n, n] = ref.b * ref.U0
+    M[:n, n + 1] = ref.b * ref.U1
+    M[n + 1, n + 2], M[n + 2, n + 1] = ref.w, -ref.w
+    z0 = np.r_[x0, 1.0, 0.0, 1.0]
+    for t in (0.7, 5.3, 11.1, 19.9):
+        want = (scipy.linalg.expm(M * t) @ z0)[:n]
+        got = ref.x(np.array([t]))[:, 0]
+        if np.max(np.abs(got - want)) > 1e-11 * (1.0 + np.max(np.abs(want))):
+            return False
+    return True
 
 
 class Guard:
@@ -274,6 +294,7 @@ def guarded_systems(draw, tangent: bool | None = None):
     except np.linalg.LinAlgError:  # a repeated eigenvalue drawn: no eigenbasis for the reference
         assume(False)
     assume(ref.cond < 1e6)
+    assume(reference_is_accurate(ref, x0))
     gd = Guard(ref, c, e, 0.0)
     h = gd.h(GRID)
     span = float(np.ptp(h))

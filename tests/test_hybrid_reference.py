@@ -7,9 +7,13 @@ Hartung's absorber (eqs 51-52) -- integrated by ``solve_ivp`` (DOP853, rtol
 1e-12) with its own event location. On random parameters and random initial
 states (hypothesis):
 
-* the same transitions (source, target) in the same order: no event missed,
-  none invented;
-* event times within 1e-9 s (the reference's own accuracy is ~1e-12 s);
+* the same transitions (source, target) in the same order over the whole
+  window: no event missed, none invented; event times within 1e-7 s (over
+  many impacts of a lightly damped system the two runs' rounding grows);
+* event by event, from the reference's state inside each of its pieces of
+  flow, pwsys finds exactly the next transition, at the reference's time to
+  1e-10 s (the reference's own accuracy is ~1e-12 s): exact event times,
+  free of what earlier events accumulated;
 * every event is located: the hand-written guard, evaluated on pwsys's state
   at the event, is zero to ~1e-10 of its scale, and so is pwsys's own
   ``guard_value``;
@@ -34,7 +38,8 @@ from hypothesis import strategies as st
 
 import pwsys
 
-T_TOL = 1e-9
+T_TOL = 1e-7  # over the window
+T_LOCAL = 1e-10  # event by event
 GRAZE = 1e-5
 
 
@@ -48,8 +53,9 @@ def not_grazing(want: ref.Run) -> None:
 
 
 def compare(run: pwsys.Trajectory, want: ref.Run, guard_of: Callable[[str, str], Callable],
-            scale: float, state_scale: np.ndarray) -> None:
-    """Transitions, event times, event residuals and the final state agree."""
+            scale: float, state_scale: np.ndarray, model: pwsys.NumericModel) -> None:
+    """Transitions, event times, event residuals and the final state agree; and event
+    by event from the reference's states."""
     assert run.status == "completed", run.message
     got = [(tr.source, tr.target) for tr in run.transitions]
     expected = [(e.source, e.target) for e in want.events]
@@ -64,7 +70,18 @@ def compare(run: pwsys.Trajectory, want: ref.Run, guard_of: Callable[[str, str],
         assert abs(g(tr.t, tr.state_before)) <= 1e-10 * scale, (tr, g(tr.t, tr.state_before))
         assert abs(tr.guard_value) <= 1e-10 * scale, tr
     err = np.abs(run.final_state - want.final_state) / state_scale
-    assert err.max() <= 1e-7, err
+    assert err.max() <= 1e-6, err
+    # Event by event: from a quarter into each reference piece to just past its end.
+    times = want.times
+    for k, e in enumerate(want.events):
+        piece = want.pieces[k]
+        t_start = piece.t0 + 0.25 * (piece.t1 - piece.t0)
+        gap = (times[k + 1] - e.t) if k + 1 < len(times) else 1.0
+        t_stop = e.t + min(1e-6, 0.5 * gap)
+        local = pwsys.simulate(model, t_stop, t0=t_start, x0=piece.sol(t_start),
+                               mode=piece.mode, t_out=np.array([t_stop]))
+        assert [(tr.source, tr.target) for tr in local.transitions] == [(e.source, e.target)]
+        assert abs(local.transitions[0].t - e.t) <= T_LOCAL, (k, local.transitions[0].t - e.t)
 
 
 # ------------------------------------------------------------------------ driveline
@@ -96,7 +113,7 @@ def run_driveline(params: dict, t_end: float, x0=None, mode=None):
     not_grazing(want)
     run = pwsys.simulate(nm, t_end, x0=x0, mode=mode, t_out=np.array([t_end]))
     scale = np.array([1.0, 1.0, p["Tp"] / p["K"], 10.0]) + np.abs(want.final_state)
-    compare(run, want, driveline_guard(p), p["Tsf"] + p["Tp"] + p["Tm"], scale)
+    compare(run, want, driveline_guard(p), p["Tsf"] + p["Tp"] + p["Tm"], scale, nm)
     return run
 
 
@@ -147,7 +164,7 @@ def run_bilinear(params: dict, t_end: float) -> pwsys.Trajectory:
         return lambda t, x: x[1] * p["I1"]
 
     scale = np.array([1.0, 10.0, Tsf / K, 10.0]) + np.abs(want.final_state)
-    compare(run, want, guard_of, Tsf + p["Tp"] + p["Tm"], scale)
+    compare(run, want, guard_of, Tsf + p["Tp"] + p["Tm"], scale, nm)
     return run
 
 
@@ -179,7 +196,7 @@ def run_clearance(params: dict, periods: float, x0=None, mode=None) -> pwsys.Tra
     def guard_of(source: str, text: str):
         return (lambda t, x: x[0] - b) if text == "x - b" else (lambda t, x: x[0] + b)
 
-    compare(run, want, guard_of, b, np.array([b, b]) + np.abs(want.final_state))
+    compare(run, want, guard_of, b, np.array([b, b]) + np.abs(want.final_state), nm)
     return run
 
 
@@ -189,6 +206,9 @@ def run_clearance(params: dict, periods: float, x0=None, mode=None) -> pwsys.Tra
        c=st.floats(0.01, 0.3), x0=st.floats(-2.0, 2.0), v0=st.floats(-1.0, 1.0))
 def test_clearance_random(F0: float, F1: float, omega: float, c: float, x0: float,
                           v0: float) -> None:
+    # (A start on a flank, |x0| = b, is an entry-rule case the reference cannot take: its
+    # event search sees the zero at the start; the entry rules are tested elsewhere.)
+    assume(abs(abs(x0) - 1.0) > 1e-3)
     mode = "free" if abs(x0) < 1 else ("contact_pos" if x0 > 0 else "contact_neg")
     run_clearance({"F0": F0, "F1": F1, "omega": omega, "c": c}, 4.0, x0=[x0, v0], mode=mode)
 
@@ -226,4 +246,25 @@ def test_friction_benchmarks_match_reference(name: str, params: dict, periods: f
         return lambda t, x: x[speed]
 
     assert len(want.events) >= 4
-    compare(run, want, guard_of, 1.0 + cap, 1.0 + np.abs(want.final_state))
+    compare(run, want, guard_of, 1.0 + cap, 1.0 + np.abs(want.final_state), nm)
+
+
+@pytest.mark.parametrize(("x0", "mode", "first"), [
+    (-1.0, "contact_neg", 0.0078),  # on the back flank, moving away: no event at t0
+    (1.0, "contact_pos", 0.0),      # on the drive flank, moving out: leaves at t0
+])
+def test_a_start_on_a_flank_follows_the_entry_rule(x0: float, mode: str, first: float) -> None:
+    """A guard at zero on entry fires only if the flow points out of the mode. From
+    x = +-b with v = -0.002 under the load 0.5 cos t the mass turns at v = 0 and comes
+    back across the flank at t = 2 m v0 / F(0) = 0.0078 s (to first order)."""
+    run = pwsys.simulate(load_model("clearance"), 1.0, params={"F0": 0.0, "F1": 0.5,
+                                                                "omega": 1.0, "c": 0.25},
+                         x0=[x0, -0.001953125], mode=mode)
+    te = run.event_times
+    assert te[0] == pytest.approx(first, abs=1e-4)
+    if first == 0.0:
+        assert [(t.source, t.target) for t in run.transitions[:2]] == [
+            ("contact_pos", "free"), ("free", "contact_pos")]
+        assert te[1] == pytest.approx(0.0078, abs=1e-4)
+    else:
+        assert (run.transitions[0].source, run.transitions[0].target) == ("contact_neg", "free")
