@@ -59,10 +59,6 @@ def test_a_non_finite_end_time_is_refused() -> None:
         pwsys.simulate(driveline(), float("nan"))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "pwsys bug: simulate with t_end == t0 raises ValueError('zip() argument 2 is shorter "
-    "than argument 1') in pwsys/core/simulate.py _Samples.take (a kernel call that records "
-    "no segment), instead of returning the initial state as the one sample"))
 def test_a_run_of_zero_length_is_its_initial_state() -> None:
     run = pwsys.simulate(pwsys.loads(RESONANCE), 0.0)
     assert run.completed and run.t.tolist() == [0.0]

@@ -98,10 +98,6 @@ def test_relay_chattering_is_an_event_loop() -> None:
     assert len(run.transitions) <= 40
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "pwsys bug: simulate raises ValueError('zip() argument 2 is shorter than argument 1') "
-    "in pwsys/core/simulate.py _Samples.take when a kernel call records no segment (an "
-    "event loop at t0), instead of returning status 'event_loop'"))
 def test_stick_entered_and_left_at_once_is_reported() -> None:
     run = pwsys.simulate(pwsys.loads(STICK_LOOP), 10.0)
     assert run.status == "event_loop"

@@ -59,7 +59,8 @@ class _Samples:
                                   len(chunk.seg_t), self.times, i0, self.Z)
         # The segment of every new sample, then the signals mode by mode.
         ends = np.searchsorted(self.times, chunk.seg_t[:, 1], side="left").clip(i0, i1)
-        starts = np.concatenate(([i0], ends[:-1]))
+        # (A call may record no segment: transitions at one instant, an event loop at t0.)
+        starts = np.concatenate(([i0], ends[:-1])) if len(ends) else ends
         for s, (a, b) in enumerate(zip(starts.tolist(), ends.tolist(), strict=True)):
             self.mode[a:b] = chunk.seg_mode[s]
         self._signals(i0, i1)
