@@ -5,8 +5,9 @@
   warm, a minute or two on a fresh machine; afterwards every test, and every
   subprocess or worker a test starts, loads the machine code from the cache.
   ``PWSYS_NO_WARMUP=1`` skips it. Nothing here changes what a test checks.
-* Hypothesis keeps no example database (nothing is written into the checkout)
-  and has no deadline (kernel timings vary on a loaded machine).
+* Hypothesis keeps no example database and its other files go to the system's
+  temporary directory (nothing is written into the checkout); it has no
+  deadline (kernel timings vary on a loaded machine).
 
 Shared paths and the session's loaded models are in ``helpers.py``; the
 independent references in ``reference.py``.
@@ -17,13 +18,19 @@ from __future__ import annotations
 import logging
 import os
 import sys
+import tempfile
+from pathlib import Path
 
 import pytest
 from helpers import SESSION
 from hypothesis import HealthCheck, settings
+from hypothesis.configuration import set_hypothesis_home_dir
 
 import pwsys
 
+# Hypothesis keeps a cache of the constants it finds in the code under ``.hypothesis`` of
+# the working directory: outside the checkout instead.
+set_hypothesis_home_dir(Path(tempfile.gettempdir()) / "pwsys-tests-hypothesis")
 settings.register_profile(
     "pwsys", database=None, deadline=None, print_blob=True,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,

@@ -10,8 +10,6 @@ import pwsys
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "models"
 TESTS = ROOT / "tests"
-BUNDLED = ("driveline", "driveline_smooth", "bilinear", "clearance", "ferri_heck", "hartung")
-LINEAR = ("driveline", "bilinear", "clearance", "ferri_heck", "hartung")
 # Set by conftest's session start: whether pwsys.warmup() ran and whether it compiled.
 SESSION: dict[str, bool] = {"warmed_up": False, "compiled_at_start": False}
 

@@ -6,12 +6,16 @@ For a bad model, ``pwsys.load(path)`` raises :class:`pwsys.ModelError` whose
 text is one line per problem, ``FILE:LINE: message``, where ``FILE`` is the
 path exactly as given and ``LINE`` the 1-based line of the offending item
 (``diagnostics`` holds the same as ``(file, line, message)``);
-``pwsys.loads(text, file)`` names ``file`` instead. Nothing found in a file is
-ever executed. Problems that belong to the file as a whole (it does not
-exist, is a directory, is too large, is not UTF-8, expands like an alias
-bomb, is empty) have no line, or line 1. The command line reports the same
-(``pwsys check``: exit code 2, nothing on stdout, the diagnostics on stderr,
-no traceback), checked in subprocesses on a sample of the corpus.
+``pwsys.loads(text, file)`` names ``file`` instead. A default parameter value
+that breaks its own declaration (``positive``, ``min``, a value that is not
+finite) is refused at the loaded model's first use with its defaults: the
+parameters of a loaded model are still free, and the ``ParameterError`` carries
+the declaration's line. Nothing found in a file is ever executed. Problems
+that belong to the file as a whole (it does not exist, is a directory, is too
+large, is not UTF-8, expands like an alias bomb, is empty) have no line, or
+line 1. The command line reports the same (``pwsys check``: exit code 2,
+nothing on stdout, the diagnostics on stderr, no traceback), checked on a
+sample of the corpus (in-process, and once as ``python -m pwsys``).
 
 The corpus
 ----------

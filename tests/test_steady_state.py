@@ -98,14 +98,15 @@ def dense_extrema(model, orbit: pwsys.PeriodicOrbit, name: str, samples: int = 8
                   ) -> tuple[float, float]:
     """Max and min of a signal over the re-simulated period, by exact samples only.
 
-    Dense samples (and samples just before every event: the left limits), then
+    Dense samples (and samples at and just before every event: the right limit, in
+    the mode entered, and the left limit), then
     every local extremum of the samples within 0.5% of the signal's range of the
     best one (the samples miss a peak by far less) refined twice by 401 samples
     across its two neighbouring intervals.
     """
     t0, t1 = orbit.t0, orbit.t0 + orbit.period
     ev = np.array([tr.t for tr in orbit.transitions])
-    grid = np.unique(np.r_[np.linspace(t0, t1, samples), ev - 1e-12 * max(1.0, t1)
+    grid = np.unique(np.r_[np.linspace(t0, t1, samples), ev, ev - 1e-12 * max(1.0, t1)
                            ].clip(t0, t1))
 
     def values(t: np.ndarray) -> np.ndarray:

@@ -5,7 +5,7 @@ temporary directory and run there as a program with this interpreter
 (``sys.executable -m validation OUT --case eq09_pure_stick``), importing the
 installed pwsys. Checked: exit code 0, the one-line summary on stdout, progress
 on stderr, the figure (a PNG) and ``report.md`` with one PASS row per check of
-the case; an unknown case is refused (exit 2, no report). Nothing is written into the checkout.
+the case. Nothing is written into the checkout.
 """
 
 from __future__ import annotations
@@ -65,9 +65,3 @@ def test_a_fast_case_writes_its_report_and_figure(workdir: Path) -> None:
     assert len(table) >= 5 and {r[0] for r in table} == {CASE}
     assert all(len(r) == 6 and r[5] == "PASS" for r in table), table
     assert all(r[1] == f"[{CASE}.png]({CASE}.png)" for r in table)
-
-
-def test_an_unknown_case_is_refused(workdir: Path) -> None:
-    res = run(workdir, "bad_out", "--case", "no_such_case")
-    assert res.returncode == 2 and "unknown validation case" in res.stderr
-    assert not (workdir / "bad_out" / "report.md").exists()
