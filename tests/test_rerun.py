@@ -165,6 +165,7 @@ def test_file_metadata_blueprint_and_no_wall_clock(run_20s) -> None:
     assert "TextLog" in views.values()
 
 
+@pytest.mark.subprocess
 def test_viewer_binary_verifies_the_20s_recording(run_20s) -> None:
     path, _ = run_20s
     binary = viewer_binary()
@@ -177,6 +178,7 @@ def test_viewer_binary_verifies_the_20s_recording(run_20s) -> None:
     assert ok
 
 
+@pytest.mark.subprocess
 def test_verify_rejects_a_broken_file(tmp_path: Path) -> None:
     bad = tmp_path / "bad.rrd"
     bad.write_bytes(b"RRF2 this is not a recording")
@@ -270,6 +272,8 @@ def test_engine_never_imports_rerun() -> None:
     subprocess.run([sys.executable, "-c", code, str(MODEL_FILE)], check=True, timeout=120)
 
 
+@pytest.mark.slow
+@pytest.mark.subprocess
 @pytest.mark.skipif(not sys.platform.startswith("linux") or "DISPLAY" in os.environ
                     or "WAYLAND_DISPLAY" in os.environ,
                     reason="needs a Linux machine without a display")

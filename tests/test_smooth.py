@@ -88,6 +88,7 @@ def test_rk45_default_and_a_stiff_method_agree() -> None:
     assert np.allclose(rk["delta2"], stiff["delta2"], rtol=0, atol=1e-7)
 
 
+@pytest.mark.slow
 def test_smooth_steady_state_by_shooting() -> None:
     orbit = pwsys.steady_state(smooth(), params={"f": 7, "sigma": 100}, method="LSODA")
     assert orbit.converged and orbit.periods == 1 and orbit.method == "shooting"
