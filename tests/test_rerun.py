@@ -269,7 +269,9 @@ def test_engine_never_imports_rerun() -> None:
             "m = pwsys.load(sys.argv[1])\n"
             "pwsys.simulate(m, 0.1); pwsys.steady_state(m); pwsys.sweep(m, 'f', [6.0, 7.0])\n"
             "assert 'rerun' not in sys.modules, 'rerun imported'")
-    subprocess.run([sys.executable, "-c", code, str(MODEL_FILE)], check=True, timeout=120)
+    # -P: the installed package, not the checkout in the current directory.
+    subprocess.run([sys.executable, "-P", "-c", code, str(MODEL_FILE)], check=True,
+                   timeout=120)
 
 
 @pytest.mark.slow
