@@ -7,31 +7,28 @@ import sys
 
 from ..analysis.boundaries import boundaries
 from ..core.options import BOUNDARY_SCAN
-from ..errors import ParameterError
 from ..outputs.export import write_json
 from ..spec import load
 from .common import (
     EXIT_OK,
-    add_params,
     fail,
     family,
     human,
+    model_command,
     open_output,
     output_problem,
+    unknown_mode,
     unknown_parameter,
     vary,
 )
 
 
 def add(sub: argparse._SubParsersAction) -> None:
-    b = sub.add_parser("boundaries", help="stick-slip boundaries by linear theory")
-    b.add_argument("model", help="model YAML file")
-    b.add_argument("--param", required=True)
-    b.add_argument("--range", nargs=2, type=float, required=True, metavar=("A", "B"))
+    b = model_command(sub, "boundaries", "stick-slip boundaries by linear theory",
+                      scan="parameter to scan, e.g. f")
     b.add_argument("--mode", help="locked mode (default: the initial mode)")
     b.add_argument("--num", type=int, default=BOUNDARY_SCAN,
                    help=f"scan points before refinement (default {BOUNDARY_SCAN})")
-    add_params(b)
     b.add_argument("--vary", type=vary, metavar="NAME=V1,V2,...")
     b.add_argument("--json", metavar="FILE", help="intervals as JSON ('-' for stdout)")
     b.add_argument("--plot", metavar="FILE.png", help="regime plot (Fig 5 style)")
@@ -45,9 +42,7 @@ def run(args: argparse.Namespace) -> int:
         return fail("pwsys: --num must be at least 2")
     model = load(args.model)
     unknown_parameter(model, args.param)
-    if args.mode is not None and args.mode not in model.mode_names:
-        raise ParameterError(f"unknown mode '{args.mode}' (modes: "
-                             f"{', '.join(model.mode_names)})")
+    unknown_mode(model, args.mode)
     lo, hi = args.range
     if not lo < hi:
         return fail("pwsys: --range A B needs A < B")

@@ -52,6 +52,19 @@ def vary(text: str) -> tuple[str, list[str]]:
     return name.strip(), values
 
 
+def model_command(sub: argparse._SubParsersAction, name: str, help: str,
+                  scan: str | None = None) -> argparse.ArgumentParser:
+    """A command on a model file with ``-p`` overrides (and, with ``scan``, a parameter
+    range ``--param NAME --range A B``)."""
+    p = sub.add_parser(name, help=help)
+    p.add_argument("model", help="model YAML file")
+    if scan is not None:
+        p.add_argument("--param", required=True, help=scan)
+        p.add_argument("--range", nargs=2, type=float, required=True, metavar=("A", "B"))
+    add_params(p)
+    return p
+
+
 def add_params(p: argparse.ArgumentParser) -> None:
     p.add_argument("-p", "--param-value", dest="param_values", action="append", type=param,
                    default=[], metavar="NAME=VALUE", help="override a parameter (repeatable)")
@@ -123,6 +136,11 @@ def fail(message: str) -> int:
     """Print one line to standard error; the bad-input exit code."""
     print(message, file=sys.stderr)
     return EXIT_BAD_INPUT
+
+
+def unknown_mode(model, mode: str | None) -> None:
+    if mode is not None and mode not in model.mode_names:
+        raise ParameterError(f"unknown mode '{mode}' (modes: {', '.join(model.mode_names)})")
 
 
 def unknown_parameter(model, name: str) -> None:

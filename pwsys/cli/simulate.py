@@ -14,9 +14,9 @@ from .common import (
     EXIT_OK,
     EXIT_STOPPED,
     add_method,
-    add_params,
     add_rerun,
     fail,
+    model_command,
     open_output,
     output_problem,
     positive,
@@ -26,9 +26,7 @@ MAX_SAMPLES = 5e7
 
 
 def add(sub: argparse._SubParsersAction) -> None:
-    s = sub.add_parser("simulate", help="simulate a model with exact transitions")
-    s.add_argument("model", help="model YAML file")
-    add_params(s)
+    s = model_command(sub, "simulate", "simulate a model with exact transitions")
     s.add_argument("--t-end", type=positive, required=True, help="end time (s)")
     s.add_argument("--dt-out", type=positive, default=None,
                    help="output sample step (s); default t_end/1000")

@@ -13,10 +13,10 @@ from .common import (
     EXIT_OK,
     EXIT_STOPPED,
     add_method,
-    add_params,
     add_rerun,
     fail,
     human,
+    model_command,
     open_output,
     output_problem,
     positive,
@@ -24,9 +24,7 @@ from .common import (
 
 
 def add(sub: argparse._SubParsersAction) -> None:
-    st = sub.add_parser("steady", help="periodic steady state by shooting")
-    st.add_argument("model", help="model YAML file")
-    add_params(st)
+    st = model_command(sub, "steady", "periodic steady state by shooting")
     st.add_argument("--n-max", type=int, default=N_MAX,
                     help=f"largest period-n searched (default {N_MAX})")
     st.add_argument("--tol", type=positive, default=TOL,

@@ -18,26 +18,24 @@ from ..spec import load
 from .common import (
     EXIT_OK,
     add_method,
-    add_params,
     add_rerun,
     fail,
     family,
     human,
+    model_command,
     open_output,
     output_problem,
     positive,
+    unknown_mode,
     unknown_parameter,
     vary,
 )
 
 
 def add(sub: argparse._SubParsersAction) -> None:
-    sw = sub.add_parser("sweep", help="steady-state frequency-response sweep")
-    sw.add_argument("model", help="model YAML file")
-    sw.add_argument("--param", required=True, help="parameter to sweep, e.g. f")
-    sw.add_argument("--range", nargs=2, type=float, required=True, metavar=("A", "B"))
+    sw = model_command(sub, "sweep", "steady-state frequency-response sweep",
+                       scan="parameter to sweep, e.g. f")
     sw.add_argument("--num", type=int, default=50, help="number of values (default 50)")
-    add_params(sw)
     sw.add_argument("--vary", type=vary, metavar="NAME=V1,V2,...",
                     help="a family of sweeps, one per value of a second parameter")
     sw.add_argument("--outputs", nargs="+", metavar="NAME", help="outputs to plot/tabulate")
@@ -68,9 +66,7 @@ def run(args: argparse.Namespace) -> int:
         return fail("pwsys: --num, --workers and --n-max must be at least 1")
     model = load(args.model)
     unknown_parameter(model, args.param)
-    if args.mode is not None and args.mode not in model.mode_names:
-        raise ParameterError(f"unknown mode '{args.mode}' (modes: "
-                             f"{', '.join(model.mode_names)})")
+    unknown_mode(model, args.mode)
     outputs = args.outputs or [_default_output(model)]
     signals = model.state_names + model.output_names
     for o in outputs:
