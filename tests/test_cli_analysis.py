@@ -40,12 +40,11 @@ def test_steady_json_to_stdout(capsys) -> None:
 
 
 def test_steady_not_periodic_exits_3(capsys, tmp_path: Path) -> None:
-    # At 12 Hz (stick-slip) no start repeats to within 1e-300: not periodic. (At the default
-    # 7 Hz the stick phases make the period map reach an exact floating-point fixed point,
-    # residual 0, which is periodic at any tolerance.)
+    # The clearance oscillator at omega = 0.92 has no period-1 orbit that Newton or the
+    # motion from rest reaches (its motion there does not settle within 400 periods).
     out = tmp_path / "o.json"
-    rc, stdout, _ = run(capsys, "steady", DRIVELINE, "-p", "f=12", "--tol", "1e-300",
-                        "--n-max", "1", "--json", str(out))
+    rc, stdout, _ = run(capsys, "steady", str(Path(DRIVELINE).parent / "clearance.yaml"),
+                        "-p", "omega=0.92", "--n-max", "1", "--json", str(out))
     assert rc == 3
     doc = json.loads(out.read_text())
     assert doc["converged"] is False and "no periodic orbit" in doc["message"]

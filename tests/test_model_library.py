@@ -611,11 +611,13 @@ def test_clearance_orbits_found_from_rest_are_attractors(omega: float, periods) 
     """The backlash oscillator has coexisting orbits. What the search reports from rest is
     stable and attracts: from its point, perturbed by 1e-3, 200 forcing periods later the
     run is back on it (to rounding). Where no orbit of period <= 8 exists within 400
-    periods, it says so."""
-    orbit = steady_state(CLR, params={"omega": omega})
+    periods, it says so (and names the unstable orbit Newton found there instead)."""
+    # (tol 1e-13: the orbit's point to rounding, as the check below asks of it)
+    orbit = steady_state(CLR, params={"omega": omega}, tol=1e-13)
     assert orbit.periods == periods
     if periods is None:
-        assert not orbit.converged and "no periodic orbit" in orbit.message
+        assert not orbit.converged and orbit.message.startswith("no ")
+        assert "periodic orbit" in orbit.message
         return
     assert orbit.converged and orbit.stable
     assert np.all(np.abs(orbit.floquet_multipliers) < 1)

@@ -371,8 +371,8 @@ def test_paper_light_secondary_inertia_stops_more_than_twice() -> None:
 
 
 def test_not_periodic_is_reported_honestly() -> None:
-    orbit = pwsys.steady_state(driveline(), params={"f": 7}, n_max=1, max_periods=3,
-                               max_newton=1, tol=1e-300)
+    orbit = pwsys.steady_state(driveline(), params={"f": 12}, n_max=1, max_periods=3,
+                               max_newton=1, tol=1e-14)
     assert not orbit.converged and orbit.method == "none" and orbit.periods is None
     assert orbit.period is None and orbit.stable is None
     assert "no periodic orbit" in orbit.message

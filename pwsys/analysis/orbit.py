@@ -155,7 +155,9 @@ class PeriodicOrbit:
 
 @dataclass(frozen=True)
 class OrbitGuess:
-    """A start for the steady-state search: a state at the forcing phase ``t0``, its mode."""
+    """A start for the steady-state search: a state at the forcing phase ``t0``, its mode,
+    and the period (in forcing periods) of the orbit sought first."""
 
     x0: np.ndarray
     mode0: str
+    periods: int = 1

@@ -15,9 +15,21 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..core.numeric import ModelLike, NumericModel, numeric_model
-from ..core.options import MAX_NEWTON, MAX_PERIODS, N_MAX, TOL, WARMUP_PERIODS, SimOptions
+from ..core.options import (
+    FAR_BEYOND,
+    MAX_NEWTON,
+    MAX_PERIODS,
+    N_MAX,
+    NEWTON_GAP,
+    SHORTER,
+    TOL,
+    TOL_FLOOR,
+    UNIT_MULTIPLIER,
+    WARMUP_PERIODS,
+    SimOptions,
+)
 from ..core.smooth import integrate
-from ..errors import SimulationError
+from ..errors import ParameterError, SimulationError
 from .orbit import OrbitGuess, PeriodicOrbit
 from .shooting import (
     KernelMap,
@@ -54,7 +66,7 @@ def steady_state(model: ModelLike, *, params: Mapping[str, float | str] | None =
                  n_max: int = N_MAX, tol: float = TOL, guess: Guess = None,
                  warmup_periods: int = WARMUP_PERIODS, max_periods: int = MAX_PERIODS,
                  max_newton: int = MAX_NEWTON, options: SimOptions | None = None,
-                 method: str | None = None) -> PeriodicOrbit:
+                 method: str | None = None, attracting: bool = True) -> PeriodicOrbit:
     """Periodic steady state of a harmonically forced model.
 
     Parameters
@@ -77,6 +89,10 @@ def steady_state(model: ModelLike, *, params: Mapping[str, float | str] | None =
         Bounds of every period map.
     method : str, optional
         ``solve_ivp`` method of a smoothed model.
+    attracting : bool
+        Report the attracting orbit the motion reaches (default): an unstable orbit
+        Newton lands on is passed over and the motion followed on from the start. With
+        False, the first orbit found is reported whatever its stability.
 
     Returns
     -------
@@ -89,40 +105,77 @@ def steady_state(model: ModelLike, *, params: Mapping[str, float | str] | None =
         If the model has no (commensurate) harmonic input, or a period map stops
         (event loop, Zeno behaviour, diverging flow).
     """
+    check_search(n_max, tol)
     nm = numeric_model(model, params)
     if method:
         nm = nm.with_solver(method=method)
     return find_orbit(period_map(nm, options), nm, n_max=n_max, tol=tol, guess=guess,
                       warmup_periods=warmup_periods, max_periods=max_periods,
-                      max_newton=max_newton)
+                      max_newton=max_newton, attracting=attracting)
+
+
+def check_search(n_max: int, tol: float) -> None:
+    """Refuse search settings that cannot work: ``n_max < 1``, or a tolerance that is not
+    a positive number at least :data:`~pwsys.core.options.TOL_FLOOR` (a period map is
+    exact only to rounding, ~1e-15 of the state: below that, the least period cannot be
+    told and a period-1 orbit would be reported as a longer one)."""
+    if not (isinstance(n_max, int | np.integer) and n_max >= 1):
+        raise ParameterError(f"n_max must be a positive integer, not {n_max!r}")
+    if not (isinstance(tol, float | int | np.floating) and np.isfinite(tol) and tol > 0):
+        raise ParameterError(f"tol must be a positive number, not {tol!r}")
+    if tol < TOL_FLOOR:
+        raise ParameterError(f"tol={tol:g} is below what rounding allows: a period map is "
+                             f"exact to ~1e-15 of the state; use tol >= {TOL_FLOOR:g}")
 
 
 def find_orbit(pmap: PeriodMap, nm: NumericModel, *, n_max: int = N_MAX, tol: float = TOL,
                guess: Guess = None, warmup_periods: int = WARMUP_PERIODS,
-               max_periods: int = MAX_PERIODS, max_newton: int = MAX_NEWTON) -> PeriodicOrbit:
-    """The search of :func:`steady_state` on a period map of ``nm`` (one parameter set)."""
+               max_periods: int = MAX_PERIODS, max_newton: int = MAX_NEWTON,
+               attracting: bool = False) -> PeriodicOrbit:
+    """The search of :func:`steady_state` on a period map of ``nm`` (one parameter set).
+
+    With ``attracting``, an unstable orbit is not the answer: the search goes on by
+    plain integration from its start (the motion a slow experiment follows) to the
+    attracting orbit, and says so if it reaches none.
+    """
     if isinstance(pmap, SmoothMap):
         tol = max(tol, pmap.tol_floor)
     st = nm.structure
-    x, m, warm = _start(nm, guess, warmup_periods)
+    x, m, warm, n0 = _start(nm, guess, warmup_periods)
+    n0 = min(n0, n_max)
     integrated = 0
     if warm:
         img = _map(pmap, x, m, warm, False)
         x, m = img.x.copy(), img.mode
         integrated += warm
-    res = newton(pmap, x, m, 1, tol, max_newton, st.cyclic)
+    start = (x.copy(), m)
+    act = ~st.cyclic
+    reach = float(np.linalg.norm(x[act]))  # how far the motion from the start reaches
+    unstable: PeriodicOrbit | None = None
+
+    def accepted(orbit: PeriodicOrbit) -> bool:
+        nonlocal unstable
+        if attracting and orbit.converged and orbit.stable is False:
+            unstable = unstable or orbit
+            return False
+        return True
+
+    # Newton at the guess's period first (a period-2 branch continues as period 2).
+    res = newton(pmap, x, m, n0, tol, max_newton, st.cyclic)
     iterations = res.iterations
     if res.converged:
-        return _orbit(nm, pmap, res.x, res.mode, 1, res.image, "shooting", iterations,
-                      integrated, res.residual, tol)
+        orbit = _accept(nm, pmap, res.x, res.mode, n0, res.image, "shooting", iterations,
+                        integrated, res.residual, tol, reach, start)
+        if accepted(orbit):
+            return orbit
     # Plain integration with period-n detection; Newton is retried on candidates.
     strobe = [(x.copy(), m)]
     tried: set[tuple[int, int]] = set()
-    act = ~st.cyclic
     while integrated < max_periods:
         img = _map(pmap, x, m, 1, False)
         x, m = img.x.copy(), img.mode
         integrated += 1
+        reach = max(reach, float(np.linalg.norm(x[act])))
         strobe.append((x.copy(), m))
         for n in range(1, n_max + 1):
             if len(strobe) <= n:
@@ -133,35 +186,84 @@ def find_orbit(pmap: PeriodMap, nm: NumericModel, *, n_max: int = N_MAX, tol: fl
             gap = float(np.linalg.norm(x[act] - xp[act]) / (1 + np.linalg.norm(x[act])))
             if gap <= tol:
                 final = _map(pmap, x, m, n, True)
-                return _orbit(nm, pmap, x, m, n, final, "integration", iterations, integrated,
-                              residual(x, final), tol)
+                orbit = _accept(nm, pmap, x, m, n, final, "integration", iterations,
+                                integrated, residual(x, final), tol, reach, start)
+                if accepted(orbit):
+                    return orbit
             bucket = (n, int(np.floor(np.log10(max(gap, 1e-300)))))
-            if gap <= 1e-4 and bucket not in tried:
+            if gap <= NEWTON_GAP and bucket not in tried:
                 tried.add(bucket)
                 again = newton(pmap, x, m, n, tol, max_newton, st.cyclic)
                 iterations += again.iterations
                 if again.converged:
-                    return _orbit(nm, pmap, again.x, again.mode, n, again.image, "shooting",
-                                  iterations, integrated, again.residual, tol)
+                    orbit = _accept(nm, pmap, again.x, again.mode, n, again.image, "shooting",
+                                    iterations, integrated, again.residual, tol, reach, start)
+                    if accepted(orbit):
+                        return orbit
     last = _map(pmap, x, m, 1, False)
     orbit = _orbit(nm, pmap, x, m, None, last, "none", iterations, integrated, float("nan"),
                    tol)
     orbit.message = (f"no periodic orbit with period up to {n_max} forcing periods found "
                      f"within {max_periods} periods (statistics are of the last period)")
+    if unstable is not None:
+        mu = max(abs(v) for v in unstable.floquet_multipliers)
+        orbit.message = (f"no attracting periodic orbit with period up to {n_max} forcing "
+                         f"periods reached within {max_periods} periods; an unstable "
+                         f"period-{unstable.periods} orbit exists there (max |Floquet "
+                         f"multiplier| {mu:.3g}); statistics are of the last period")
     return orbit
 
 
-def _start(model: NumericModel, guess: Guess, warmup: int) -> tuple[np.ndarray, int, int]:
-    """The search's start ``(x, mode, warm-up periods)``."""
+def _accept(model: NumericModel, pmap: PeriodMap, x: np.ndarray, m: int, n: int,
+            image: PeriodImage, method: str, iterations: int, integrated: int, res: float,
+            tol: float, reach: float, start: tuple[np.ndarray, int]) -> PeriodicOrbit:
+    """The orbit of a converged search, unless the fixed point is not an isolated orbit.
+
+    A Floquet multiplier at +1 means the period map has no isolated fixed point near
+    there (``P - I`` is singular): at a resonance without enough damping the response
+    grows without bound and Newton's "fixed point" is rounding amplified by the
+    singular matrix, far beyond anything the motion reaches; with a bounded fixed point
+    it is a family of orbits. Neither is reported as an orbit or seeds a sweep's next
+    point; the statistics are then of one period from the search's start.
+    """
+    orbit = _orbit(model, pmap, x, m, n, image, method, iterations, integrated, res, tol)
+    mults = orbit.floquet_multipliers
+    at_one = bool(mults.size) and bool(np.any(np.abs(mults - 1.0) <= UNIT_MULTIPLIER))
+    act = ~model.structure.cyclic
+    size = float(np.linalg.norm(np.asarray(x)[act]))
+    beyond = size > FAR_BEYOND * (1.0 + reach)
+    if not (at_one or beyond):
+        return orbit
+    last = _map(pmap, start[0], start[1], 1, False)
+    failed = _orbit(model, pmap, start[0], start[1], None, last, "none", iterations,
+                    integrated, float("nan"), tol)
+    if beyond:
+        why = "a Floquet multiplier at +1 and" if at_one else "Newton's"
+        failed.message = (
+            f"resonance: the response grows without bound ({why} fixed point of the period "
+            f"map at |x| = {size:.3g}, far beyond the |x| = {reach:.3g} the motion reaches: "
+            "no isolated periodic orbit; statistics are of one period from the start)")
+    else:
+        failed.message = (
+            "no isolated periodic orbit: a Floquet multiplier at +1, so the orbits form a "
+            "family (a free coordinate that should be marked `cyclic: true`, or the fold of "
+            "a response curve); statistics are of one period from the start")
+    return failed
+
+
+def _start(model: NumericModel, guess: Guess, warmup: int
+           ) -> tuple[np.ndarray, int, int, int]:
+    """The search's start ``(x, mode, warm-up periods, period n of the guess)``."""
     st = model.structure
     if isinstance(guess, PeriodicOrbit | OrbitGuess):
-        return np.array(guess.x0, dtype=float), st.mode_index(guess.mode0), 0
+        return (np.array(guess.x0, dtype=float), st.mode_index(guess.mode0), 0,
+                int(guess.periods or 1))
     if guess is not None:
         x = np.asarray(guess[0], dtype=float).copy()
         if x.shape != (st.n,):
             raise ValueError(f"a guess needs {st.n} states ({', '.join(st.state_names)})")
-        return x, st.mode_index(guess[1]), 0
-    return model.x0[0].copy(), st.initial_mode, int(warmup)
+        return x, st.mode_index(guess[1]), 0, 1
+    return model.x0[0].copy(), st.initial_mode, int(warmup), 1
 
 
 def _map(pmap: PeriodMap, x: np.ndarray, m: int, n: int, sensitivity: bool) -> PeriodImage:
@@ -176,14 +278,22 @@ def _orbit(model: NumericModel, pmap: PeriodMap, x: np.ndarray, m: int, n: int |
            tol: float) -> PeriodicOrbit:
     """The one builder of a :class:`PeriodicOrbit`: least period, statistics, stability."""
     if n is not None and n > 1:
-        # A period-n solution may be a shorter orbit: report the least period.
+        # A period-n solution may be a shorter orbit: report the least period. A return
+        # after d periods close to the start (the period-n search stopped at its own
+        # residual) is polished by Newton on period d before it is taken.
         for d in range(1, n):
             if n % d:
                 continue
             short = _map(pmap, x, m, d, True)
-            if short.mode == m and residual(x, short) <= tol:
-                n, image = d, short
-                break
+            if short.mode != m or residual(x, short) > SHORTER * tol:
+                continue
+            if residual(x, short) > tol:
+                polished = newton(pmap, x, m, d, tol, MAX_NEWTON, model.structure.cyclic)
+                if not polished.converged or polished.mode != m:
+                    continue
+                x, short = polished.x, polished.image
+            n, image, res = d, short, residual(x, short)
+            break
     st = model.structure
     span = (n or 1) * pmap.T
     t0 = pmap.t0

@@ -23,12 +23,20 @@ import numpy as np
 
 from ..core import kernel
 from ..core.numeric import ModelLike, NumericModel, batch
-from ..core.options import N_MAX, SWEEP_CHUNK, SWEEP_MAX_EVENTS, TOL, SimOptions
+from ..core.options import (
+    MAX_PERIODS,
+    N_MAX,
+    RETRY_PERIODS,
+    SWEEP_CHUNK,
+    SWEEP_MAX_EVENTS,
+    TOL,
+    SimOptions,
+)
 from ..errors import ParameterError, PwsysError
 from .checkpoint import Checkpoint
 from .orbit import OrbitGuess, PeriodicOrbit
 from .shooting import PeriodMap
-from .steady import find_orbit, period_map
+from .steady import check_search, find_orbit, period_map
 
 
 @dataclass
@@ -135,13 +143,16 @@ def predict(last: PeriodicOrbit | None, before: PeriodicOrbit | None, values: Se
     if dv == 0.0:
         return last
     r = (float(values[i]) - float(values[i - 1])) / dv
-    return OrbitGuess(x0=last.x0 + r * (last.x0 - before.x0), mode0=last.mode0)
+    return OrbitGuess(x0=last.x0 + r * (last.x0 - before.x0), mode0=last.mode0,
+                      periods=last.periods or 1)
 
 
 def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str | None],
               n_max: int = N_MAX, tol: float = TOL,
               progress: Callable[[int], None] | None = None) -> list[SweepPoint]:
-    """Steady states of consecutive points, each continuing from the orbits before it.
+    """Attracting steady states of consecutive points, each continuing from the orbits
+    before it (an unstable orbit found on the way is not the response: the motion from the
+    predicted start is followed to the attracting one).
 
     ``model`` holds one parameter set per value (row ``k`` for ``values[k]``);
     ``errors[k]`` says why a set is unusable. A top-level function, so that process
@@ -151,32 +162,51 @@ def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str
     options = SimOptions(max_events=SWEEP_MAX_EVENTS)
     failures = (PwsysError, ArithmeticError, ValueError, np.linalg.LinAlgError)
     out: list[SweepPoint] = []
-    last: PeriodicOrbit | None = None
-    before: PeriodicOrbit | None = None
+    orbits: list[PeriodicOrbit | None] = []
     pmap: PeriodMap | None = None
-    for i, v in enumerate(values):
-        if progress:
-            progress(i)
-        if errors[i] is not None:
-            out.append(SweepPoint.failed(v, errors[i]))
-            last = before = None
-            continue
+
+    def solve(i: int, guess: PeriodicOrbit | OrbitGuess | None, max_periods: int
+              ) -> PeriodicOrbit | str:
+        nonlocal pmap
         try:
             nm = model[i]
             pmap = period_map(nm, options, like=pmap)
-            orbit = find_orbit(pmap, nm, n_max=n_max, tol=tol,
-                               guess=predict(last, before, values, i))
+            return find_orbit(pmap, nm, n_max=n_max, tol=tol, attracting=True, guess=guess,
+                              max_periods=max_periods)
         except failures as exc:
             # A failure at one point must not end a long sweep; the chain restarts.
-            msg = str(exc) if isinstance(exc, PwsysError) else f"{type(exc).__name__}: {exc}"
-            out.append(SweepPoint.failed(v, msg))
-            last = before = None
+            return str(exc) if isinstance(exc, PwsysError) else f"{type(exc).__name__}: {exc}"
+
+    for i, v in enumerate(values):
+        if progress:
+            progress(i)
+        found = errors[i] if errors[i] is not None else solve(
+            i, predict(_at(orbits, i - 1), _at(orbits, i - 2), values, i), MAX_PERIODS)
+        if isinstance(found, str):
+            out.append(SweepPoint.failed(v, found))
+            orbits.append(None)
             continue
-        out.append(SweepPoint.from_orbit(v, orbit))
-        last, before = (orbit, last) if orbit.converged else (None, None)
+        out.append(SweepPoint.from_orbit(v, found))
+        orbits.append(found if found.converged else None)
+    # A branch the forward pass could not enter (coexisting attractors: the motion from
+    # the left does not settle) may be reached from the right: a point that found no orbit
+    # next to one that did is tried again, continuing backwards.
+    for i in range(len(values) - 2, -1, -1):
+        if orbits[i] is not None or errors[i] is not None or out[i].method == "error" \
+                or orbits[i + 1] is None:
+            continue
+        back = [values[min(i + 2, len(values) - 1)], values[i + 1], values[i]]
+        found = solve(i, predict(orbits[i + 1], _at(orbits, i + 2), back, 2), RETRY_PERIODS)
+        if not isinstance(found, str) and found.converged:
+            out[i] = SweepPoint.from_orbit(values[i], found)
+            orbits[i] = found
     if progress:
         progress(len(values))
     return out
+
+
+def _at(orbits: list[PeriodicOrbit | None], i: int) -> PeriodicOrbit | None:
+    return orbits[i] if 0 <= i < len(orbits) else None
 
 
 def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
@@ -218,6 +248,7 @@ def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
     SweepResult
         A point that failed carries its error in ``message``; the sweep goes on.
     """
+    check_search(n_max, tol)
     fixed = dict(params or {})
     names = tuple(getattr(model, "parameter_names", ()))
     if parameter not in names:

@@ -121,8 +121,10 @@ def run(args: argparse.Namespace) -> int:
             break
     out = human(args)
     failed = sum(not p.converged for r in results for p in r.points)
+    unstable = sum(p.converged and p.stable is False for r in results for p in r.points)
     print(f"{model.name}: {len(values) * len(curves)} steady states of {args.param} in "
-          f"[{args.range[0]:g}, {args.range[1]:g}], {failed} not periodic", file=out)
+          f"[{args.range[0]:g}, {args.range[1]:g}], {failed} not periodic"
+          + (f", {unstable} UNSTABLE" if unstable else ""), file=out)
     name = args.vary[0] if args.vary else None
     if args.json:
         doc = {"model": model.name, "parameter": args.param, "vary": name,
@@ -162,14 +164,14 @@ def _csv(results, outputs, vary_name, fh) -> None:
 
     w = csv.writer(fh)
     head = ([vary_name] if vary_name else []) + [results[0].parameter, "converged", "periods",
-                                                 "transitions_per_period"]
+                                                 "stable", "transitions_per_period"]
     for o in outputs:
         head += [f"{o}_max", f"{o}_min", f"{o}_mean", f"{o}_rms"]
     w.writerow(head)
     for r in results:
         for p in r.points:
             row = ([r.fixed.get(vary_name)] if vary_name else []) + [
-                repr(p.value), p.converged, p.periods, p.transitions_per_period]
+                repr(p.value), p.converged, p.periods, p.stable, p.transitions_per_period]
             for o in outputs:
                 s = p.outputs.get(o, {})
                 row += [repr(s.get(k, float("nan"))) for k in ("max", "min", "mean", "rms")]

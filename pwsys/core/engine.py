@@ -20,7 +20,7 @@ import numpy as np
 
 from . import kernel
 from .numeric import DIRECTION_NAMES, NumericModel
-from .options import CAP_TRANSITIONS, STEP_BUDGET, SimOptions
+from .options import CAP_TRANSITIONS, STEP_BUDGET, ZENO_WINDOW, SimOptions
 from .trajectory import Segment, Transition
 
 
@@ -148,6 +148,7 @@ class Runner:
                     np.empty(cap, dtype=np.bool_), np.empty((cap, N)), np.empty((cap, N)),
                     np.empty(cap, dtype=np.int64))
         self.counts = np.zeros(2, dtype=np.int64)
+        self.zeno_window = self.options.zeno_window or zeno_window(model)
         self.state = kernel.new_state(N, n, max(1, model.guards.shape[2]),
                                       max(self.options.zeno_events, 12))
 
@@ -158,6 +159,7 @@ class Runner:
             raise ValueError("a runner serves the parameter sets of one model")
         self.model = model
         self.pm = kernel.pack_of(model, 0, self.options.h_max)
+        self.zeno_window = self.options.zeno_window or zeno_window(model)
 
     def run(self, t0: float, t_end: float, x0: np.ndarray, mode: int, *,
             sensitivity: bool = False, listener: Listener | None = None,
@@ -170,7 +172,7 @@ class Runner:
         opts = self.options
         rs = self.state
         x0 = np.asarray(x0, dtype=float)
-        window = opts.zeno_window or 1e-9 * max(1.0, t_end - t0)
+        window = self.zeno_window
         budget = opts.max_events if max_events is None else int(max_events)
         deadline = None if opts.max_wall is None else time.monotonic() + opts.max_wall
         parts: list[tuple[np.ndarray, ...]] = []
@@ -205,6 +207,15 @@ class Runner:
         if timed_out or status != kernel.COMPLETED:
             out.status, out.message = _verdict(out, status, timed_out, rs, opts, window)
         return out
+
+
+def zeno_window(model: NumericModel) -> float:
+    """The default Zeno window of a model: ``ZENO_WINDOW`` times its time scale (the
+    forcing period, at least 1 s), so that it belongs to the dynamics, not to a run."""
+    om = np.abs(model.omegas[0])
+    om = om[om > 0]
+    scale = 2 * np.pi / float(om.min()) if om.size else 1.0
+    return ZENO_WINDOW * max(1.0, scale)
 
 
 def _verdict(rec: RunRecord, status: int, timed_out: bool, rs: tuple, opts: SimOptions,

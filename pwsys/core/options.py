@@ -7,15 +7,22 @@ from dataclasses import dataclass
 # -- runs
 MAX_SAMPLES = 5e7  # most output samples a run may ask for
 CAP_TRANSITIONS = 4096  # transitions the kernel records per call (more: it pauses)
+ZENO_WINDOW = 1e-9  # Zeno window over the model's time scale (forcing period, >= 1 s)
 STEP_BUDGET = 200_000  # search steps per kernel call (the wall clock is read between calls)
 
 # -- steady states and sweeps
 TOL = 1e-10  # relative periodicity residual |P^n(x) - x| / (1 + |x|)
+TOL_FLOOR = 1e-14  # the smallest tol accepted: a period map's rounding is ~1e-15
 N_MAX = 8  # largest n of a period-n orbit sought
 WARMUP_PERIODS = 2  # forcing periods from the initial state before shooting
 MAX_PERIODS = 400  # plain integration when Newton does not converge
 MAX_NEWTON = 12  # Newton iterations per attempt
+SHORTER = 1e3  # a period-n orbit returning within SHORTER * tol after d periods: try d
+NEWTON_GAP = 3e-2  # plain integration: Newton is tried on period-n returns this close
+UNIT_MULTIPLIER = 1e-8  # |mu - 1| of a Floquet multiplier taken as +1 (no isolated orbit)
+FAR_BEYOND = 1e6  # a fixed point this many times beyond the motion's reach is not an orbit
 SWEEP_CHUNK = 32  # points per chunk: fixed, so results do not depend on the worker count
+RETRY_PERIODS = 50  # plain integration of a sweep's second (backward) try at a point
 SWEEP_MAX_EVENTS = 200_000  # transitions per period map in a sweep
 
 # -- linear-theory boundaries
@@ -38,7 +45,8 @@ class SimOptions:
         five or more distinct times fall within ``zeno_window`` seconds, or when
         inter-event intervals shrink geometrically.
     zeno_window : float or None
-        Default ``1e-9 * max(1, t_end - t0)``.
+        Default ``1e-9 * max(1 s, the slowest forcing period)``: a time scale of the
+        model, the same for a run of any length.
     max_wall : float or None
         Wall-clock bound of the run in seconds (status ``"timeout"``); None: no bound.
     h_max : float or None

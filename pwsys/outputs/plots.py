@@ -48,17 +48,26 @@ def plot_sweep(results: Sequence[SweepResult], outputs: Sequence[str], path: str
             marker = style if style in "ox s^" else None
             ls = "none" if marker else style
             lab = _label(res.fixed, vary) or None
-            ax.plot(v, res.metric(out, "max"), linestyle=ls, marker=marker, color=color,
-                    markersize=4, label=lab)
-            ax.plot(v, res.metric(out, "min"), linestyle=ls, marker=marker, color=color,
-                    markersize=4)
             bad = np.array([not p.converged for p in res.points])
+            weak = np.array([p.converged and p.stable is False for p in res.points])
+            hi, lo = res.metric(out, "max"), res.metric(out, "min")
+            rm = res.metric(out, "rms")
+            for y in (hi, lo, rm):
+                y[bad] = np.nan
+            ax.plot(v, hi, linestyle=ls, marker=marker, color=color, markersize=4, label=lab)
+            ax.plot(v, lo, linestyle=ls, marker=marker, color=color, markersize=4)
+            for c, y in ((0, hi), (0, lo), (1, rm)):
+                if weak.any() and (c == 0 or rms):
+                    axes[r][c].plot(v[weak], y[weak], "o", mfc="white", mec=color,
+                                    markersize=5, label="unstable orbit"
+                                    if k == 0 and y is hi else None)
             if bad.any():
-                ax.plot(v[bad], np.zeros(bad.sum()), "rx", markersize=6,
-                        label="not periodic" if k == 0 else None)
+                ax.plot(v[bad], np.zeros(bad.sum()), "x", color="tab:red", markersize=6,
+                        transform=ax.get_xaxis_transform(), clip_on=False,
+                        label="no periodic orbit" if k == 0 else None)
             if rms:
-                axes[r][1].plot(v, res.metric(out, "rms"), linestyle=ls, marker=marker,
-                                color=color, markersize=4, label=lab)
+                axes[r][1].plot(v, rm, linestyle=ls, marker=marker, color=color,
+                                markersize=4, label=lab)
         for k, reg in enumerate(regimes):
             for lo, hi in reg.intervals:
                 for c in range(cols):
@@ -78,7 +87,8 @@ def plot_sweep(results: Sequence[SweepResult], outputs: Sequence[str], path: str
     if regimes:
         title += " (shaded: stick–slip by linear theory)"
     fig.suptitle(title)
-    if len(results) > 1 or any(not p.converged for res in results for p in res.points):
+    if len(results) > 1 or any(not p.converged or p.stable is False
+                               for res in results for p in res.points):
         axes[0][0].legend(fontsize=8)
     fig.tight_layout()
     _save(fig, path)

@@ -270,13 +270,14 @@ def _recent(rs, k):
 
 
 @njit(cache=True)
-def zeno(rs, t_end, zeno_events, zeno_window):
+def zeno(rs, zeno_events, zeno_window):
     """Whether the recent transitions accumulate; their limit and count go to the state.
 
     ``zeno_events`` transitions at five or more distinct times within
     ``zeno_window``; or ten successive inter-event gaps each shorter than the
-    last (ratio below 0.995), the last below ``1e-6`` of the run's span after its
-    first transition: a geometric accumulation, whose limit is extrapolated.
+    last (ratio below 0.995), the last below ``1e3 zeno_window``: a geometric
+    accumulation, whose limit is extrapolated. Both scales are the model's (the
+    window), never the run's length: a long run is not more Zeno than a short one.
     """
     ist, fst = rs[4], rs[5]
     have = ist[N_RECENT]
@@ -299,7 +300,7 @@ def zeno(rs, t_end, zeno_events, zeno_window):
             return False
         r = max(r, gap / g_prev)
         g_prev = gap
-    if g_prev < 1e-6 * max(1.0, t_end - fst[FIRST_T]):
+    if g_prev < 1e3 * zeno_window:
         fst[ZENO_LIMIT] = _recent(rs, 0) + g_prev * r / (1 - r)
         fst[ZENO_COUNT] = 12
         return True
@@ -307,14 +308,14 @@ def zeno(rs, t_end, zeno_events, zeno_window):
 
 
 @njit(cache=True)
-def bookkeeping(rs, t_end, max_events, max_iterations, zeno_events, zeno_window):
+def bookkeeping(rs, max_events, max_iterations, zeno_events, zeno_window):
     """Phase 6: after a transition, the status the run stops with, or -1 to go on."""
     ist = rs[4]
     if ist[SAME] > max_iterations:
         return STUCK
     if ist[EVENTS] >= max_events:
         return MAX_EVENTS
-    if zeno(rs, t_end, zeno_events, zeno_window):
+    if zeno(rs, zeno_events, zeno_window):
         return ZENO
     return -1
 
@@ -425,6 +426,6 @@ def run(pm, rs, restart, t0, x0, m0, t_end, sensitivity, max_events, max_iterati
             c_guard, c_dir = f_guard[k_c], f_dir[k_c]
         if not fire(pm, rs, fired, imm, c_guard, c_dir, sensitivity, rec, counts):
             return DIVERGED
-        stop = bookkeeping(rs, t_end, max_events, max_iterations, zeno_events, zeno_window)
+        stop = bookkeeping(rs, max_events, max_iterations, zeno_events, zeno_window)
         if stop >= 0:
             return stop

@@ -1,0 +1,163 @@
+"""Honest answers at the edges: what does not exist is not reported as a result.
+
+* Den Hartog's undamped Coulomb oscillator at exact resonance (beta = 1,
+  F/P = 0.5 < pi/4) grows without bound, by exactly ``(P - 4F/pi) pi / (2k)``
+  per half cycle: no steady state, exit 3 with "resonance", and in a sweep the
+  point neither converges nor seeds the next one (which then equals its own
+  steady state);
+* a tolerance below rounding is refused, not turned into a longer "orbit";
+* the Zeno window belongs to the dynamics: a long run is not Zeno;
+* a sweep says plainly which converged orbits are unstable (summary, CSV, JSON).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers import MODELS, TESTS, load_model
+
+import pwsys
+from pwsys import cli
+
+OSCILLATOR = TESTS / "models" / "coulomb_oscillator.yaml"
+UNDAMPED = {"c": 0.0, "F": 2.5, "P0": 5.0, "k": 100.0, "m": 1.0}  # F/P = 0.5
+
+
+def beta_f(beta: float) -> float:
+    """Forcing frequency (Hz) of the frequency ratio ``beta`` (omega_n = 10 rad/s)."""
+    return beta * 10.0 / (2.0 * math.pi)
+
+
+def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
+    capsys.readouterr()
+    try:
+        rc = cli.main(list(argv))
+    except SystemExit as exc:
+        rc = exc.code if isinstance(exc.code, int) else 1
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+# ------------------------------------------------------------------- resonance
+def test_den_hartog_resonance_grows_by_the_closed_form() -> None:
+    """The reference for what follows: from rest, the slip amplitude grows by
+    ``(P - 4F/pi) pi / (2k)`` every half cycle (Den Hartog 1931), without bound."""
+    model = pwsys.load(OSCILLATOR)
+    T = 2 * math.pi / 10.0
+    run = pwsys.simulate(model, 40 * T, params={**UNDAMPED, "f": beta_f(1.0)},
+                         t_out=np.linspace(0, 40 * T, 400_001))
+    x = run["x"]
+    half = len(x) // 80
+    peaks = [np.abs(x[k * half:(k + 1) * half]).max() for k in range(60, 80)]
+    growth = np.diff(peaks)
+    want = (5.0 - 4 * 2.5 / math.pi) * math.pi / (2 * 100.0)
+    assert np.allclose(growth, want, rtol=2e-3), (growth, want)
+
+
+def test_resonance_is_no_steady_state(capsys) -> None:
+    orbit = pwsys.steady_state(pwsys.load(OSCILLATOR), params={**UNDAMPED, "f": beta_f(1.0)})
+    assert not orbit.converged and orbit.stable is None
+    assert orbit.message.startswith("resonance: the response grows without bound")
+    assert orbit.outputs["x"].max < 10.0  # one period of the real motion, not 1e14
+    args = [f"{k}={v!r}" for k, v in {**UNDAMPED, "f": beta_f(1.0)}.items()]
+    rc, out, err = run_cli(capsys, "steady", str(OSCILLATOR),
+                           *[a for kv in args for a in ("-p", kv)])
+    assert rc == 3, (out, err)
+    assert "resonance" in out and "Traceback" not in out + err
+
+
+def test_resonance_does_not_seed_the_next_sweep_point() -> None:
+    model = pwsys.load(OSCILLATOR)
+    betas = [0.95, 1.0, 1.05]
+    result = pwsys.sweep(model, "f", [beta_f(b) for b in betas], params=UNDAMPED)
+    at, after = result.points[1], result.points[2]
+    assert not at.converged and "resonance" in at.message
+    alone = pwsys.steady_state(model, params={**UNDAMPED, "f": beta_f(1.05)})
+    assert after.converged and alone.converged
+    assert abs(after.outputs["x"]["max"] - alone.outputs["x"].max) <= 1e-12
+    assert result.points[0].converged
+
+
+def test_a_damped_resonance_is_an_orbit() -> None:
+    """With damping the resonant orbit exists and is found (not called a resonance)."""
+    orbit = pwsys.steady_state(pwsys.load(OSCILLATOR),
+                               params={**UNDAMPED, "c": 0.05, "F": 0.5, "f": beta_f(1.0)})
+    assert orbit.converged and orbit.stable
+
+
+# ------------------------------------------------------------------- tolerance
+def test_a_tolerance_below_rounding_is_refused(capsys) -> None:
+    model = load_model("driveline")
+    with pytest.raises(pwsys.ParameterError, match="below what rounding allows"):
+        pwsys.steady_state(model, params={"f": 7.0}, tol=1e-18)
+    with pytest.raises(pwsys.ParameterError, match="below what rounding allows"):
+        pwsys.sweep(model, "f", [6.0, 7.0], tol=1e-18)
+    rc, out, err = run_cli(capsys, "steady", str(MODELS / "driveline.yaml"), "-p", "f=7",
+                           "--tol", "1e-18")
+    assert rc == 2 and "below what rounding allows" in err and "Traceback" not in err
+    # the floor itself is reachable, and the orbit is the period-1 one
+    orbit = pwsys.steady_state(model, params={"f": 7.0}, tol=1e-14)
+    assert orbit.converged and orbit.periods == 1 and orbit.residual <= 1e-14
+
+
+@pytest.mark.parametrize("n_max", [0, -3])
+def test_n_max_below_one_is_refused(n_max: int) -> None:
+    with pytest.raises(pwsys.ParameterError, match="n_max"):
+        pwsys.steady_state(load_model("driveline"), params={"f": 7.0}, n_max=n_max)
+
+
+# ------------------------------------------------------------------------ Zeno
+def test_a_long_run_is_not_zeno() -> None:
+    """The Zeno window is the model's, not ``1e-9 t_end``: a run to t = 6e8 s goes on
+    past t = 0.5 s (it stops at the event bound here, not as "Zeno behaviour")."""
+    run = pwsys.simulate(load_model("driveline"), 6e8, dt_out=1e6,
+                         options=pwsys.SimOptions(max_events=3000))
+    assert run.status == "max_events", run.message
+    assert run.final_time > 20.0
+
+
+# ------------------------------------------------------- attracting, not unstable
+def test_a_sweep_reports_the_attracting_orbit(capsys, tmp_path: Path) -> None:
+    """Clearance oscillator: continuing along omega lands on unstable orbits (max |mu| up
+    to 4.5); the sweep reports the attracting orbit instead. At omega = 0.7 that is the
+    motion reached from rest (x max 3.0122, a long plain run's value), not the unstable
+    orbit of x max 1.49."""
+    model = load_model("clearance")
+    values = np.linspace(0.3, 2.0, 171)[32:64]  # one chunk of the 171-point sweep
+    result = pwsys.sweep(model, "omega", values)
+    assert all(p.stable for p in result.points if p.converged)
+    at = result.points[int(np.argmin(np.abs(values - 0.7)))]
+    T = 2 * np.pi / 0.7
+    run = pwsys.simulate(model, 1500 * T, params={"omega": 0.7},
+                         t_out=np.linspace(1490 * T, 1500 * T, 200_001))
+    assert at.converged and abs(at.outputs["x"]["max"] - run["x"].max()) <= 1e-6
+    csv_path = tmp_path / "s.csv"
+    rc, out, err = run_cli(capsys, "sweep", str(MODELS / "clearance.yaml"), "--param",
+                           "omega", "--range", "0.62", "0.93", "--num", "32", "--outputs", "x",
+                           "--csv", str(csv_path))
+    assert rc == 0, err
+    rows = list(csv.DictReader(csv_path.open()))
+    assert {r["stable"] for r in rows if r["converged"] == "True"} == {"True"}
+    assert {r["stable"] for r in rows if r["converged"] == "False"} <= {""}
+
+
+def test_a_stable_period_2_branch_is_reached_from_the_right() -> None:
+    """Clearance, omega 1.0 to 1.04: a stable period-2 orbit (|mu| = 0.73) that the
+    forward continuation, coming from motion that does not settle, does not enter; the
+    backward pass reaches it. Checked by the orbit's own property: a run from its point
+    perturbed by 1e-4 returns to it."""
+    model = load_model("clearance")
+    values = np.linspace(0.3, 2.0, 171)[64:96]
+    result = pwsys.sweep(model, "omega", values)
+    for p in result.points:
+        if 0.995 < p.value < 1.045:
+            assert p.converged and p.periods == 2 and p.stable, p.value
+    p = result.points[int(np.argmin(np.abs(values - 1.0)))]
+    T = 2 * np.pi / p.value
+    run = pwsys.simulate(model, p.t0 + 400 * T, params={"omega": p.value}, t0=p.t0,
+                         x0=np.array(p.x0) + 1e-4, mode=p.mode0, t_out=[p.t0 + 400 * T])
+    assert np.max(np.abs(run.final_state - np.array(p.x0))) <= 1e-9
