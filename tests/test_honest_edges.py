@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -161,3 +162,25 @@ def test_a_stable_period_2_branch_is_reached_from_the_right() -> None:
     run = pwsys.simulate(model, p.t0 + 400 * T, params={"omega": p.value}, t0=p.t0,
                          x0=np.array(p.x0) + 1e-4, mode=p.mode0, t_out=[p.t0 + 400 * T])
     assert np.max(np.abs(run.final_state - np.array(p.x0))) <= 1e-9
+
+
+# --------------------------------------------------------------- bounded searches
+def test_a_steady_state_search_is_bounded_by_default(capsys) -> None:
+    """f = 1e-6 Hz: one period is 1e6 s of stick-slip (hours of events). The search
+    stops at its wall-clock bound, names it, exits 3."""
+    model = load_model("driveline")
+    t = time.monotonic()
+    with pytest.raises(pwsys.SimulationError, match="wall-clock bound of 2 s"):
+        pwsys.steady_state(model, params={"f": 1e-6}, max_wall=2.0)
+    assert time.monotonic() - t < 10
+    assert pwsys.steady_state.__kwdefaults__["max_wall"] == 300.0
+    rc, out, err = run_cli(capsys, "steady", str(MODELS / "driveline.yaml"), "-p", "f=1e-6",
+                           "--max-wall", "1")
+    assert rc == 3 and "wall-clock bound of 1 s" in err and "Traceback" not in err
+
+
+def test_a_sweep_point_past_its_bound_fails_alone() -> None:
+    result = pwsys.sweep(load_model("driveline"), "f", [1e-6, 7.0], max_wall=1.0)
+    slow, fine = result.points
+    assert slow.method == "error" and "wall-clock bound of 1 s" in slow.message
+    assert fine.converged

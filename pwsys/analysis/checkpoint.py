@@ -4,14 +4,22 @@ A checkpoint is a JSON-lines file: a header that identifies the sweep (the
 model's fingerprint, parameter, values, family, tolerances, and the pwsys
 version and engine that computed it), then one line per finished chunk.
 ``--resume`` reads it back, refuses a checkpoint of another sweep (or of
-another engine), and recomputes only the chunks that are missing. Each line is flushed and synced
-when written, so a crash loses at most the chunk in progress.
+another engine), and recomputes only the chunks that are missing (or whose
+values are not the header's). Each line is flushed and synced when written, so
+a crash loses at most the chunk in progress; a torn last line is cut off on
+resume. The file is locked while a sweep uses it: a second sweep on the same
+checkpoint is refused.
 """
 
 from __future__ import annotations
 
 import json
 import os
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: no lock
+    fcntl = None  # type: ignore[assignment]
 from typing import Any
 
 from ..errors import PwsysError
@@ -22,7 +30,8 @@ ENGINE = "kernel"  # the one exact engine; a checkpoint of another engine is not
 
 def sweep_header(fingerprint: str, parameter: str, values: list[float],
                  family: list[dict[str, Any]], n_max: int, tol: float,
-                 chunk: int, method: str | None = None) -> dict[str, Any]:
+                 chunk: int, method: str | None = None, max_wall: float | None = None,
+                 max_events: int | None = None) -> dict[str, Any]:
     """What identifies a sweep: a checkpoint only resumes the same one, computed by the
     same engine and pwsys version (points of two engines are never mixed)."""
     from .. import __version__
@@ -31,7 +40,8 @@ def sweep_header(fingerprint: str, parameter: str, values: list[float],
             "model_sha256": fingerprint,
             "parameter": parameter, "values": [float(v) for v in values],
             "family": [{k: str(v) for k, v in f.items()} for f in family],
-            "n_max": n_max, "tol": tol, "chunk": chunk, "method": method}
+            "n_max": n_max, "tol": tol, "chunk": chunk, "method": method,
+            "max_wall": max_wall, "max_events": max_events}
 
 
 def _sweep_of(header: dict[str, Any]) -> dict[str, Any]:
@@ -56,23 +66,37 @@ class Checkpoint:
     def __init__(self, path: str, header: dict[str, Any], resume: bool):
         self.path = path
         self.chunks: dict[tuple[int, int], list[dict[str, Any]]] = {}
+        if resume and not os.path.exists(path):
+            raise PwsysError(f"--resume: no checkpoint at '{path}'")
+        # Opened without truncating, then locked: a second sweep on the same checkpoint
+        # is refused before it can touch the first one's file.
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+        self._fh = os.fdopen(fd, "r+", encoding="utf-8", newline="\n")
+        if fcntl is not None:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                self._fh.close()
+                raise PwsysError(f"checkpoint '{path}' is in use by another running sweep; "
+                                 "give this one its own --checkpoint") from None
         if resume:
-            if not os.path.exists(path):
-                raise PwsysError(f"--resume: no checkpoint at '{path}'")
             self._read(header)
-            self._fh = open(path, "a", encoding="utf-8")
         else:
-            self._fh = open(path, "w", encoding="utf-8")
+            self._fh.truncate(0)
             self._write(header)
 
     def _read(self, header: dict[str, Any]) -> None:
-        with open(self.path, encoding="utf-8") as fh:
-            lines = fh.read().splitlines()
+        text = self._fh.read()
+        # A last line without its newline was being written when the run died: cut it
+        # off, so the next chunk starts a line of its own.
+        end = text.rfind("\n") + 1
+        lines = text[:end].splitlines()
         try:
             found = json.loads(lines[0]) if lines else None
         except json.JSONDecodeError:
             found = None
         if found != header:
+            self._fh.close()
             what = "another sweep (model, parameter, values or options differ)"
             if isinstance(found, dict) and _sweep_of(found) == _sweep_of(header):
                 what = (f"another engine or pwsys version (written by "
@@ -83,9 +107,11 @@ class Checkpoint:
         for line in lines[1:]:
             try:
                 rec = json.loads(line)
-            except json.JSONDecodeError:
-                continue  # the line being written when the run died
-            self.chunks[(rec["curve"], rec["chunk"])] = rec["points"]
+                self.chunks[(rec["curve"], rec["chunk"])] = rec["points"]
+            except (json.JSONDecodeError, KeyError, TypeError):
+                continue  # a damaged line: its chunk is computed again
+        self._fh.seek(end)
+        self._fh.truncate(end)
 
     def _write(self, record: dict[str, Any]) -> None:
         self._fh.write(json.dumps(record, allow_nan=True) + "\n")
@@ -99,6 +125,6 @@ class Checkpoint:
 
     def close(self, remove: bool = False) -> None:
         """Close the file; ``remove`` it once the sweep's results are written."""
-        self._fh.close()
         if remove:
-            os.unlink(self.path)
+            os.unlink(self.path)  # while locked: no other sweep has it open
+        self._fh.close()

@@ -17,6 +17,7 @@ Jacobian's active block (:func:`floquet`).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -51,6 +52,9 @@ class PeriodMap(Protocol):
 
     t0: float
     T: float
+
+    def bound(self, deadline: tuple[float, str] | None) -> None:
+        """Stop every map after the monotonic time ``deadline[0]``, saying ``deadline[1]``."""
 
     def __call__(self, x: np.ndarray, mode: int, n: int, sensitivity: bool = True
                  ) -> PeriodImage: ...
@@ -143,6 +147,9 @@ class KernelMap:
         self.cyclic = model.structure.cyclic
         self.maps = 0
 
+    def bound(self, deadline: tuple[float, str] | None) -> None:
+        self.runner.deadline = deadline
+
     def use(self, model: NumericModel, t0: float, T: float) -> None:
         """Map another parameter set of the same model from now on."""
         self.runner.use(model)
@@ -180,10 +187,21 @@ class SmoothMap:
         self.tol_floor = 1e3 * self.rtol
         self.act = moving_states(model)[model.structure.initial_mode] & ~model.structure.cyclic
         self.maps = 0
+        self.deadline: tuple[float, str] | None = None
+
+    def bound(self, deadline: tuple[float, str] | None) -> None:
+        self.deadline = deadline
 
     def end(self, x: np.ndarray, mode: int, n: int) -> tuple[np.ndarray, str]:
         self.maps += 1
-        sol = integrate(self.model, mode, self.t0, self.t0 + n * self.T, x, **self.opts)
+        left = None if self.deadline is None else self.deadline[0] - time.monotonic()
+        if left is not None and left <= 0:
+            return np.asarray(x, dtype=float), self.deadline[1]
+        try:
+            sol = integrate(self.model, mode, self.t0, self.t0 + n * self.T, x,
+                            max_wall=left, **self.opts)
+        except TimeoutError:
+            return np.asarray(x, dtype=float), self.deadline[1]
         if not sol.success:
             return np.asarray(x, dtype=float), f"solve_ivp: {sol.message}"
         return sol.y[:, -1].copy(), ""

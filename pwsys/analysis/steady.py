@@ -10,6 +10,7 @@ Newton retried on candidates.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping
 
 import numpy as np
@@ -21,7 +22,9 @@ from ..core.options import (
     MAX_PERIODS,
     N_MAX,
     NEWTON_GAP,
+    PERIOD_MAX_EVENTS,
     SHORTER,
+    STEADY_MAX_WALL,
     TOL,
     TOL_FLOOR,
     UNIT_MULTIPLIER,
@@ -66,7 +69,8 @@ def steady_state(model: ModelLike, *, params: Mapping[str, float | str] | None =
                  n_max: int = N_MAX, tol: float = TOL, guess: Guess = None,
                  warmup_periods: int = WARMUP_PERIODS, max_periods: int = MAX_PERIODS,
                  max_newton: int = MAX_NEWTON, options: SimOptions | None = None,
-                 method: str | None = None, attracting: bool = True) -> PeriodicOrbit:
+                 method: str | None = None, attracting: bool = True,
+                 max_wall: float | None = STEADY_MAX_WALL) -> PeriodicOrbit:
     """Periodic steady state of a harmonically forced model.
 
     Parameters
@@ -86,7 +90,10 @@ def steady_state(model: ModelLike, *, params: Mapping[str, float | str] | None =
     max_newton : int
         Bound on Newton iterations per attempt.
     options : SimOptions, optional
-        Bounds of every period map.
+        Bounds of every period map (default: at most ``PERIOD_MAX_EVENTS``
+        transitions per map).
+    max_wall : float or None
+        Wall-clock bound of the whole search in seconds (default 300; None: none).
     method : str, optional
         ``solve_ivp`` method of a smoothed model.
     attracting : bool
@@ -109,9 +116,12 @@ def steady_state(model: ModelLike, *, params: Mapping[str, float | str] | None =
     nm = numeric_model(model, params)
     if method:
         nm = nm.with_solver(method=method)
+    if max_wall is not None and not max_wall > 0:
+        raise ParameterError(f"max_wall must be positive (or None), not {max_wall!r}")
+    options = options or SimOptions(max_events=PERIOD_MAX_EVENTS)
     return find_orbit(period_map(nm, options), nm, n_max=n_max, tol=tol, guess=guess,
                       warmup_periods=warmup_periods, max_periods=max_periods,
-                      max_newton=max_newton, attracting=attracting)
+                      max_newton=max_newton, attracting=attracting, max_wall=max_wall)
 
 
 def check_search(n_max: int, tol: float) -> None:
@@ -131,13 +141,28 @@ def check_search(n_max: int, tol: float) -> None:
 def find_orbit(pmap: PeriodMap, nm: NumericModel, *, n_max: int = N_MAX, tol: float = TOL,
                guess: Guess = None, warmup_periods: int = WARMUP_PERIODS,
                max_periods: int = MAX_PERIODS, max_newton: int = MAX_NEWTON,
-               attracting: bool = False) -> PeriodicOrbit:
+               attracting: bool = False, max_wall: float | None = None) -> PeriodicOrbit:
     """The search of :func:`steady_state` on a period map of ``nm`` (one parameter set).
 
     With ``attracting``, an unstable orbit is not the answer: the search goes on by
     plain integration from its start (the motion a slow experiment follows) to the
-    attracting orbit, and says so if it reaches none.
+    attracting orbit, and says so if it reaches none. ``max_wall`` bounds the whole
+    search (s): a period map running past it stops it with a SimulationError.
     """
+    if max_wall is not None:
+        pmap.bound((time.monotonic() + max_wall,
+                    f"the steady-state search stopped at its wall-clock bound of "
+                    f"{max_wall:g} s (max_wall; raise it to go on)"))
+    try:
+        return _search(pmap, nm, n_max, tol, guess, warmup_periods, max_periods, max_newton,
+                       attracting)
+    finally:
+        pmap.bound(None)
+
+
+def _search(pmap: PeriodMap, nm: NumericModel, n_max: int, tol: float, guess: Guess,
+            warmup_periods: int, max_periods: int, max_newton: int, attracting: bool
+            ) -> PeriodicOrbit:
     if isinstance(pmap, SmoothMap):
         tol = max(tol, pmap.tol_floor)
     st = nm.structure

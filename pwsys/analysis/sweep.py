@@ -14,7 +14,9 @@ file), so any model, also one built in Python, can be swept.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import os
+import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -26,9 +28,10 @@ from ..core.numeric import ModelLike, NumericModel, batch
 from ..core.options import (
     MAX_PERIODS,
     N_MAX,
+    PERIOD_MAX_EVENTS,
+    POINT_MAX_WALL,
     RETRY_PERIODS,
     SWEEP_CHUNK,
-    SWEEP_MAX_EVENTS,
     TOL,
     SimOptions,
 )
@@ -37,6 +40,8 @@ from .checkpoint import Checkpoint
 from .orbit import OrbitGuess, PeriodicOrbit
 from .shooting import PeriodMap
 from .steady import check_search, find_orbit, period_map
+
+NOT_COMPUTED = "not computed"  # the method of a point no worker finished
 
 
 @dataclass
@@ -87,8 +92,10 @@ class SweepPoint:
                    residual=float(orbit.residual))
 
     @classmethod
-    def failed(cls, value: float, message: str) -> SweepPoint:
-        return cls(value=float(value), converged=False, method="error", periods=None,
+    def failed(cls, value: float, message: str, method: str = "error") -> SweepPoint:
+        """A point without a result: its computation failed (``"error"``) or never ran
+        (``"not computed"``)."""
+        return cls(value=float(value), converged=False, method=method, periods=None,
                    stable=None, transitions_per_period=float("nan"), entries_per_period={},
                    mode_fraction={}, outputs={}, message=message)
 
@@ -148,7 +155,8 @@ def predict(last: PeriodicOrbit | None, before: PeriodicOrbit | None, values: Se
 
 
 def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str | None],
-              n_max: int = N_MAX, tol: float = TOL,
+              n_max: int = N_MAX, tol: float = TOL, max_wall: float | None = POINT_MAX_WALL,
+              max_events: int = PERIOD_MAX_EVENTS,
               progress: Callable[[int], None] | None = None) -> list[SweepPoint]:
     """Attracting steady states of consecutive points, each continuing from the orbits
     before it (an unstable orbit found on the way is not the response: the motion from the
@@ -159,7 +167,7 @@ def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str
     pools and Dask workers can run it.
     """
     kernel.spectral_radii(model)  # one batched eigenvalue call for the chunk's rows
-    options = SimOptions(max_events=SWEEP_MAX_EVENTS)
+    options = SimOptions(max_events=max_events)
     failures = (PwsysError, ArithmeticError, ValueError, np.linalg.LinAlgError)
     out: list[SweepPoint] = []
     orbits: list[PeriodicOrbit | None] = []
@@ -172,7 +180,7 @@ def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str
             nm = model[i]
             pmap = period_map(nm, options, like=pmap)
             return find_orbit(pmap, nm, n_max=n_max, tol=tol, attracting=True, guess=guess,
-                              max_periods=max_periods)
+                              max_periods=max_periods, max_wall=max_wall)
         except failures as exc:
             # A failure at one point must not end a long sweep; the chain restarts.
             return str(exc) if isinstance(exc, PwsysError) else f"{type(exc).__name__}: {exc}"
@@ -215,7 +223,8 @@ def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
           n_max: int = N_MAX, tol: float = TOL,
           progress: Callable[[int, int], None] | None = None,
           checkpoint: Checkpoint | None = None, curve: int = 0,
-          method: str | None = None) -> SweepResult:
+          method: str | None = None, max_wall: float | None = POINT_MAX_WALL,
+          max_events: int = PERIOD_MAX_EVENTS) -> SweepResult:
     """Steady-state sweep of ``parameter`` over ``values``.
 
     Parameters
@@ -242,6 +251,11 @@ def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
         Index of this sweep in a family (the checkpoint key).
     method : str, optional
         ``solve_ivp`` method of a smoothed model.
+    max_wall : float or None
+        Wall-clock bound of each point's search in seconds (default 60; None: none);
+        a point past it fails with a message naming the bound, the sweep goes on.
+    max_events : int
+        Transitions allowed per period map.
 
     Returns
     -------
@@ -249,6 +263,10 @@ def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
         A point that failed carries its error in ``message``; the sweep goes on.
     """
     check_search(n_max, tol)
+    if max_wall is not None and not max_wall > 0:
+        raise ParameterError(f"max_wall must be positive (or None), not {max_wall!r}")
+    if not (isinstance(max_events, int) and max_events >= 1):
+        raise ParameterError(f"max_events must be a positive integer, not {max_events!r}")
     fixed = dict(params or {})
     names = tuple(getattr(model, "parameter_names", ()))
     if parameter not in names:
@@ -267,7 +285,8 @@ def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
     if checkpoint is not None:
         for k, (lo, hi) in enumerate(parts):
             saved = checkpoint.chunks.get((curve, k))
-            if saved is not None and len(saved) == hi - lo:
+            # A chunk is taken only if it holds exactly this chunk's values.
+            if saved is not None and [d.get("value") for d in saved] == vals[lo:hi].tolist():
                 results[k] = [SweepPoint.from_dict(d) for d in saved]
     total = len(vals)
     done = sum(parts[k][1] - parts[k][0] for k in results)
@@ -277,15 +296,16 @@ def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
     def finish(k: int, points: list[SweepPoint]) -> None:
         nonlocal done
         results[k] = points
-        if checkpoint is not None:
+        if checkpoint is not None and not any(p.method == NOT_COMPUTED for p in points):
             checkpoint.add(curve, k, [p.as_dict() for p in points])
         done += len(points)
         if progress:
             progress(done, total)
 
-    def task(k: int) -> tuple[NumericModel, list[float], list[str | None], int, float]:
+    def task(k: int) -> tuple:
         lo, hi = parts[k]
-        return numeric[lo:hi], vals[lo:hi].tolist(), errors[lo:hi], n_max, tol
+        return (numeric[lo:hi], vals[lo:hi].tolist(), errors[lo:hi], n_max, tol, max_wall,
+                max_events)
 
     todo = [k for k in range(len(parts)) if k not in results]
     if executor is None and workers <= 1:
@@ -304,44 +324,90 @@ def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
 def _run_parallel(task: Callable[[int], tuple], parts: list[tuple[int, int]], vals: np.ndarray,
                   todo: list[int], workers: int, executor: cf.Executor | None,
                   finish: Callable[[int, list[SweepPoint]], None]) -> None:
-    """Run chunks on an executor; a dead local pool is restarted once, then reported."""
-    attempts = 0
-    while todo:
-        own = None
-        ex = executor
-        if ex is None:
-            own = ex = cf.ProcessPoolExecutor(max_workers=workers, initializer=_single_thread)
+    """Run chunks on an executor. When a local worker dies the whole pool breaks, so the
+    chunks left are run again one process each: a chunk that kills its process again is
+    reported "not computed", and takes no other chunk with it."""
+    own = None
+    ex = executor
+    if ex is None:
+        own = ex = _pool(min(workers, len(todo)))  # no more processes than chunks
+    left = list(todo)
+    try:
         futures = {ex.submit(run_chunk, *task(k)): k for k in todo}
-        broken = False
-        try:
-            for fut in cf.as_completed(futures):
-                k = futures[fut]
+        for fut in cf.as_completed(futures):
+            k = futures[fut]
+            try:
+                pts = fut.result()
+            except cf.process.BrokenProcessPool:
+                continue
+            finish(k, pts)
+            left.remove(k)
+    except KeyboardInterrupt:
+        if own is not None:
+            own.shutdown(wait=False, cancel_futures=True)
+        raise
+    finally:
+        if own is not None:
+            own.shutdown(wait=True, cancel_futures=True)
+    if not left:
+        return
+    if executor is not None:  # a remote cluster's lost work is not retried here
+        for k in left:
+            finish(k, _not_computed(vals, parts[k], "its worker was lost"))
+        return
+    _run_isolated(task, parts, vals, left, workers, finish)
+
+
+def _run_isolated(task: Callable[[int], tuple], parts: list[tuple[int, int]], vals: np.ndarray,
+                  todo: list[int], workers: int,
+                  finish: Callable[[int, list[SweepPoint]], None]) -> None:
+    """Each chunk in a process of its own, ``workers`` at a time."""
+    pending = list(todo)
+    running: dict[cf.Future, tuple[int, cf.ProcessPoolExecutor]] = {}
+    try:
+        while pending or running:
+            while pending and len(running) < workers:
+                k = pending.pop(0)
+                pool = _pool(1)
+                running[pool.submit(run_chunk, *task(k))] = (k, pool)
+            done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+            for fut in done:
+                k, pool = running.pop(fut)
                 try:
                     pts = fut.result()
                 except cf.process.BrokenProcessPool:
-                    broken = True
-                    continue
+                    pts = _not_computed(vals, parts[k], "its worker process died twice")
+                pool.shutdown(wait=True)
                 finish(k, pts)
-                todo = [j for j in todo if j != k]
-        except KeyboardInterrupt:
-            if own is not None:
-                own.shutdown(wait=False, cancel_futures=True)
-            raise
-        finally:
-            if own is not None:
-                own.shutdown(wait=True, cancel_futures=True)
-        if not broken:
-            return
-        attempts += 1
-        if attempts > 1 or executor is not None:
-            for k in todo:
-                lo, hi = parts[k]
-                finish(k, [SweepPoint.failed(v, "a worker process died while computing this "
-                                                "point") for v in vals[lo:hi]])
-            return
+    finally:
+        for _, pool in running.values():
+            pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _single_thread() -> None:
+def _pool(workers: int) -> cf.ProcessPoolExecutor:
+    return cf.ProcessPoolExecutor(max_workers=max(1, workers), initializer=_worker_init,
+                                  initargs=(os.getpid(),))
+
+
+def _not_computed(vals: np.ndarray, part: tuple[int, int], why: str) -> list[SweepPoint]:
+    lo, hi = part
+    return [SweepPoint.failed(v, f"not computed: {why} while computing this chunk",
+                              method=NOT_COMPUTED) for v in vals[lo:hi]]
+
+
+def _worker_init(parent: int) -> None:
     # Worker processes compute tiny matrices: threaded BLAS there only competes for cores.
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
+    # A worker dies with its parent (kill -9 of the sweep leaves no orphans): SIGTERM at
+    # the parent's death (Linux), with the default action (not a handler the parent's
+    # command line installed, which a running chunk would swallow).
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PDEATHSIG
+        if os.getppid() != parent:  # the parent died before the call above
+            os._exit(1)

@@ -35,7 +35,7 @@ def add(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    problem = output_problem(args.json, args.plot)
+    problem = output_problem(args.json, args.plot, inputs=(args.model,))
     if problem:
         return fail(problem)
     if args.num < 2:

@@ -65,8 +65,21 @@ def model_command(sub: argparse._SubParsersAction, name: str, help: str,
     return p
 
 
+class _Overrides(argparse.Action):
+    """``-p NAME=VALUE``, repeatable; the same name twice is an error, not "the last wins"."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        items = list(getattr(namespace, self.dest, None) or [])
+        name, value = values
+        for old, before in items:
+            if old == name:
+                parser.error(f"-p {name} given twice ({name}={before} and {name}={value})")
+        items.append(values)
+        setattr(namespace, self.dest, items)
+
+
 def add_params(p: argparse.ArgumentParser) -> None:
-    p.add_argument("-p", "--param-value", dest="param_values", action="append", type=param,
+    p.add_argument("-p", "--param-value", dest="param_values", action=_Overrides, type=param,
                    default=[], metavar="NAME=VALUE", help="override a parameter (repeatable)")
 
 
@@ -108,14 +121,38 @@ def unwritable(path: str | None) -> str:
     return ""
 
 
-def output_problem(*paths: str | None) -> str:
-    """Why the outputs cannot be written as asked ('' if they can)."""
+def _identity(path: str) -> tuple:
+    """What a path names: the file itself if it exists (links and hard links resolved),
+    else its resolved path."""
+    real = os.path.realpath(path)
+    try:
+        st = os.stat(real)
+    except OSError:
+        return ("path", real)
+    return ("file", st.st_dev, st.st_ino)
+
+
+def output_problem(*paths: str | None, inputs: tuple[str, ...] = ()) -> str:
+    """Why the outputs cannot be written as asked ('' if they can): an unwritable place,
+    an output that is one of the ``inputs`` (the model file) or another output."""
     for path in paths:
         problem = unwritable(path)
         if problem:
             return f"pwsys: cannot write '{path}': {problem}"
     if sum(p == "-" for p in paths) > 1:
         return "pwsys: only one of --json/--csv may use standard output ('-')"
+    files = [p for p in paths if p is not None and p != "-"]
+    given = {_identity(p): p for p in inputs}
+    seen: dict[tuple, str] = {}
+    for path in files:
+        who = _identity(path)
+        if who in given:
+            return (f"pwsys: refusing to write '{path}': it is the input '{given[who]}' "
+                    "(it would be overwritten)")
+        if who in seen:
+            return (f"pwsys: refusing to write '{path}' twice: '{seen[who]}' and '{path}' "
+                    "are the same file")
+        seen[who] = path
     return ""
 
 

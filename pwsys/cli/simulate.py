@@ -43,7 +43,7 @@ def add(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.max_events < 1:
         return fail("pwsys: --max-events must be at least 1")
-    problem = output_problem(args.json, args.csv, args.rerun)
+    problem = output_problem(args.json, args.csv, args.rerun, inputs=(args.model,))
     if problem:
         return fail(problem)
     model = load(args.model)

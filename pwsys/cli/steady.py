@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from ..analysis.steady import steady_state
-from ..core.options import N_MAX, TOL
+from ..core.options import N_MAX, PERIOD_MAX_EVENTS, STEADY_MAX_WALL, TOL, SimOptions
 from ..outputs.export import write_json
 from ..spec import load
 from .common import (
@@ -29,21 +29,27 @@ def add(sub: argparse._SubParsersAction) -> None:
                     help=f"largest period-n searched (default {N_MAX})")
     st.add_argument("--tol", type=positive, default=TOL,
                     help=f"periodicity tolerance (default {TOL:g})")
+    st.add_argument("--max-wall", type=positive, default=STEADY_MAX_WALL, metavar="SECONDS",
+                    help=f"wall-clock bound of the search (default {STEADY_MAX_WALL:g} s)")
+    st.add_argument("--max-events", type=int, default=PERIOD_MAX_EVENTS, metavar="N",
+                    help=f"transitions allowed per period (default {PERIOD_MAX_EVENTS:,})")
     st.add_argument("--json", metavar="FILE", help="write the orbit as JSON ('-' for stdout)")
     add_method(st)
     add_rerun(st)
 
 
 def run(args: argparse.Namespace) -> int:
-    problem = output_problem(args.json, args.rerun)
+    problem = output_problem(args.json, args.rerun, inputs=(args.model,))
     if problem:
         return fail(problem)
-    if args.n_max < 1:
-        return fail("pwsys: --n-max must be at least 1")
+    if args.n_max < 1 or args.max_events < 1:
+        return fail("pwsys: --n-max and --max-events must be at least 1")
     model = load(args.model)
     overrides = dict(args.param_values)
     numeric = model.numeric(overrides)
-    orbit = steady_state(numeric, n_max=args.n_max, tol=args.tol, method=args.method)
+    orbit = steady_state(numeric, n_max=args.n_max, tol=args.tol, method=args.method,
+                         max_wall=args.max_wall,
+                         options=SimOptions(max_events=args.max_events))
     if args.rerun or args.spawn:
         from ..outputs.rerun_sink import record_orbit
 

@@ -9,14 +9,22 @@ import numpy as np
 
 from ..analysis.boundaries import boundaries
 from ..analysis.checkpoint import Checkpoint, sweep_header
-from ..analysis.sweep import sweep
-from ..core.options import N_MAX, SWEEP_CHUNK, TOL
+from ..analysis.sweep import NOT_COMPUTED, sweep
+from ..core.options import (
+    MAX_SWEEP_POINTS,
+    N_MAX,
+    PERIOD_MAX_EVENTS,
+    POINT_MAX_WALL,
+    SWEEP_CHUNK,
+    TOL,
+)
 from ..errors import ParameterError, SimulationError
 from ..outputs.export import write_json
 from ..outputs.progress import CountBar
 from ..spec import load
 from .common import (
     EXIT_OK,
+    EXIT_STOPPED,
     add_method,
     add_rerun,
     fail,
@@ -42,8 +50,16 @@ def add(sub: argparse._SubParsersAction) -> None:
     sw.add_argument("--mode", help="locked mode for the shaded linear-theory regime "
                                    "(default: the initial mode)")
     add_method(sw)
-    sw.add_argument("--n-max", type=int, default=N_MAX)
-    sw.add_argument("--tol", type=positive, default=TOL)
+    sw.add_argument("--n-max", type=int, default=N_MAX, metavar="N",
+                    help=f"largest period-n orbit searched at each point (default {N_MAX})")
+    sw.add_argument("--tol", type=positive, default=TOL,
+                    help=f"periodicity tolerance |P(x) - x| / (1 + |x|) (default {TOL:g}, "
+                         "at least 1e-14)")
+    sw.add_argument("--max-wall", type=positive, default=POINT_MAX_WALL, metavar="SECONDS",
+                    help=f"wall-clock bound of each point's search (default "
+                         f"{POINT_MAX_WALL:g} s; a point past it fails, the sweep goes on)")
+    sw.add_argument("--max-events", type=int, default=PERIOD_MAX_EVENTS, metavar="N",
+                    help=f"transitions allowed per period (default {PERIOD_MAX_EVENTS:,})")
     sw.add_argument("--workers", type=int, default=1, help="local processes (default 1)")
     sw.add_argument("--scheduler", metavar="ADDRESS",
                     help="run on a Dask distributed scheduler (e.g. tcp://host:8786)")
@@ -59,11 +75,18 @@ def add(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    problem = output_problem(args.json, args.csv, args.plot, args.checkpoint, args.rerun)
+    ckpt_path = args.checkpoint or (next((p for p in (args.json, args.csv, args.plot)
+                                          if p and p != "-"), "pwsys-sweep") + ".partial.jsonl")
+    problem = output_problem(args.json, args.csv, args.plot, ckpt_path, args.rerun,
+                             inputs=(args.model,))
     if problem:
         return fail(problem)
-    if args.num < 1 or args.workers < 1 or args.n_max < 1:
-        return fail("pwsys: --num, --workers and --n-max must be at least 1")
+    if min(args.num, args.workers, args.n_max, args.max_events) < 1:
+        return fail("pwsys: --num, --workers, --n-max and --max-events must be at least 1")
+    total = args.num * (len(args.vary[1]) if args.vary else 1)
+    if total > MAX_SWEEP_POINTS:
+        return fail(f"pwsys: {total:,} steady states asked for (limit {MAX_SWEEP_POINTS:,}); "
+                    "split the sweep or use fewer --num")
     model = load(args.model)
     unknown_parameter(model, args.param)
     unknown_mode(model, args.mode)
@@ -87,10 +110,8 @@ def run(args: argparse.Namespace) -> int:
         except OSError as exc:
             return fail(f"pwsys: cannot reach the Dask scheduler at {args.scheduler}: {exc}")
         executor = client.get_executor()
-    ckpt_path = args.checkpoint or (next((p for p in (args.json, args.csv, args.plot)
-                                          if p and p != "-"), "pwsys-sweep") + ".partial.jsonl")
     header = sweep_header(model.fingerprint, args.param, values.tolist(), curves, args.n_max,
-                          args.tol, SWEEP_CHUNK, args.method)
+                          args.tol, SWEEP_CHUNK, args.method, args.max_wall, args.max_events)
     ckpt = Checkpoint(ckpt_path, header, resume=args.resume)
     bar = CountBar(len(values) * len(curves), "sweep")
     results = []
@@ -100,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
             results.append(sweep(model, args.param, values, params=fixed, workers=args.workers,
                                  executor=executor, n_max=args.n_max, tol=args.tol,
                                  checkpoint=ckpt, curve=k, method=args.method,
+                                 max_wall=args.max_wall, max_events=args.max_events,
                                  progress=lambda d, t, o=offset: bar.update(o + d)))
     except KeyboardInterrupt:
         ckpt.close()
@@ -113,18 +135,23 @@ def run(args: argparse.Namespace) -> int:
     regimes = []
     for fixed in curves:
         try:
-            regimes.append(boundaries(model, args.param, *args.range, params=fixed,
+            regimes.append(boundaries(model, args.param, *sorted(args.range), params=fixed,
                                       mode=args.mode))
         except (SimulationError, ParameterError) as exc:
             print(f"pwsys: no linear-theory regime shading: {exc}", file=sys.stderr)
             regimes = []
             break
     out = human(args)
-    failed = sum(not p.converged for r in results for p in r.points)
-    unstable = sum(p.converged and p.stable is False for r in results for p in r.points)
-    print(f"{model.name}: {len(values) * len(curves)} steady states of {args.param} in "
-          f"[{args.range[0]:g}, {args.range[1]:g}], {failed} not periodic"
-          + (f", {unstable} UNSTABLE" if unstable else ""), file=out)
+    every = [p for r in results for p in r.points]
+    counts = {"not periodic": sum(p.method == "none" for p in every),
+              "UNSTABLE": sum(p.converged and p.stable is False for p in every),
+              "failed": sum(p.method == "error" for p in every),
+              "not computed": sum(p.method == NOT_COMPUTED for p in every)}
+    extra = "".join(f", {n} {what}" for what, n in counts.items() if n and what !=
+                    "not periodic")
+    print(f"{model.name}: {len(every)} steady states of {args.param} in "
+          f"[{args.range[0]:g}, {args.range[1]:g}], {counts['not periodic']} not periodic"
+          f"{extra}", file=out)
     name = args.vary[0] if args.vary else None
     if args.json:
         doc = {"model": model.name, "parameter": args.param, "vary": name,
@@ -147,10 +174,22 @@ def run(args: argparse.Namespace) -> int:
                      recording_name=model.name)
         if args.rerun:
             print(f"recording written to {args.rerun}", file=sys.stderr)
-    ckpt.close(remove=True)
-    errors = [p for r in results for p in r.points if p.method == "error"]
+    points = [p for r in results for p in r.points]
+    missing = sum(p.method == NOT_COMPUTED for p in points)
+    errors = [p for p in points if p.method == "error"]
     for p in errors[:5]:
         print(f"pwsys: {args.param}={p.value:g} failed: {p.message}", file=sys.stderr)
+    if missing:
+        # What was computed stays in the checkpoint; --resume computes the rest.
+        ckpt.close()
+        print(f"pwsys: {missing} of {len(points)} points not computed (worker processes "
+              f"died); the finished ones are kept in '{ckpt_path}': run the same command "
+              "with --resume to compute the rest", file=sys.stderr)
+        return EXIT_STOPPED
+    ckpt.close(remove=True)
+    if len(errors) == len(points):
+        print(f"pwsys: every point failed ({len(points)})", file=sys.stderr)
+        return EXIT_STOPPED
     return EXIT_OK
 
 

@@ -149,6 +149,8 @@ class Runner:
                     np.empty(cap, dtype=np.int64))
         self.counts = np.zeros(2, dtype=np.int64)
         self.zeno_window = self.options.zeno_window or zeno_window(model)
+        # A bound shared by many runs (a steady-state search): (monotonic time, message).
+        self.deadline: tuple[float, str] | None = None
         self.state = kernel.new_state(N, n, max(1, model.guards.shape[2]),
                                       max(self.options.zeno_events, 12))
 
@@ -175,6 +177,9 @@ class Runner:
         window = self.zeno_window
         budget = opts.max_events if max_events is None else int(max_events)
         deadline = None if opts.max_wall is None else time.monotonic() + opts.max_wall
+        shared = self.deadline is not None and (deadline is None or self.deadline[0] < deadline)
+        if shared:
+            deadline = self.deadline[0]
         parts: list[tuple[np.ndarray, ...]] = []
         n_seg = 0
         restart = True
@@ -206,6 +211,8 @@ class Runner:
                         jacobian=rs[1].copy() if sensitivity else None)
         if timed_out or status != kernel.COMPLETED:
             out.status, out.message = _verdict(out, status, timed_out, rs, opts, window)
+            if timed_out and shared:
+                out.message = f"stopped at t={out.final_time:.12g}: {self.deadline[1]}"
         return out
 
 

@@ -22,8 +22,11 @@ NEWTON_GAP = 3e-2  # plain integration: Newton is tried on period-n returns this
 UNIT_MULTIPLIER = 1e-8  # |mu - 1| of a Floquet multiplier taken as +1 (no isolated orbit)
 FAR_BEYOND = 1e6  # a fixed point this many times beyond the motion's reach is not an orbit
 SWEEP_CHUNK = 32  # points per chunk: fixed, so results do not depend on the worker count
+MAX_SWEEP_POINTS = 1_000_000  # steady states one sweep command may ask for
 RETRY_PERIODS = 50  # plain integration of a sweep's second (backward) try at a point
-SWEEP_MAX_EVENTS = 200_000  # transitions per period map in a sweep
+PERIOD_MAX_EVENTS = 200_000  # transitions per period map (steady states and sweeps)
+STEADY_MAX_WALL = 300.0  # wall-clock bound of one steady-state search (s)
+POINT_MAX_WALL = 60.0  # wall-clock bound of each sweep point's search (s)
 
 # -- linear-theory boundaries
 BOUNDARY_SCAN = 400  # scan points before the edges are refined

@@ -95,17 +95,24 @@ def write_csv(traj: Trajectory, fh: IO[str] | io.StringIO) -> None:
 def atomic_open(path: str, mode: str = "w") -> Iterator[IO[Any]]:
     """Write ``path`` through a temporary file renamed into place on success.
 
-    A crash or Ctrl-C mid-write leaves the previous file (or none), never a
-    truncated one.
+    A crash, Ctrl-C or SIGTERM mid-write leaves the previous file (or none), never
+    a truncated one, and no temporary file. A symbolic link is written through (its
+    target is replaced, the link stays); a target that is not a regular file (a
+    device such as ``/dev/null``, a FIFO) is written in place, never replaced.
     """
-    folder = os.path.dirname(os.path.abspath(path))
+    kwargs = {} if "b" in mode else {"encoding": "utf-8", "newline": ""}
+    path = os.path.realpath(path)
+    if os.path.exists(path) and not os.path.isfile(path):
+        with open(path, mode, **kwargs) as fh:
+            yield fh
+        return
+    folder = os.path.dirname(path)
     fd, tmp = tempfile.mkstemp(prefix=".pwsys-", suffix=".tmp", dir=folder)
     # mkstemp makes the file private (0600); results get the usual permissions.
     mask = os.umask(0)
     os.umask(mask)
     os.chmod(tmp, 0o666 & ~mask)
     try:
-        kwargs = {} if "b" in mode else {"encoding": "utf-8", "newline": ""}
         with os.fdopen(fd, mode, **kwargs) as fh:
             yield fh
             fh.flush()

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import re
+import stat
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -67,19 +68,29 @@ class Document:
 
 
 def read_text(path: str | os.PathLike[str]) -> str:
-    """Read a model file, refusing huge or unreadable files with a clear error."""
+    """Read a model file, refusing huge, unreadable or non-regular files (a device such
+    as ``/dev/zero``, a FIFO that would block) with a clear error."""
     name = os.fspath(path)
     try:
-        size = os.path.getsize(name)
+        st = os.stat(name)
     except OSError as exc:
         raise ModelError(Diagnostic(name, None, f"cannot read file: {exc.strerror}")) from None
-    if size > MAX_FILE_BYTES:
+    if stat.S_ISDIR(st.st_mode):
+        raise ModelError(Diagnostic(name, None, "cannot read file: it is a directory"))
+    if not stat.S_ISREG(st.st_mode):
+        raise ModelError(Diagnostic(name, None, "cannot read file: not a regular file (a "
+                                                "device, FIFO or socket)"))
+    if st.st_size > MAX_FILE_BYTES:
         raise ModelError(Diagnostic(
-            name, 1, f"file is {size / 1e6:.1f} MB; model files are limited to "
+            name, 1, f"file is {st.st_size / 1e6:.1f} MB; model files are limited to "
                         f"{MAX_FILE_BYTES / 1e6:.0f} MB"))
     try:
         with open(name, encoding="utf-8") as fh:
-            return fh.read()
+            text = fh.read(MAX_FILE_BYTES + 1)  # bounded even if the file grows meanwhile
+        if len(text) > MAX_FILE_BYTES:
+            raise ModelError(Diagnostic(name, 1, "model files are limited to "
+                                                 f"{MAX_FILE_BYTES / 1e6:.0f} MB"))
+        return text
     except UnicodeDecodeError:
         raise ModelError(Diagnostic(name, 1, "file is not UTF-8 text")) from None
     except OSError as exc:
