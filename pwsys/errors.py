@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+MAX_MESSAGE = 400  # characters of a diagnostic's message
+
 
 @dataclass(frozen=True)
 class Diagnostic:
@@ -20,7 +22,10 @@ class Diagnostic:
 
     def __str__(self) -> str:
         where = f"{self.file}:{self.line}" if self.line else f"{self.file}"
-        return f"{where}: {self.message}"
+        text = self.message
+        if len(text) > MAX_MESSAGE:  # one line stays one line, whatever the file held
+            text = text[: MAX_MESSAGE - 3] + "..."
+        return f"{where}: {text}"
 
 
 class PwsysError(Exception):

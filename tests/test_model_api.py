@@ -182,7 +182,7 @@ def test_numeric_model_sets_and_names() -> None:
 def test_model_without_harmonic_input_has_no_forcing_period() -> None:
     from test_zeno import BALL
 
-    with pytest.raises(pwsys.SimulationError, match="no harmonic input"):
+    with pytest.raises(pwsys.ParameterError, match="no harmonic input"):
         pwsys.steady_state(pwsys.loads(BALL))
 
 

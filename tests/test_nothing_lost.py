@@ -304,3 +304,93 @@ def test_a_diverging_run_keeps_its_samples() -> None:
     assert run.t[-1] >= run.final_time - 0.1 and len(run.t) > 100
     # finite until the flow overflows (e^{10 t} reaches 1e308 near t = 71)
     assert np.all(np.isfinite(run.x[run.t < 70.0])) and np.sum(run.t < 70.0) == 700
+
+
+OSCILLATOR_TEXT = (TESTS / "models" / "coulomb_oscillator.yaml").read_text()
+
+
+def _with_output(tmp_path: Path, name: str, lines: str) -> Path:
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(OSCILLATOR_TEXT.replace(
+        "definitions:                          # shorthand, substituted where used\n"
+        "  spring: k*x + c*v", "definitions:\n  spring: k*x + c*v\n" + lines[0]).replace(
+        "  power_lost: c*v**2 + Ff*v", "  power_lost: c*v**2 + Ff*v\n" + lines[1]))
+    return path
+
+
+def test_check_time_does_not_grow_with_a_chain_of_squares(capsys, tmp_path: Path) -> None:
+    """20 definitions, each the square of the one before: (x + 1)^(2^19) (its expansion
+    has half a million terms; it took minutes at 16)."""
+    defs = "\n".join(f"  d{i}: d{i - 1}*d{i - 1}" if i else "  d0: x + 1" for i in range(20))
+    model = _with_output(tmp_path, "chain", (defs, "  chain: d19"))
+    t = time.monotonic()
+    rc, out, err = run_cli(capsys, "check", model)
+    assert rc == 0, err
+    assert time.monotonic() - t < 10
+
+
+def test_a_long_flat_sum_is_not_called_deeply_nested(capsys, tmp_path: Path) -> None:
+    total = " + ".join(f"{'x' if i % 2 else 'v'}*{i}" for i in range(200))
+    model = _with_output(tmp_path, "flat", ("", f"  flat: {total}"))
+    rc, out, err = run_cli(capsys, "check", model)
+    assert rc == 0, err
+    run = pwsys.simulate(pwsys.load(model), 0.5, dt_out=0.1)
+    x, v = run["x"], run["v"]
+    want = sum((x if i % 2 else v) * i for i in range(200))
+    assert np.allclose(run["flat"], want, rtol=1e-12, atol=1e-12)
+
+
+def test_deeply_nested_yaml_is_one_line(capsys, tmp_path: Path) -> None:
+    path = tmp_path / "deep.yaml"
+    path.write_text("model: deep\nstates: " + "[" * 2000 + "]" * 2000 + "\n")
+    one_line_refusal(*run_cli(capsys, "check", path), "nesting")
+
+
+def test_an_error_message_stays_one_short_line(capsys, tmp_path: Path) -> None:
+    name = "q" * 300_000
+    path = tmp_path / "long.yaml"
+    path.write_text(OSCILLATOR_TEXT.replace("  power_lost: c*v**2 + Ff*v",
+                                            f"  power_lost: c*v**2 + {name}"))
+    rc, out, err = run_cli(capsys, "check", path)
+    one_line_refusal(rc, out, err)
+    assert len(err) < 2000 and err.count("\n") == 1
+
+
+def test_a_plot_that_cannot_be_drawn_is_refused_first(capsys, tmp_path: Path) -> None:
+    t = time.monotonic()
+    one_line_refusal(*run_cli(capsys, "sweep", DRIVELINE, "--param", "f", "--range", "1",
+                              "40", "--num", "400", "--plot", tmp_path / "out.txt"),
+                     "plots are png")
+    assert time.monotonic() - t < 5
+
+
+def test_a_growing_response_is_no_steady_state(capsys, tmp_path: Path) -> None:
+    path = tmp_path / "negk.yaml"
+    path.write_text(OSCILLATOR_TEXT.replace("k:  {value: 100, unit: N/m, positive: true}",
+                                            "k:  {value: 100, unit: N/m}"))
+    rc, out, err = run_cli(capsys, "steady", path, "-p", "k=-100")
+    assert rc == 3 and "grows without bound" in out and "Traceback" not in out + err
+
+
+def test_a_full_disk_is_one_line(capsys) -> None:
+    rc, out, err = run_cli(capsys, "simulate", DRIVELINE, "--t-end", "0.05", "--json",
+                           "/dev/full")
+    assert rc == 2 and "No space left" in err and "Traceback" not in err
+    assert err.count("\n") == 1
+
+
+def test_steady_without_harmonic_input_is_a_usage_error(capsys, tmp_path: Path) -> None:
+    path = tmp_path / "free.yaml"
+    path.write_text(OSCILLATOR_TEXT.replace("P: {value: P0*cos(w*t), unit: N}",
+                                            "P: {value: P0, unit: N}"))
+    one_line_refusal(*run_cli(capsys, "steady", path), "no harmonic input")
+
+
+def test_a_guard_identically_zero_is_warned_about(capsys, tmp_path: Path) -> None:
+    path = tmp_path / "idle.yaml"
+    path.write_text(OSCILLATOR_TEXT.replace(
+        "guard: P - spring - F         # fires when this crosses zero ...",
+        "guard: c*v + c*x").replace("c:  {value: 0.2, unit: N s/m, min: 0}",
+                                    "c:  {value: 0, unit: N s/m, min: 0}"))
+    rc, out, err = run_cli(capsys, "check", path)
+    assert rc == 0 and "warning: guard 'c*v + c*x' of mode stick is identically zero" in err

@@ -176,6 +176,7 @@ def _search(pmap: PeriodMap, nm: NumericModel, n_max: int, tol: float, guess: Gu
     start = (x.copy(), m)
     act = ~st.cyclic
     reach = float(np.linalg.norm(x[act]))  # how far the motion from the start reaches
+    start_size = reach
     unstable: PeriodicOrbit | None = None
 
     def accepted(orbit: PeriodicOrbit) -> bool:
@@ -200,7 +201,16 @@ def _search(pmap: PeriodMap, nm: NumericModel, n_max: int, tol: float, guess: Gu
         img = _map(pmap, x, m, 1, False)
         x, m = img.x.copy(), img.mode
         integrated += 1
-        reach = max(reach, float(np.linalg.norm(x[act])))
+        size = float(np.linalg.norm(x[act]))
+        if not size <= FAR_BEYOND**2 * (1.0 + start_size):  # (also NaN)
+            last = _map(pmap, start[0], start[1], 1, False)
+            orbit = _orbit(nm, pmap, start[0], start[1], None, last, "none", iterations,
+                           integrated, float("nan"), tol)
+            orbit.message = (f"the response grows without bound: |x| = {size:.3g} after "
+                             f"{integrated} periods from |x| = {start_size:.3g} (no periodic "
+                             "orbit; statistics are of one period from the start)")
+            return orbit
+        reach = max(reach, size)
         strobe.append((x.copy(), m))
         for n in range(1, n_max + 1):
             if len(strobe) <= n:

@@ -102,3 +102,7 @@ def _run(args: argparse.Namespace) -> int:
     except BrokenPipeError:  # e.g. `pwsys simulate ... --json - | head`
         sys.stderr.close()
         return EXIT_OK
+    except OSError as exc:  # a full disk, a vanished directory: one line, not a traceback
+        where = f": '{exc.filename}'" if exc.filename else ""
+        print(f"pwsys: cannot write or read{where}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT

@@ -17,6 +17,7 @@ from .common import (
     model_command,
     open_output,
     output_problem,
+    plot_problem,
     unknown_mode,
     unknown_parameter,
     vary,
@@ -36,6 +37,7 @@ def add(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     problem = output_problem(args.json, args.plot, inputs=(args.model,))
+    problem = problem or plot_problem(args.plot)
     if problem:
         return fail(problem)
     if args.num < 2:

@@ -156,6 +156,21 @@ def output_problem(*paths: str | None, inputs: tuple[str, ...] = ()) -> str:
     return ""
 
 
+PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff",
+                "webp")
+
+
+def plot_problem(path: str | None) -> str:
+    """Why ``path`` cannot be a plot ('' if it can), checked before a long run."""
+    if path is None:
+        return ""
+    ext = os.path.splitext(path)[1].lstrip(".").lower()
+    if ext not in PLOT_FORMATS:
+        return (f"pwsys: cannot draw '{path}': plots are {', '.join(PLOT_FORMATS)} files "
+                "(chosen by the extension)")
+    return ""
+
+
 def open_output(path: str) -> contextlib.AbstractContextManager[IO[str]]:
     """Standard output for '-', else a file replaced atomically when complete."""
     if path == "-":

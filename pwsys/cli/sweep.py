@@ -33,6 +33,7 @@ from .common import (
     model_command,
     open_output,
     output_problem,
+    plot_problem,
     positive,
     unknown_mode,
     unknown_parameter,
@@ -79,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
                                           if p and p != "-"), "pwsys-sweep") + ".partial.jsonl")
     problem = output_problem(args.json, args.csv, args.plot, ckpt_path, args.rerun,
                              inputs=(args.model,))
+    problem = problem or plot_problem(args.plot)
     if problem:
         return fail(problem)
     if min(args.num, args.workers, args.n_max, args.max_events) < 1:

@@ -27,7 +27,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..errors import ParameterError, SimulationError
+from ..errors import ParameterError
 from .program import Bound, Program
 
 RISING, FALLING, EITHER = 1, -1, 0
@@ -293,7 +293,7 @@ class NumericModel:
 
         Raises
         ------
-        SimulationError
+        ParameterError
             If the model has no harmonic input, or incommensurate frequencies.
         """
         return period_of(self.omegas[k])
@@ -317,23 +317,24 @@ def period_of(omegas: np.ndarray) -> float:
 
     Raises
     ------
-    SimulationError
-        If there is no harmonic input, or the frequencies are incommensurate.
+    ParameterError
+        If there is no harmonic input, or the frequencies are incommensurate (a usage
+        error: a steady state of such a model is not defined).
     """
     om = np.abs(np.asarray(omegas, dtype=float))
     om = om[om > 0]
     if om.size == 1 or (om.size and np.all(om == om[0])):
         return 2 * np.pi / float(om[0])
     if om.size == 0:
-        raise SimulationError("the model has no harmonic input: a forced periodic steady "
-                              "state needs one")
+        raise ParameterError("the model has no harmonic input: a forced periodic steady "
+                             "state needs one")
     base = om.min()
     denominators = []
     for w in om:
         frac = Fraction(float(w / base)).limit_denominator(64)
         if abs(float(frac) - w / base) > 1e-9 * w / base:
-            raise SimulationError("the input frequencies are not commensurate: the forcing "
-                                  "is not periodic")
+            raise ParameterError("the input frequencies are not commensurate: the forcing "
+                                 "is not periodic")
         denominators.append(frac.denominator)
     lcm = int(np.lcm.reduce(denominators))
     return 2 * np.pi / base * lcm

@@ -13,6 +13,7 @@ from __future__ import annotations
 import difflib
 import hashlib
 import json
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -32,6 +33,7 @@ from ..core.numeric import (
     Structure,
 )
 from ..errors import Diagnostic, ModelError, ParameterError
+from .expand import MAX_DEGREE, degree, expand_in
 from .expressions import RESERVED, ExpressionError, numeric, parse, symbol
 from .graph import check_graph
 from .model_spec import ModelSpec, Src, TransitionSpec
@@ -586,7 +588,7 @@ class _Compiler:
 
     def _harmonic(self, e: Any, freqs: list[Any], gens: list[sp.Symbol], name: str) -> Any:
         out = sp.Integer(0)
-        for term in sp.Add.make_args(sp.expand(e)):
+        for term in sp.Add.make_args(expand_in(e, {T}, math.inf)):
             if T not in term.free_symbols:
                 out += term
                 continue
@@ -602,7 +604,7 @@ class _Compiler:
                         "and sums of a*sin(w*t + phi) or a*cos(w*t + phi))")
             arg = trig.args[0]
             w = sp.diff(arg, T)
-            phase = sp.expand(arg - w * T)
+            phase = expand_in(arg - w * T, {T}, math.inf)
             if T in w.free_symbols or T in phase.free_symbols:
                 raise ExpressionError(f"'{trig}' has an argument that is not linear in t")
             if w == 0:
@@ -675,7 +677,7 @@ class _Compiler:
                 self.err.add(line, f"{what}: non-linear term '{bad}' (modes must be linear in "
                                    "the states and affine in the inputs)", shared)
             return None
-        ez = sp.expand(e.xreplace(input_subst))
+        ez = expand_in(e.xreplace(input_subst), set(zsyms), 1)
         entries = []
         const = ez.xreplace({v: 0 for v in zsyms})
         for j, v in enumerate(zsyms):
@@ -693,8 +695,10 @@ class _Compiler:
         (``z[n] = 1``), so every such output is one symmetric matrix.
         """
         one = next(v for v in zsyms if v.name == "_one")
+        if degree(ez, set(zsyms)) > 2:
+            return None  # (decided from the expression tree: nothing is expanded)
         try:
-            poly = sp.Poly(sp.expand(ez), *zsyms)
+            poly = sp.Poly(expand_in(ez, set(zsyms)), *zsyms)
         except (sp.PolynomialError, sp.GeneratorsNeeded, ValueError):
             return None
         if poly.total_degree() > 2:
@@ -738,7 +742,12 @@ class _Compiler:
     def _nonlinear_term(e: Any, vars_: set[sp.Symbol]) -> Any | None:
         if not (e.free_symbols & vars_):
             return None
-        for term in sp.Add.make_args(sp.expand(e)):
+        d = degree(e, vars_)
+        if d <= 1:
+            return None
+        if d > MAX_DEGREE:  # reported as written: expanding it could take minutes
+            return next((t for t in sp.Add.make_args(e) if degree(t, vars_) > 1), e)
+        for term in sp.Add.make_args(expand_in(e, vars_)):
             free = term.free_symbols & vars_
             if not free:
                 continue
@@ -822,8 +831,8 @@ class _Compiler:
                 if mode.nonlinear:
                     # Split into an affine part (a row of M, cheap) and the non-linear rest,
                     # whose state derivatives give the analytic Jacobian for stiff solvers.
-                    ez = sp.expand(e.xreplace(input_subst))
                     xs = set(zsyms)
+                    ez = expand_in(e.xreplace(input_subst), xs, math.inf)
                     lin, rest = sp.Integer(0), sp.Integer(0)
                     for term in sp.Add.make_args(ez):
                         if self._nonlinear_term(term, xs) is None:
@@ -925,7 +934,10 @@ class _Compiler:
         g = expr(tr.guard, f"{what}, guard")
         if g is None:
             return None
-        gz = sp.expand(g.xreplace(input_subst))
+        try:
+            gz = expand_in(g.xreplace(input_subst), set(zsyms))
+        except ValueError:  # non-linear: reported by the affine split below
+            gz = g.xreplace(input_subst)
         if not (gz.free_symbols & (set(zsyms) - {sp.Symbol("_one", real=True)})):
             self.err.add(tr.guard.line, f"{what}: guard '{tr.guard.raw}' depends on neither "
                                         "the state nor time, so it can never cross zero")
@@ -936,7 +948,8 @@ class _Compiler:
         if rows is None:
             return None
         key = gz
-        idx = next((i for i, k in enumerate(guard_keys) if sp.expand(k - key) == 0), None)
+        idx = next((i for i, k in enumerate(guard_keys)
+                    if expand_in(k - key, set(zsyms), math.inf) == 0), None)
         if idx is None:
             guards.append((rows, str(tr.guard.raw)))
             guard_keys.append(key)
@@ -1012,6 +1025,6 @@ class _Compiler:
 
 def _with_one(e: Any, one: sp.Symbol, gens: list[sp.Symbol]) -> Any:
     """Multiply the constant part of an input's affine form by the symbol ``_one``."""
-    e = sp.expand(e)
+    e = expand_in(e, set(gens), math.inf)
     const = e.xreplace({g: 0 for g in gens})
-    return sp.expand(e - const + const * one)
+    return expand_in(e - const + const * one, set(gens) | {one}, math.inf)

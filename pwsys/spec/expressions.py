@@ -131,7 +131,6 @@ def _number(value: int | float) -> Any:
 
 
 class _Builder:
-    _BINOPS = (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow)
     _CMP = {ast.Lt: sp.Lt, ast.LtE: sp.Le, ast.Gt: sp.Gt, ast.GtE: sp.Ge}
 
     def __init__(self, allowed: set[str], src: str):
@@ -194,19 +193,12 @@ class _Builder:
         if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
             arg = self._arith(node.operand, depth + 1)
             return -arg if isinstance(node.op, ast.USub) else arg
-        if isinstance(node, ast.BinOp) and isinstance(node.op, self._BINOPS):
+        if isinstance(node, ast.BinOp) and isinstance(node.op, (ast.Add, ast.Sub, ast.Mult,
+                                                                ast.Div)):
+            return self._chain(node, depth)
+        if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
             left = self._arith(node.left, depth + 1)
             right = self._arith(node.right, depth + 1)
-            if isinstance(node.op, ast.Add):
-                return left + right
-            if isinstance(node.op, ast.Sub):
-                return left - right
-            if isinstance(node.op, ast.Mult):
-                return left * right
-            if isinstance(node.op, ast.Div):
-                if right == 0 or right.is_zero:
-                    raise self.fail(node, "division by zero")
-                return left / right
             return self._pow(node, left, right)
         if isinstance(node, ast.Call):
             if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
@@ -225,6 +217,30 @@ class _Builder:
         if isinstance(node, (ast.Compare, ast.BoolOp)):
             raise self.fail(node, "a comparison is not allowed here")
         raise self.fail(node, f"'{type(node).__name__}' is not allowed in an expression")
+
+    def _chain(self, node: ast.BinOp, depth: int) -> Any:
+        """``a + b - c + ...`` or ``a * b / c * ...``: one nesting level however long (the
+        syntax tree nests a chain to the left, one level per operator)."""
+        additive = isinstance(node.op, (ast.Add, ast.Sub))
+        ops = (ast.Add, ast.Sub) if additive else (ast.Mult, ast.Div)
+        links = []
+        while isinstance(node, ast.BinOp) and isinstance(node.op, ops):
+            links.append(node)
+            node = node.left
+        acc = self._arith(node, depth + 1)
+        for link in reversed(links):
+            right = self._arith(link.right, depth + 1)
+            if isinstance(link.op, ast.Add):
+                acc = acc + right
+            elif isinstance(link.op, ast.Sub):
+                acc = acc - right
+            elif isinstance(link.op, ast.Mult):
+                acc = acc * right
+            else:
+                if right == 0 or right.is_zero:
+                    raise self.fail(link, "division by zero")
+                acc = acc / right
+        return acc
 
     def _pow(self, node: ast.AST, base: Any, expo: Any) -> Any:
         if expo.is_Number:

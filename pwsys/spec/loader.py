@@ -128,6 +128,9 @@ def parse_yaml(text: str, file: str = "<string>") -> Document:
     except yaml.YAMLError as exc:
         raise ModelError(Diagnostic(file, _yaml_line(exc), f"YAML error: {_yaml_problem(exc)}")
                          ) from None
+    except RecursionError:  # the YAML composer recurses once per nesting level
+        raise ModelError(Diagnostic(file, None, "YAML nesting is far deeper than 64 levels"
+                                    )) from None
     finally:
         loader.dispose()
     doc = Document(file=file, data=None)
