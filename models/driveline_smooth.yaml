@@ -3,7 +3,9 @@
 # Source: Duan & Singh, J. Sound Vib. 289 (2006) 657-688:
 #   smoothed friction    eq (14): Tf = Tsf tanh(sigma delta1_dot)
 #   equations            eqs (15)-(16) (= eqs 4-5 with that Tf)
-#   integrator           explicit Runge-Kutta 5(4), Dormand-Prince (Section 5.1): RK45
+#   integrator           the paper: explicit Runge-Kutta 5(4), Dormand-Prince (Section 5.1),
+#                        RK45 (`--method RK45`); here LSODA, which switches to a stiff
+#                        method where sigma makes the flow stiff (100x faster at sigma = 100)
 #   parameters           Table 1, plus the conditioning factor sigma (Figs 2e, 6, 7)
 # Parameter and output names are those of driveline.yaml, so sweeps and
 # comparisons line up. sigma = 100 s/rad reproduces the discontinuous model
@@ -43,7 +45,7 @@ definitions:
   Tf: Tsf*tanh(sigma*delta1_dot)
   Gamma: I2/(I1 + I2)*Te - I2/(I1 + I2)*C*delta2_dot + I1/(I1 + I2)*K*delta2
 
-solver: {method: RK45, rtol: 1.0e-8, atol: 1.0e-10}
+solver: {method: LSODA, rtol: 1.0e-8, atol: 1.0e-10}
 
 initial:
   mode: smooth

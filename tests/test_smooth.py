@@ -79,10 +79,12 @@ def test_sigma_half_shows_no_pure_stick() -> None:
     assert (ex["delta1_dot"][ex.t > 0.5] == 0).mean() > 0.3
 
 
-def test_rk45_default_and_a_stiff_method_agree() -> None:
-    """(RK45 on this stiff flow takes thousands of steps per millisecond: 10 ms here.)"""
-    assert smooth().numeric().structure.solver["method"] == "RK45"
-    rk = pwsys.simulate(smooth(), 0.01, params={"sigma": 100}, dt_out=1e-3)
+def test_the_papers_rk45_and_a_stiff_method_agree() -> None:
+    """(RK45 on this stiff flow takes thousands of steps per millisecond: 10 ms here; the
+    model's default is LSODA, which switches to a stiff method.)"""
+    assert smooth().numeric().structure.solver["method"] == "LSODA"
+    rk = pwsys.simulate(smooth().numeric({"sigma": 100}).with_solver(method="RK45"), 0.01,
+                        dt_out=1e-3)
     stiff = pwsys.simulate(smooth().numeric({"sigma": 100}).with_solver(method="Radau"), 0.01,
                            dt_out=1e-3)
     assert np.allclose(rk["delta2"], stiff["delta2"], rtol=0, atol=1e-7)

@@ -29,13 +29,18 @@ def rows() -> list[tuple[str, int, str]]:
     return out
 
 
+def code_cell(text: str, width: int = 160) -> str:
+    """``text`` as a Markdown table cell in code style, cut to ``width`` characters."""
+    text = text.replace("|", "\\|")
+    if len(text) > width:
+        text = text[: width - 3] + "..."
+    return f"`{text}`"
+
+
 def table() -> str:
     lines = ["| bad input | exit | what `pwsys check` prints (first line) |", "|---|---|---|"]
     for kind, rc, msg in rows():
-        msg = msg.replace("|", "\\|")
-        if len(msg) > 160:
-            msg = msg[:157] + "..."
-        lines.append(f"| {kind} | {rc} | `{msg}` |")
+        lines.append(f"| {kind} | {rc} | {code_cell(msg)} |")
     return "\n".join(lines)
 
 

@@ -9,13 +9,17 @@ and peak memory (``wait4``'s ``ru_maxrss``). Run from the repository root:
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+from .bad_input_table import code_cell
+
 ROOT = Path(__file__).resolve().parents[1]
+PROGRESS = re.compile(r"^\s*\w+: \d+/\d+ ")  # a progress bar's line
 DRIVELINE = "models/driveline.yaml"
 OSCILLATOR = ROOT / "tests" / "models" / "coulomb_oscillator.yaml"
 
@@ -64,7 +68,8 @@ def cases(folder: Path) -> list[tuple[str, list[str]]]:
         ("steady of a model without harmonic input",
          ["steady", _variant(folder, "free.yaml", ("P: {value: P0*cos(w*t), unit: N}",
                                                   "P: {value: P0, unit: N}"))]),
-        ("--json that is the model file", ["simulate", str(model), "--json", str(model)]),
+        ("--json that is the model file",
+         ["simulate", str(model), "--t-end", "0.1", "--json", str(model)]),
         ("--json and --checkpoint on one file",
          ["sweep", DRIVELINE, "--param", "f", "--range", "5", "6", "--num", "2", "--json",
           str(folder / "r.json"), "--checkpoint", str(folder / "r.json")]),
@@ -85,7 +90,8 @@ def cases(folder: Path) -> list[tuple[str, list[str]]]:
          ["sweep", DRIVELINE, "--param", "f", "--range", "10", "1", "--num", "4"]),
         ("a sweep where every point fails", ["sweep", DRIVELINE, "--param", "K", "--range",
                                              "-10", "-5", "--num", "3"]),
-        ("the same -p twice", ["simulate", DRIVELINE, "-p", "f=5", "-p", "f=6"]),
+        ("the same -p twice",
+         ["simulate", DRIVELINE, "--t-end", "0.1", "-p", "f=5", "-p", "f=6"]),
         ("/dev/zero as the model", ["check", "/dev/zero"]),
         ("/dev/urandom as the model", ["check", "/dev/urandom"]),
         ("a FIFO as the model", ["check", str(fifo)]),
@@ -124,8 +130,10 @@ def measure(argv: list[str], folder: Path) -> tuple[int, str, float, float]:
         out.seek(0)
         err.seek(0)
         said = [ln for ln in (err.read() + out.read()).splitlines()
-                if ln.strip() and not ln.startswith("pwsys: compiling")]
-    first = said[0] if said else ""
+                if ln.strip() and not ln.startswith(("pwsys: compiling", "usage:"))
+                and not PROGRESS.match(ln)]
+    pick = [ln for ln in said if any(w in ln for w in ("pwned", "error", "warning", "failed"))]
+    first = (pick or said or [""])[0]
     first = first.replace(str(folder) + "/", "")
     return p.returncode, first, wall, usage.ru_maxrss / 1024
 
@@ -137,10 +145,7 @@ def table() -> str:
         folder = Path(tmp)
         for what, argv in cases(folder):
             rc, first, wall, mb = measure(argv, folder)
-            first = first.replace("|", "\\|")
-            if len(first) > 150:
-                first = first[:147] + "..."
-            lines.append(f"| {what} | {rc} | `{first}` | {wall:.1f} | {mb:.0f} |")
+            lines.append(f"| {what} | {rc} | {code_cell(first, 150)} | {wall:.1f} | {mb:.0f} |")
     return "\n".join(lines)
 
 

@@ -2,8 +2,8 @@
 
 The exact engine needs linear modes. A smoothed friction model (``Tf = Tsf
 tanh(sigma v)``, Duan & Singh 2006 eqs 14-16) is one non-linear mode, integrated
-here with the paper's Dormand-Prince RK45 by default or any ``solve_ivp``
-method; the result is the same :class:`Trajectory`.
+here with LSODA by default (stiff where the smoothing makes the flow stiff) or any
+``solve_ivp`` method (the paper's: RK45); the result is the same :class:`Trajectory`.
 """
 
 from __future__ import annotations
@@ -19,7 +19,8 @@ from .numeric import NumericModel
 from .program import Bound
 from .trajectory import Trajectory
 
-DEFAULTS: dict[str, Any] = {"method": "RK45", "rtol": 1e-8, "atol": 1e-10}
+# LSODA: explicit where the flow is not stiff, implicit where smoothing makes it stiff.
+DEFAULTS: dict[str, Any] = {"method": "LSODA", "rtol": 1e-8, "atol": 1e-10}
 
 
 class _WallClock(Exception):
