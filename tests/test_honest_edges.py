@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 import time
 from pathlib import Path
@@ -184,3 +185,42 @@ def test_a_sweep_point_past_its_bound_fails_alone() -> None:
     slow, fine = result.points
     assert slow.method == "error" and "wall-clock bound of 1 s" in slow.message
     assert fine.converged
+
+
+# ---------------------------------------------------------------- smaller honesty
+BALL = """
+model: bouncing_ball
+parameters: {g: 9.81, e: 0.5, h0: 1.0}
+states: {x: {unit: m}, v: {unit: m/s}}
+flow: {x: v, v: -g}
+modes:
+  fly:
+    transitions:
+      - {to: fly, guard: x, direction: falling, reset: {v: -e*v}}
+initial: {mode: fly, state: {x: h0}}
+"""
+
+
+def test_a_ball_without_restitution_does_not_fall_through_the_floor() -> None:
+    """e = 0: after the impact v = 0 at x = 0 and gravity pulls the ball below the floor,
+    through the guard just crossed: the run stops there and says so (time, mode, guard),
+    instead of completing at x = -11.8 m. The closed form: the impact at sqrt(2 h0 / g)."""
+    run = pwsys.simulate(pwsys.loads(BALL), 2.0, params={"e": 0.0})
+    assert run.status == "left_mode", (run.status, run.message)
+    assert "mode fly through the guard 'x'" in run.message
+    assert abs(run.final_time - math.sqrt(2 / 9.81)) <= 1e-12
+    assert run.x[:, 0].min() >= -1e-12
+    bouncing = pwsys.simulate(pwsys.loads(BALL), 1.0, params={"e": 0.5})
+    assert bouncing.completed and len(bouncing.transitions) >= 2
+
+
+def test_the_zeno_time_is_a_json_field(capsys, tmp_path: Path) -> None:
+    path = tmp_path / "ball.yaml"
+    path.write_text(BALL)
+    out = tmp_path / "b.json"
+    rc, _, err = run_cli(capsys, "simulate", str(path), "--t-end", "5", "--json", str(out))
+    assert rc == 3, err
+    doc = json.loads(out.read_text())
+    # closed form: the bounces accumulate at sqrt(2 h0/g) (1 + 2e/(1 - e)) = 3 sqrt(2/g)
+    assert doc["status"] == "zeno"
+    assert abs(doc["zeno_time"] - 3 * math.sqrt(2 / 9.81)) <= 1e-6

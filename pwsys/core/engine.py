@@ -51,6 +51,7 @@ class RunRecord:
     tr_za: np.ndarray
     tr_seg: np.ndarray
     jacobian: np.ndarray | None = None  # d z(final) / d x(t0), (N, n)
+    zeno_time: float | None = None  # where transitions accumulate (status "zeno")
     _views: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -238,18 +239,28 @@ def _verdict(rec: RunRecord, status: int, timed_out: bool, rs: tuple, opts: SimO
     if status == kernel.MAX_EVENTS:
         return "max_events", (f"stopped after max_events={opts.max_events} transitions at "
                               f"t={t:.12g} (raise max_events to go on)")
+    if status == kernel.ESCAPED:
+        m = rec.final_mode
+        guard = model.structure.guard_text[m][int(rs[4][kernel.ESCAPE]) - 1]
+        return "left_mode", (
+            f"at t={t:.12g} the state leaves mode {model.mode_names[m]} through the guard "
+            f"'{guard}' it has just crossed, without a transition: the model has no mode "
+            "for the motion that follows (e.g. a resting contact after an impact with "
+            "restitution 0)")
     if status == kernel.DIVERGED:
         return "diverged", (f"the state is not finite after t={t:.12g}: the flow of mode "
                             f"{model.mode_names[rec.final_mode]} diverges")
     fst = rs[5]
     if status == kernel.ZENO:
         k = int(fst[kernel.ZENO_COUNT])
-        return "zeno", _zeno_message(rec, k, float(fst[kernel.ZENO_LIMIT]))
+        rec.zeno_time = float(fst[kernel.ZENO_LIMIT])
+        return "zeno", _zeno_message(rec, k, rec.zeno_time)
     # Many transitions at one instant: the limit of a Zeno run, or a plain event loop.
     k = opts.zeno_events + opts.max_iterations
     recent = rec.tr_t[-k:]
     if len(set(recent.tolist())) >= 5 and recent[-1] - recent[0] <= window:
-        return "zeno", _zeno_message(rec, len(recent), float(recent[-1]))
+        rec.zeno_time = float(recent[-1])
+        return "zeno", _zeno_message(rec, len(recent), rec.zeno_time)
     return "event_loop", (
         f"event loop at t={t:.12g}: more than {opts.max_iterations} transitions at one "
         f"instant, cycling {_cycle(rec, min(len(rec.tr_t), opts.max_iterations))}; the "

@@ -77,7 +77,9 @@ class Trajectory:
     transitions : list of Transition
     status : str
         ``"completed"``, ``"zeno"``, ``"event_loop"``, ``"max_events"``, ``"timeout"``,
-        ``"diverged"`` or ``"solver_failed"`` (a non-linear mode's ``solve_ivp``).
+        ``"diverged"``, ``"left_mode"`` (the state left its mode through the guard it had
+        just crossed, without a transition) or ``"solver_failed"`` (a non-linear mode's
+        ``solve_ivp``).
     message : str
         Human-readable reason when ``status`` is not ``"completed"``.
     final_state, final_mode, final_time :
@@ -88,6 +90,8 @@ class Trajectory:
         ``d x(final_time) / d x(t0)`` when run with ``sensitivity=True``.
     units : dict
         Unit of every state and output that declares one.
+    zeno_time : float or None
+        Where transitions accumulate, for status ``"zeno"``.
     """
 
     state_names: tuple[str, ...]
@@ -107,6 +111,7 @@ class Trajectory:
     segments: list[Segment] = field(default_factory=list)
     jacobian: np.ndarray | None = None
     units: dict[str, str] = field(default_factory=dict)
+    zeno_time: float | None = None
 
     @property
     def completed(self) -> bool:

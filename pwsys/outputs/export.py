@@ -25,7 +25,8 @@ def _num(v: float) -> float | str | None:
 def trajectory_dict(traj: Trajectory, model_name: str) -> dict[str, Any]:
     """The JSON document of a run.
 
-    Keys: ``model``, ``parameters``, ``status``, ``message``, ``transitions``
+    Keys: ``model``, ``parameters``, ``status``, ``message``, ``zeno_time`` (where
+    transitions accumulate, for status ``zeno``; else null), ``transitions``
     (``t``, ``from``, ``to``, ``name``, ``guard``, ``direction``,
     ``guard_value``, ``condition``, ``condition_value``, ``immediate``,
     ``state`` — the state after the transition — and ``state_before``) and
@@ -53,6 +54,7 @@ def trajectory_dict(traj: Trajectory, model_name: str) -> dict[str, Any]:
         "parameters": traj.parameters,
         "status": traj.status,
         "message": traj.message,
+        "zeno_time": None if traj.zeno_time is None else _num(traj.zeno_time),
         "final": {"t": traj.final_time, "mode": traj.mode_names[traj.final_mode],
                   "state": {n: _num(v) for n, v in zip(names, traj.final_state, strict=True)}},
         "transitions": transitions,

@@ -58,6 +58,8 @@ from .flow import pack as _pack  # noqa: E402 - after the notice is listening
 from .run import (  # noqa: E402
     COMPLETED,
     DIVERGED,
+    ESCAPE,
+    ESCAPED,
     MAX_EVENTS,
     MODE,
     PAUSED,
@@ -72,8 +74,8 @@ from .run import (  # noqa: E402
 )
 from .samples import sample_states, signal_values  # noqa: E402
 
-__all__ = ["COMPLETED", "DIVERGED", "MAX_EVENTS", "MODE", "PAUSED", "STUCK", "TIME", "ZENO",
-           "ZENO_COUNT", "ZENO_LIMIT", "new_state",
+__all__ = ["COMPLETED", "DIVERGED", "ESCAPE", "ESCAPED", "MAX_EVENTS", "MODE", "PAUSED", "STUCK",
+           "TIME", "ZENO", "ZENO_COUNT", "ZENO_LIMIT", "new_state",
            "pack_of", "run", "sample_states", "signal_values", "spectral_radii", "start"]
 
 

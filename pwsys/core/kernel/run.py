@@ -30,15 +30,15 @@ import numpy as np
 from numba import njit
 
 from .flow import prepare_mode, propagate_mat
-from .linalg import copy_into, copy_matrix, dot, generator_state, matmul, matvec, sign
+from .linalg import EPS, copy_into, copy_matrix, dot, generator_state, matmul, matvec, sign
 from .search import FOUND, NONE, entry_signs, search, workspace
 
 # Statuses of a call.
-COMPLETED, PAUSED, MAX_EVENTS, STUCK, ZENO, DIVERGED = 0, 1, 2, 3, 4, 5
+COMPLETED, PAUSED, MAX_EVENTS, STUCK, ZENO, DIVERGED, ESCAPED = 0, 1, 2, 3, 4, 5, 6
 
 # Integer run state (ist).
 MODE, ENTERING, INITIAL, SAME, CROSSED, BACK, BACK_MODE, SALT, N_RECENT, RECENT_POS, \
-    EVENTS, PAUSE = range(12)
+    EVENTS, PAUSE, ESCAPE = range(13)
 # Float run state (fst).
 TIME, CROSSED_DIR, BACK_T, BACK_DIR, SALT_T, SALT_RATE, FIRST_T, ZENO_LIMIT, ZENO_COUNT = \
     range(9)
@@ -53,7 +53,7 @@ def new_state(N: int, n: int, GM: int, ring: int) -> tuple:
     """Arrays of a run state: ``(z, J, J0, R_acc, ist, fst, vst, ov, ov_sign, recent)``
     (set by :func:`start` before each run; one state serves run after run)."""
     return (np.zeros(N), np.zeros((N, n)), np.zeros((N, n)), np.zeros((N, N)),
-            np.zeros(12, dtype=np.int64), np.zeros(9), np.zeros((4, N)),
+            np.zeros(13, dtype=np.int64), np.zeros(9), np.zeros((4, N)),
             np.zeros(max(GM, 1), dtype=np.bool_), np.zeros(max(GM, 1)),
             np.zeros(max(ring, 12)))
 
@@ -100,6 +100,21 @@ def cond_ok(CP, CR, CS, r, z):
 
 
 @njit(cache=True)
+def at_rest(M, g, z):
+    """Whether the guard row ``g`` has a zero rate ``g M z`` along the flow at ``z``, to the
+    rounding of its terms."""
+    rate, scale = 0.0, 0.0
+    for i in range(M.shape[0]):
+        s, a = 0.0, 0.0
+        for j in range(M.shape[1]):
+            s += M[i, j] * z[j]
+            a += abs(M[i, j] * z[j])
+        rate += g[i] * s
+        scale += abs(g[i]) * a
+    return abs(rate) <= 64 * EPS * scale
+
+
+@njit(cache=True)
 def enter(pm, rs, signs, at_zero):
     """Phase 1: the guards' effective signs on entry to the current mode."""
     z, ist, fst, vst, ov, ov_sign = rs[0], rs[4], rs[5], rs[6], rs[7], rs[8]
@@ -122,8 +137,15 @@ def enter(pm, rs, signs, at_zero):
             d = dot(G[m, i], row)
             ng_ = np.sqrt(dot(G[m, i], G[m, i]))
             if abs(d) >= (1 - 1e-12) * nr * ng_ and d != 0.0:
+                moving = signs[i]  # where the flow takes the guard from zero
                 signs[i] = fst[CROSSED_DIR] * sign(d)
                 at_zero[i] = False
+                # Brought to rest on the surface just crossed (its rate zero after the
+                # reset) and pushed on through it by the flow: the state leaves the mode
+                # without a transition (an impact with restitution 0 and no mode for the
+                # resting contact). Not after a grazing stop straight back (CROSSED 2).
+                if ist[CROSSED] == 1 and moving == signs[i] and at_rest(pm[P_M][m], G[m, i], z):
+                    ist[ESCAPE] = i + 1
         ist[CROSSED] = 0
 
 
@@ -236,7 +258,7 @@ def fire(pm, rs, rule, imm, c_guard, c_dir, sensitivity, rec, counts):
     if imm:
         if ist[BACK] != 0 and ist[BACK_MODE] == dst and fst[BACK_T] == t:
             # Straight back into the mode just left (a grazing stop): its crossing is past.
-            ist[CROSSED] = 1
+            ist[CROSSED] = 2
             copy_into(vst[CROSSED_ROW], vst[BACK_ROW])
             fst[CROSSED_DIR] = fst[BACK_DIR]
         ist[BACK] = 0
@@ -382,6 +404,8 @@ def run(pm, rs, restart, t0, x0, m0, t_end, sensitivity, max_events, max_iterati
         ng = NG[m]
         prepare_mode(pm, m)
         enter(pm, rs, signs, at_zero)
+        if ist[ESCAPE]:
+            return ESCAPED
         fired = immediate(pm, rs, signs, at_zero) if ist[ENTERING] else -1
         ist[INITIAL] = 0
         imm = fired >= 0
