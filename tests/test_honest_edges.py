@@ -171,13 +171,13 @@ def test_a_steady_state_search_is_bounded_by_default(capsys) -> None:
     stops at its wall-clock bound, names it, exits 3."""
     model = load_model("driveline")
     t = time.monotonic()
-    with pytest.raises(pwsys.SimulationError, match="wall-clock bound of 2 s"):
-        pwsys.steady_state(model, params={"f": 1e-6}, max_wall=2.0)
-    assert time.monotonic() - t < 10
+    with pytest.raises(pwsys.SimulationError, match="wall-clock bound of 1 s"):
+        pwsys.steady_state(model, params={"f": 1e-6}, max_wall=1.0)
+    assert time.monotonic() - t < 5
     assert pwsys.steady_state.__kwdefaults__["max_wall"] == 300.0
     rc, out, err = run_cli(capsys, "steady", str(MODELS / "driveline.yaml"), "-p", "f=1e-6",
-                           "--max-wall", "1")
-    assert rc == 3 and "wall-clock bound of 1 s" in err and "Traceback" not in err
+                           "--max-wall", "0.5")
+    assert rc == 3 and "wall-clock bound of 0.5 s" in err and "Traceback" not in err
 
 
 def test_a_sweep_point_past_its_bound_fails_alone() -> None:

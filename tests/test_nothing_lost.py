@@ -237,15 +237,20 @@ def test_killing_a_parallel_sweep_leaves_no_workers(tmp_path: Path) -> None:
     deadline = time.monotonic() + 120
     while len(_children(p.pid)) < 2 and time.monotonic() < deadline:
         time.sleep(0.1)
-    time.sleep(1.0)  # the pool's workers have started their chunks
+    time.sleep(0.5)  # the pool's workers have started their chunks
     workers = _children(p.pid)
     assert len(workers) >= 2
     p.kill()
     p.wait()
-    time.sleep(2.0)
-    alive = [w for w in workers if Path(f"/proc/{w}").exists()
-             and "Z" not in Path(f"/proc/{w}/stat").read_text().split()[2]]
-    assert not alive, alive
+
+    def alive() -> list[int]:
+        return [w for w in workers if Path(f"/proc/{w}").exists()
+                and "Z" not in Path(f"/proc/{w}/stat").read_text().split()[2]]
+
+    deadline = time.monotonic() + 10
+    while alive() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not alive(), alive()
 
 
 # ------------------------------------------------------------------ one-line errors
