@@ -224,3 +224,18 @@ def test_the_zeno_time_is_a_json_field(capsys, tmp_path: Path) -> None:
     # closed form: the bounces accumulate at sqrt(2 h0/g) (1 + 2e/(1 - e)) = 3 sqrt(2/g)
     assert doc["status"] == "zeno"
     assert abs(doc["zeno_time"] - 3 * math.sqrt(2 / 9.81)) <= 1e-6
+
+
+def test_a_square_is_never_negative() -> None:
+    """``C*(w1 - w3)**2`` (expanded: cross terms, rounding) had minima of -1.1e-13 at
+    orbits through zero slip speed; a form positive semidefinite in every mode is >= 0."""
+    text = (MODELS / "driveline.yaml").read_text().replace(
+        "  power_loss: C*(w1 - w3)**2 + Tf*delta1_dot",
+        "  power_loss: C*(w1 - w3)**2 + Tf*delta1_dot\n  damping_loss: C*(w1 - w3)**2")
+    model = pwsys.loads(text, "d.yaml")
+    result = pwsys.sweep(model, "f", np.linspace(1, 40, 40))
+    assert all(p.converged for p in result.points)
+    assert np.all(result.metric("damping_loss", "min") >= 0.0)  # (two were -1.1e-13)
+    assert np.all(result.metric("damping_loss", "mean") >= 0.0)
+    # a form that does take negative values keeps them
+    assert pwsys.steady_state(model, params={"f": 7.0}).outputs["delta2"].min < 0

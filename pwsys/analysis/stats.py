@@ -419,12 +419,41 @@ def segment_stats(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,
         table = raw.copy()
         table[2] = raw[2] / span
         table[3] = np.sqrt(np.maximum(raw[3] / span, 0.0))
+        squares = _never_negative(model, table)
+        table[1:3, squares] = np.maximum(table[1:3, squares], 0.0)
     general = list(st.general_signals)
     if general:
         sampled = _sampled_general(model, seg_t, seg_mode, seg_z, t0, t1)
         table[:, general] = sampled[:, general]
     return dict(zip(st.signal_names, (OutputStats(*c) for c in table.T.tolist()),
                     strict=True))
+
+
+def _never_negative(model: NumericModel, table: np.ndarray) -> np.ndarray:
+    """The signals with a negative minimum in ``table`` whose form is positive semidefinite
+    in every mode (``c2*(v2 - v1)**2``: never negative, the minimum below zero is rounding).
+    Checked only where a minimum is negative, so a sweep pays nothing for it."""
+    kind, ptr, ta, tb, tc = signal_data(model)[:5]
+    n_modes, n_sig = kind.shape
+    N = model.N
+    out = np.zeros(n_sig, dtype=bool)
+    for i in np.flatnonzero(table[1] < 0).tolist():
+        ok = True
+        for m in range(n_modes):
+            lo, hi = ptr[m, i], ptr[m, i + 1]
+            if kind[m, i] == GENERAL or (hi > lo and kind[m, i] != QUADRATIC):
+                ok = False
+                break
+            Q = np.zeros((N, N))
+            for a_, b_, c in zip(ta[lo:hi], tb[lo:hi], tc[lo:hi], strict=True):
+                Q[a_, b_] += c / 2
+                Q[b_, a_] += c / 2
+            w = np.linalg.eigvalsh(Q) if hi > lo else np.zeros(1)
+            if w.min() < -1e-12 * max(1.0, float(np.abs(w).max())):
+                ok = False
+                break
+        out[i] = ok
+    return out
 
 
 def _sampled_general(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,
