@@ -239,3 +239,28 @@ def test_a_square_is_never_negative() -> None:
     assert np.all(result.metric("damping_loss", "mean") >= 0.0)
     # a form that does take negative values keeps them
     assert pwsys.steady_state(model, params={"f": 7.0}).outputs["delta2"].min < 0
+
+
+def test_transition_instants_can_be_sampled_on_both_sides() -> None:
+    model = load_model("driveline")
+    plain = pwsys.simulate(model, 0.6, dt_out=1e-3)
+    run = pwsys.simulate(model, 0.6, dt_out=1e-3, event_samples=True)
+    k = len(run.transitions)
+    assert k >= 4 and len(run.t) == len(plain.t) + 2 * k
+    assert np.all(np.diff(run.t) >= 0)
+    regular = np.ones(len(run.t), dtype=bool)
+    for tr in run.transitions:
+        at = np.flatnonzero(run.t == tr.t)
+        left, right = at[0], at[1]
+        regular[[left, right]] = False
+        assert run.mode_names[run.mode[left]] == tr.source
+        assert run.mode_names[run.mode[right]] == tr.target
+        assert np.array_equal(run.x[left], tr.state_before)
+        assert np.array_equal(run.x[right], tr.state_after)
+    assert np.array_equal(run.t[regular], plain.t) and np.array_equal(run.x[regular], plain.x)
+    # the friction torque jumps at slip -> stick (Tsf before, the stick torque after)
+    tsf = run.parameters["Tsf"]
+    for tr in run.transitions:
+        if tr.target == "stick":
+            left, right = np.flatnonzero(run.t == tr.t)[:2]
+            assert abs(run["Tf"][left]) == tsf and abs(run["Tf"][right]) <= tsf

@@ -36,6 +36,9 @@ def add(sub: argparse._SubParsersAction) -> None:
                    help="stop after this many seconds of wall time (default 3600)")
     add_method(s)
     add_rerun(s)
+    s.add_argument("--event-samples", action="store_true",
+                   help="also sample both sides of every transition (left and right limits "
+                        "at its time), so plots show corners and jumps")
     s.add_argument("--json", metavar="FILE", help="write the run as JSON ('-' for stdout)")
     s.add_argument("--csv", metavar="FILE", help="write the samples as CSV ('-' for stdout)")
 
@@ -69,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
                                  parameters=overrides)
     with recorder if recorder is not None else contextlib.nullcontext():
         traj = simulate(numeric, args.t_end, dt_out=args.dt_out, options=options,
+                        event_samples=args.event_samples,
                         observer=ObserverGroup(ProgressBar(), recorder))
     if args.rerun:
         print(f"recording written to {args.rerun}", file=sys.stderr)

@@ -110,12 +110,35 @@ class _Samples:
                            self.Y[a:b, n:].copy())
 
 
+def _with_event_samples(model: NumericModel, rec, t: np.ndarray, Z: np.ndarray,
+                        Y: np.ndarray, mode: np.ndarray) -> tuple:
+    """The samples with both sides of every transition inserted at its time: the left
+    limit, then the right limit, then a regular sample at that time (if any)."""
+    st = model.structure
+    k = len(rec.tr_t)
+    src = st.rule_source[rec.tr_rule].astype(mode.dtype)
+    dst = st.rule_target[rec.tr_rule].astype(mode.dtype)
+    ev_t = np.repeat(rec.tr_t, 2)
+    ev_Z = np.empty((2 * k, model.N))
+    ev_Z[0::2], ev_Z[1::2] = rec.tr_zb, rec.tr_za
+    ev_mode = np.empty(2 * k, dtype=mode.dtype)
+    ev_mode[0::2], ev_mode[1::2] = src, dst
+    ev_Y = np.empty((2 * k, Y.shape[1]))
+    for m in np.unique(ev_mode).tolist():
+        sel = ev_mode == m
+        ev_Y[sel] = model.signals(m, ev_Z[sel])
+    side = np.r_[np.tile([0, 1], k), np.full(len(t), 2)]
+    order = np.lexsort((side, np.r_[ev_t, t]))  # by time, then left, right, regular
+    return (np.r_[ev_t, t][order], np.vstack([ev_Z, Z])[order], np.vstack([ev_Y, Y])[order],
+            np.r_[ev_mode, mode][order])
+
+
 def simulate(model: ModelLike, t_end: float, *,
              params: Mapping[str, float | str] | None = None, dt_out: float | None = None,
              t_out: np.ndarray | None = None, x0: np.ndarray | None = None,
              mode: str | int | None = None, t0: float | None = None,
              options: SimOptions | None = None, observer: Observer | None = None,
-             sensitivity: bool = False) -> Trajectory:
+             sensitivity: bool = False, event_samples: bool = False) -> Trajectory:
     """Simulate a model exactly from ``t0`` to ``t_end``.
 
     Parameters
@@ -140,6 +163,10 @@ def simulate(model: ModelLike, t_end: float, *,
     sensitivity : bool
         Also compute ``trajectory.jacobian = d x(t_end) / d x(t0)``: the product
         of the mode exponentials and the saltation matrices of the transitions.
+    event_samples : bool
+        Also sample both sides of every transition: at its time, the left limit (the
+        state before the reset, in the mode left) and the right limit (after, in the
+        mode entered), so that plots show the corners and jumps (linear models).
 
     Returns
     -------
@@ -183,10 +210,13 @@ def simulate(model: ModelLike, t_end: float, *,
     rec = runner.run(t0, t_end, x0, m, sensitivity=sensitivity, listener=samples.take)
     kept = samples.finish(rec.final_time, rec.final_z, rec.final_mode)
     n = st.n
+    t_s, Z_s, Y_s, mode_s = times[:kept], samples.Z[:kept], samples.Y[:kept], samples.mode[:kept]
+    if event_samples and len(rec.tr_t):
+        t_s, Z_s, Y_s, mode_s = _with_event_samples(model, rec, t_s, Z_s, Y_s, mode_s)
     traj = Trajectory(
         state_names=st.state_names, output_names=st.output_names, mode_names=st.mode_names,
-        t=times[:kept].copy(), x=samples.Z[:kept, :n].copy(), y=samples.Y[:kept, n:].copy(),
-        mode=samples.mode[:kept].copy(), transitions=rec.transitions, status=rec.status,
+        t=t_s.copy(), x=Z_s[:, :n].copy(), y=Y_s[:, n:].copy(),
+        mode=mode_s.copy(), transitions=rec.transitions, status=rec.status,
         message=rec.message, final_time=rec.final_time, final_state=rec.final_state,
         final_mode=rec.final_mode, parameters=model.parameter_values(),
         segments=rec.segments,
