@@ -429,27 +429,42 @@ def segment_stats(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,
                     strict=True))
 
 
+def _semidefinite(ta: np.ndarray, tb: np.ndarray, tc: np.ndarray, N: int) -> bool:
+    """Whether the form ``sum c z[a] z[b]`` is positive semidefinite: the necessary
+    conditions on its diagonal and 2x2 minors first (they settle an indefinite power
+    ``Te*w1`` at once), then the eigenvalues."""
+    diag = np.zeros(N)
+    np.add.at(diag, ta[ta == tb], tc[ta == tb])
+    if np.any(diag < 0):
+        return False
+    off = ta != tb
+    if np.any(tc[off] ** 2 / 4 > diag[ta[off]] * diag[tb[off]]):
+        return False
+    Q = np.diag(diag)
+    np.add.at(Q, (ta[off], tb[off]), tc[off] / 2)
+    np.add.at(Q, (tb[off], ta[off]), tc[off] / 2)
+    w = np.linalg.eigvalsh(Q)
+    return bool(w.min() >= -1e-12 * max(1.0, float(np.abs(w).max())))
+
+
 def _never_negative(model: NumericModel, table: np.ndarray) -> np.ndarray:
     """The signals with a negative minimum in ``table`` whose form is positive semidefinite
     in every mode (``c2*(v2 - v1)**2``: never negative, the minimum below zero is rounding).
-    Checked only where a minimum is negative, so a sweep pays nothing for it."""
+    Checked only where a minimum is negative by rounding (a form that is semidefinite
+    cannot be computed more negative than that), so a sweep pays nothing for it."""
     kind, ptr, ta, tb, tc = signal_data(model)[:5]
     n_modes, n_sig = kind.shape
     N = model.N
     out = np.zeros(n_sig, dtype=bool)
-    for i in np.flatnonzero(table[1] < 0).tolist():
+    small = (table[1] < 0) & (-table[1] <= 1e-8 * np.maximum(1.0, np.abs(table[0])))
+    for i in np.flatnonzero(small).tolist():
         ok = True
         for m in range(n_modes):
             lo, hi = ptr[m, i], ptr[m, i + 1]
             if kind[m, i] == GENERAL or (hi > lo and kind[m, i] != QUADRATIC):
                 ok = False
                 break
-            Q = np.zeros((N, N))
-            for a_, b_, c in zip(ta[lo:hi], tb[lo:hi], tc[lo:hi], strict=True):
-                Q[a_, b_] += c / 2
-                Q[b_, a_] += c / 2
-            w = np.linalg.eigvalsh(Q) if hi > lo else np.zeros(1)
-            if w.min() < -1e-12 * max(1.0, float(np.abs(w).max())):
+            if hi > lo and not _semidefinite(ta[lo:hi], tb[lo:hi], tc[lo:hi], N):
                 ok = False
                 break
         out[i] = ok
