@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import reference as ref
 from helpers import MODELS, TESTS, load_model
 
 import pwsys
@@ -264,3 +265,30 @@ def test_transition_instants_can_be_sampled_on_both_sides() -> None:
         if tr.target == "stick":
             left, right = np.flatnonzero(run.t == tr.t)[:2]
             assert abs(run["Tf"][left]) == tsf and abs(run["Tf"][right]) <= tsf
+
+
+def test_no_zero_length_slips_from_rounding() -> None:
+    """Den Hartog's oscillator, beta = 0.3, F/P = 0.5, 60 s: at some breakaways the force
+    balance at the located instant is -4e-14 instead of 0, so the slip just entered had a
+    negative initial acceleration at the rounding level and returned to stick at once
+    (stick -> slip -> stick -> slip at one instant). Each transition now has its own
+    instant, and the run matches an independent solve_ivp reference event by event."""
+    model = pwsys.load(OSCILLATOR)
+    p = {**UNDAMPED, "f": beta_f(0.3)}
+    # (from rest the force exceeds the friction: both start slipping)
+    run = pwsys.simulate(model, 60.0, params=p, mode="slip_pos")
+    times = np.array([tr.t for tr in run.transitions])
+    assert run.completed and np.all(np.diff(times) > 0), times[1:][np.diff(times) <= 0]
+    w = 2 * math.pi * p["f"]
+
+    def force(t):
+        return p["P0"] * np.cos(w * t)
+
+    system = ref.coulomb_element(
+        lambda t, x, Ff: np.array([x[1], (force(t) - p["k"] * x[0] - Ff) / p["m"]]),
+        lambda t, x: np.zeros(2), lambda t, x: force(t) - p["k"] * x[0], p["F"], 1,
+        h_max=0.05, atol=1e-13)
+    want = system.run(0.0, 60.0, [0.0, 0.0], "slip_pos")
+    assert [(e.source, e.target) for e in want.events] == [
+        (tr.source, tr.target) for tr in run.transitions]
+    assert np.max(np.abs(want.times - times)) <= 1e-7

@@ -100,9 +100,9 @@ def cond_ok(CP, CR, CS, r, z):
 
 
 @njit(cache=True)
-def at_rest(M, g, z):
-    """Whether the guard row ``g`` has a zero rate ``g M z`` along the flow at ``z``, to the
-    rounding of its terms."""
+def rounding_rate(M, g, z):
+    """The rate ``g M z`` of the guard row ``g`` along the flow at ``z`` if it is zero to
+    the rounding of its terms (then also whether it is), else ``(0, False)``."""
     rate, scale = 0.0, 0.0
     for i in range(M.shape[0]):
         s, a = 0.0, 0.0
@@ -111,7 +111,9 @@ def at_rest(M, g, z):
             a += abs(M[i, j] * z[j])
         rate += g[i] * s
         scale += abs(g[i]) * a
-    return abs(rate) <= 64 * EPS * scale
+    if abs(rate) <= 64 * EPS * scale:
+        return rate, True
+    return 0.0, False
 
 
 @njit(cache=True)
@@ -144,7 +146,8 @@ def enter(pm, rs, signs, at_zero):
                 # reset) and pushed on through it by the flow: the state leaves the mode
                 # without a transition (an impact with restitution 0 and no mode for the
                 # resting contact). Not after a grazing stop straight back (CROSSED 2).
-                if ist[CROSSED] == 1 and moving == signs[i] and at_rest(pm[P_M][m], G[m, i], z):
+                if ist[CROSSED] == 1 and moving == signs[i] and \
+                        rounding_rate(pm[P_M][m], G[m, i], z)[1]:
                     ist[ESCAPE] = i + 1
         ist[CROSSED] = 0
 
@@ -390,6 +393,7 @@ def run(pm, rs, restart, t0, x0, m0, t_end, sensitivity, max_events, max_iterati
     signs = np.zeros(GM)
     at_zero = np.zeros(GM, dtype=np.bool_)
     offsets = np.zeros(3 * GM)
+    slopes = np.zeros(GM)
     f_guard = np.zeros(GM, dtype=np.int64)
     f_t = np.zeros(GM)
     f_dir = np.zeros(GM)
@@ -413,8 +417,9 @@ def run(pm, rs, restart, t0, x0, m0, t_end, sensitivity, max_events, max_iterati
         if not imm:
             for i in range(ng):
                 offsets[i] = dot(L[m, i], z) if at_zero[i] else 0.0
+                slopes[i] = rounding_rate(M[m], L[m, i], z)[0] if at_zero[i] else 0.0
             count, t_stop, found = search(M[m], PHI[m], T[m], L[m], ng, H[m], fst[TIME], z,
-                                          t_end, signs, WANT[m], offsets, step_budget,
+                                          t_end, signs, WANT[m], offsets, slopes, step_budget,
                                           f_guard, f_t, f_dir, f_z, z_stop, ws)
             record_segment(pm, rs, t_stop, sensitivity, rec, counts)
             if found != FOUND:

@@ -152,10 +152,11 @@ def poly_crossing(c, h, v_end, offset, lo, s_start, want_up, want_down, touch):
 
 
 @njit(cache=True)
-def first_crossing(L, ng, i, z, M, h, s_start, want_up, want_down, offset, z_end,
+def first_crossing(L, ng, i, z, M, h, s_start, want_up, want_down, offset, slope, z_end,
                    V, c, out_z):
-    """First crossing of guard ``i`` on ``[0, h]`` from ``z``: ``(tau, direction)`` or
-    ``(-1, 0)``; ``out_z`` receives the state there, already past the guard."""
+    """First crossing of guard ``i`` minus ``offset + slope tau`` on ``[0, h]`` from ``z``:
+    ``(tau, direction)`` or ``(-1, 0)``; ``out_z`` receives the state there, already past
+    the guard."""
     taylor(M, z, V)
     K = V.shape[0]
     N = z.shape[0]
@@ -165,6 +166,11 @@ def first_crossing(L, ng, i, z, M, h, s_start, want_up, want_down, offset, z_end
         for k in range(K):
             c[d, k] = dot(row, V[k])
         v_end[d] = dot(row, z_end)
+    if slope != 0.0:
+        c[0, 1] -= slope
+        c[1, 0] -= slope
+        v_end[0] -= slope * h
+        v_end[1] -= slope
     absrow = 0.0
     for j in range(N):
         absrow += abs(L[i, j]) * abs(z[j])
@@ -183,7 +189,7 @@ def first_crossing(L, ng, i, z, M, h, s_start, want_up, want_down, offset, z_end
                 out_z[j] = z[j]
         else:
             horner_vec(V, root, out_z)
-        v = dot(L[i], out_z) - offset
+        v = dot(L[i], out_z) - offset - slope * root
         if v == 0.0 or sign(v) == sb or root >= h:
             break
         root = min(h, root + step)
@@ -264,9 +270,13 @@ def workspace(N, GM, K):
 
 
 @njit(cache=True)
-def search(M, PHI, T, L, ng, h, t_a, z_a, t_end, signs, want, offsets, step_budget,
+def search(M, PHI, T, L, ng, h, t_a, z_a, t_end, signs, want, offsets, slopes, step_budget,
            f_guard, f_t, f_dir, f_z, z_stop, ws):
     """Earliest crossings after ``t_a`` from ``z_a``, up to ``t_end``.
+
+    Guard ``i`` is searched as ``g_i(t) - offsets[i] - slopes[i] (t - t_a)``: a guard at
+    zero on entry is measured from there, and a rate at the rounding level there (the
+    force balance of a stick phase just left, ~1e-14) is not a crossing at once.
 
     Returns ``(count, t_stop, status)``: ``count > 0`` crossings (simultaneous
     within the time tolerance, in ``f_*``, ``t_stop`` their time); ``count == 0``
@@ -309,6 +319,8 @@ def search(M, PHI, T, L, ng, h, t_a, z_a, t_end, signs, want, offsets, step_budg
     for q in range(3 * ng):
         v_b[q] = dot(L[q], z_b) - (offsets[q] if q < ng else 0.0)
     for i in range(ng):
+        v_b[ng + i] -= slopes[i]
+    for i in range(ng):
         if prev[i] == 0.0:
             prev[i] = sign(v_b[i])
     t_b = t_a
@@ -329,6 +341,9 @@ def search(M, PHI, T, L, ng, h, t_a, z_a, t_end, signs, want, offsets, step_budg
             return 0, t_b, DIVERGED
         for q in range(3 * ng):
             v_n[q] = dot(L[q], z_n) - (offsets[q] if q < ng else 0.0)
+        for i in range(ng):
+            v_n[i] -= slopes[i] * (t_n - t_a)
+            v_n[ng + i] -= slopes[i]
         hj = t_n - t_b
         count = 0
         for i in range(ng):
@@ -338,7 +353,8 @@ def search(M, PHI, T, L, ng, h, t_a, z_a, t_end, signs, want, offsets, step_budg
             if not hit:
                 continue
             tau, dr = first_crossing(L, ng, i, z_b, M, hj, s_start, want[i, 0], want[i, 1],
-                                     offsets[i], z_n, Vt, coef, zc)
+                                     offsets[i] + slopes[i] * (t_b - t_a), slopes[i], z_n,
+                                     Vt, coef, zc)
             if dr != 0.0:
                 f_guard[count] = i
                 f_t[count] = t_b + tau
