@@ -50,6 +50,12 @@ def cases(folder: Path) -> list[tuple[str, list[str]]]:
     fifo = folder / "fifo.yaml"
     os.mkfifo(fifo)
     resonance = ["-p", "c=0", "-p", "F=2.5", "-p", "f=1.5915494309189535"]
+    relay = folder / "relay.yaml"
+    relay.write_text("model: relay\nparameters: {k: 1.0, h: 1.0e-6}\nstates: {x: }\nmodes:\n"
+                     "  down:\n    flow: {x: -k}\n    transitions: [{to: up, guard: x + h, "
+                     "direction: falling}]\n  up:\n    flow: {x: k}\n    transitions: [{to: "
+                     "down, guard: x - h, direction: rising}]\ninitial: {mode: down, state: "
+                     "{x: 0}}\n")
     return [
         ("Den Hartog at exact resonance (beta = 1, F/P = 0.5)",
          ["steady", str(OSCILLATOR), *resonance]),
@@ -63,6 +69,8 @@ def cases(folder: Path) -> list[tuple[str, list[str]]]:
         ("steady -p f=1e-6 (a period of 1e6 s), bound 5 s",
          ["steady", DRIVELINE, "-p", "f=1e-6", "--max-wall", "5"]),
         ("steady, stiffness 1e12", ["steady", str(OSCILLATOR), "-p", "k=1e12"]),
+        ("a relay chattering every 4 µs, 10 s (the default event bound)",
+         ["simulate", str(relay), "--t-end", "10"]),
         ("negative stiffness in steady",
          ["steady", _variant(folder, "negk.yaml", free_k), "-p", "k=-100"]),
         ("steady of a model without harmonic input",

@@ -57,7 +57,7 @@ class SimOptions:
         radian of each mode's fastest eigenvalue and of the forcing.
     """
 
-    max_events: int = 1_000_000
+    max_events: int = 200_000  # ~7 s, 0.45 GB of a 1 µs chattering relay
     max_iterations: int = 32
     zeno_events: int = 20
     zeno_window: float | None = None
