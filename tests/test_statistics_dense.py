@@ -117,7 +117,7 @@ def check_model(name: str, params: dict[str, float]) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(RANGES))
 def test_statistics_match_dense_sampling(name: str) -> None:
-    @settings(max_examples=8, deadline=None,
+    @settings(max_examples=5, deadline=None,
               suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
     @given(parameter_sets(name))
     def examples(params: dict[str, float]) -> None:

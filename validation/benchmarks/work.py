@@ -53,6 +53,7 @@ class Settings:
     scaling_repeat: int = 3
     scaling_budget: float = 15.0  # seconds of timed runs per scaling cell
     rk45_periods: int = 3  # RK45 periods timed for the per-period cost
+    rk45_stick: bool = True  # also time RK45 in the stick regime (else: the 7 Hz cost)
     full_rk45: bool = False  # also run the whole RK45 steady state at 7 Hz once
     pwsys_smooth: bool = True  # time pwsys's own smooth path (driveline_smooth.yaml, LSODA)
     compile_timing: bool = True  # cold / warm start of the kernel (subprocesses)
@@ -61,7 +62,8 @@ class Settings:
 
 FULL = Settings()
 QUICK = Settings(quick=True, repeat=2, fast_repeat=2, num=20, stride=10, scaling_points=(20,),
-                 scaling_repeat=1, scaling_budget=2.0, rk45_periods=1, workers=(1,),
+                 scaling_repeat=1, scaling_budget=2.0, rk45_periods=1, rk45_stick=False,
+                 workers=(1,),
                  pwsys_smooth=False, compile_timing=False, deadline=30.0)
 
 
@@ -241,11 +243,13 @@ def _rk45_sweep(b: Bench, subset: np.ndarray, points: list[dict[str, Any]],
     RK45 is stability limited near zero slip speed, so its cost per simulated
     second depends on the regime: it is measured at 7 Hz (stick-slip, from (a))
     and at one subset point that sticks throughout (exact orbit without
-    transitions), and each point's estimate is (LSODA periods + 1) x T x that cost.
+    transitions; not with ``--quick``, where the 7 Hz cost serves both), and each
+    point's estimate is (LSODA periods + 1) x T x that cost.
     """
     rk_single = next(r for r in single_res["rows"] if r["key"] == "smooth_rk45")
     c_slip = rk_single["per_sim_second"]
-    stick = [f for f in subset if exact[float(f)].transitions_per_period == 0]
+    stick = [f for f in subset if exact[float(f)].transitions_per_period == 0
+             and b.s.rk45_stick]
     c_stick, f_stick, d2_stick = c_slip, None, float("nan")
     if stick:
         f_stick = float(min(stick, key=lambda f: abs(f - 25.0)))
