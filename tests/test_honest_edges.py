@@ -172,19 +172,19 @@ def test_a_steady_state_search_is_bounded_by_default(capsys) -> None:
     stops at its wall-clock bound, names it, exits 3."""
     model = load_model("driveline")
     t = time.monotonic()
-    with pytest.raises(pwsys.SimulationError, match="wall-clock bound of 1 s"):
-        pwsys.steady_state(model, params={"f": 1e-6}, max_wall=1.0)
+    with pytest.raises(pwsys.SimulationError, match="wall-clock bound of 0.4 s"):
+        pwsys.steady_state(model, params={"f": 1e-6}, max_wall=0.4)
     assert time.monotonic() - t < 5
     assert pwsys.steady_state.__kwdefaults__["max_wall"] == 300.0
     rc, out, err = run_cli(capsys, "steady", str(MODELS / "driveline.yaml"), "-p", "f=1e-6",
-                           "--max-wall", "0.5")
-    assert rc == 3 and "wall-clock bound of 0.5 s" in err and "Traceback" not in err
+                           "--max-wall", "0.3")
+    assert rc == 3 and "wall-clock bound of 0.3 s" in err and "Traceback" not in err
 
 
 def test_a_sweep_point_past_its_bound_fails_alone() -> None:
-    result = pwsys.sweep(load_model("driveline"), "f", [1e-6, 7.0], max_wall=1.0)
+    result = pwsys.sweep(load_model("driveline"), "f", [1e-6, 7.0], max_wall=0.3)
     slow, fine = result.points
-    assert slow.method == "error" and "wall-clock bound of 1 s" in slow.message
+    assert slow.method == "error" and "wall-clock bound of 0.3 s" in slow.message
     assert fine.converged
 
 

@@ -147,7 +147,7 @@ def test_the_old_kernels_missed_extremum() -> None:
 
 
 @pytest.mark.slow
-@settings(max_examples=15)
+@settings(max_examples=8)  # (tests/test_statistics_dense.py samples every model as well)
 @example(f=2.0, Tsf=293.171875, ratio=0.02, Tp=200.0)  # peaks of a 500 rad/s slip ringing
 @given(f=st.floats(2.0, 14.0), Tsf=st.floats(150.0, 450.0), ratio=st.floats(0.02, 0.5),
        Tp=st.floats(200.0, 450.0))

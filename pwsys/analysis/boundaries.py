@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq
 
 from ..core.numeric import EITHER, FALLING, RISING, ModelLike, NumericModel, batch, numeric_model
 from ..core.options import BOUNDARY_SCAN
@@ -174,6 +173,8 @@ def boundaries(model: ModelLike, parameter: str, lo: float, hi: float, *,
 
     def margin(v: float) -> float:
         return guard_margin(numeric_model(model, {**fixed, parameter: float(v)}), m)
+
+    from scipy.optimize import brentq  # (here: scipy.optimize costs 0.4 s to import)
 
     marg = np.array([guard_margin(scan[k], m) for k in range(num)])
     edges = []

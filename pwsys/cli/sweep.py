@@ -108,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
         except ImportError:
             return fail("pwsys: --scheduler needs dask.distributed (pip install 'pwsys[dask]')")
         try:
-            client = Client(args.scheduler, timeout="5s")
+            client = Client(args.scheduler, timeout="2s")
         except OSError as exc:
             return fail(f"pwsys: cannot reach the Dask scheduler at {args.scheduler}: {exc}")
         executor = client.get_executor()

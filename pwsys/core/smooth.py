@@ -13,7 +13,6 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .numeric import NumericModel
 from .program import Bound
@@ -87,6 +86,8 @@ def integrate(model: NumericModel, mode: int, t0: float, t1: float, x0: np.ndarr
         if deadline is not None and calls[0] % 256 == 0 and time.monotonic() > deadline:
             raise _WallClock
         return f(t, x)
+
+    from scipy.integrate import solve_ivp  # (here: only smoothed models need scipy)
 
     opts = solver_options(model, **overrides)
     if opts["method"] in ("Radau", "BDF", "LSODA"):

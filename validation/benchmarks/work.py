@@ -52,7 +52,7 @@ class Settings:
     workers: tuple[int, ...] = (1, 2)
     scaling_repeat: int = 3
     scaling_budget: float = 15.0  # seconds of timed runs per scaling cell
-    rk45_periods: int = 3  # RK45 periods timed for the per-period cost
+    rk45_periods: int = 3  # RK45 periods timed for the per-period cost (0: no RK45 rows)
     rk45_stick: bool = True  # also time RK45 in the stick regime (else: the 7 Hz cost)
     full_rk45: bool = False  # also run the whole RK45 steady state at 7 Hz once
     pwsys_smooth: bool = True  # time pwsys's own smooth path (driveline_smooth.yaml, LSODA)
@@ -62,7 +62,7 @@ class Settings:
 
 FULL = Settings()
 QUICK = Settings(quick=True, repeat=2, fast_repeat=2, num=20, stride=10, scaling_points=(20,),
-                 scaling_repeat=1, scaling_budget=2.0, rk45_periods=1, rk45_stick=False,
+                 scaling_repeat=1, scaling_budget=2.0, rk45_periods=0, rk45_stick=False,
                  workers=(1,),
                  pwsys_smooth=False, compile_timing=False, deadline=30.0)
 
@@ -126,7 +126,8 @@ def single(b: Bench) -> dict[str, Any]:
     rows.append(row("smoothed tanh: solve_ivp LSODA (hand-written)", "smooth_lsoda", t_ls,
                     d2_max=sres.d2_max, periods=sres.periods, converged=sres.converged,
                     note=f"{sres.periods} periods from rest, analytic Jacobian"))
-    rows.append(_rk45_single(b, p, sres))
+    if s.rk45_periods:  # (not with --quick: one stiff RK45 period takes seconds)
+        rows.append(_rk45_single(b, p, sres))
     if s.pwsys_smooth:
         progress("(a) pwsys smooth path (driveline_smooth.yaml, LSODA)")
         sm = pwsys.load(SMOOTH_MODEL)
@@ -204,7 +205,8 @@ def sweep_work(b: Bench, single_res: dict[str, Any]) -> dict[str, Any]:
     rows.append(_per_point_rows(
         "smoothed tanh: solve_ivp LSODA (hand-written)", "smooth_lsoda", subset, points,
         lambda f: smoothed.steady_state(b.driveline(f), "LSODA", SIGMA), s.num))
-    rows.append(_rk45_sweep(b, subset, points, exact, single_res))
+    if any(r["key"] == "smooth_rk45" for r in single_res["rows"]):
+        rows.append(_rk45_sweep(b, subset, points, exact, single_res))
     return {"num": s.num, "subset": subset.tolist(), "rows": rows, "points": points,
             "pwsys_compiled": res_c}
 
