@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 import reference as ref
 from helpers import MODELS, TESTS, load_model
+from test_zeno import BALL
 
 import pwsys
 from pwsys import cli
@@ -189,17 +190,6 @@ def test_a_sweep_point_past_its_bound_fails_alone() -> None:
 
 
 # ---------------------------------------------------------------- smaller honesty
-BALL = """
-model: bouncing_ball
-parameters: {g: 9.81, e: 0.5, h0: 1.0}
-states: {x: {unit: m}, v: {unit: m/s}}
-flow: {x: v, v: -g}
-modes:
-  fly:
-    transitions:
-      - {to: fly, guard: x, direction: falling, reset: {v: -e*v}}
-initial: {mode: fly, state: {x: h0}}
-"""
 
 
 def test_a_ball_without_restitution_does_not_fall_through_the_floor() -> None:
