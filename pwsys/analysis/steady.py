@@ -239,13 +239,15 @@ def _search(pmap: PeriodMap, nm: NumericModel, n_max: int, tol: float, guess: Gu
     orbit = _orbit(nm, pmap, x, m, None, last, "none", iterations, integrated, float("nan"),
                    tol)
     orbit.message = (f"no periodic orbit with period up to {n_max} forcing periods found "
-                     f"within {max_periods} periods (statistics are of the last period)")
+                     f"from this start within {max_periods} periods (statistics are of the "
+                     "last period)")
     if unstable is not None:
         mu = max(abs(v) for v in unstable.floquet_multipliers)
         orbit.message = (f"no attracting periodic orbit with period up to {n_max} forcing "
-                         f"periods reached within {max_periods} periods; an unstable "
-                         f"period-{unstable.periods} orbit exists there (max |Floquet "
-                         f"multiplier| {mu:.3g}); statistics are of the last period")
+                         f"periods reached from this start within {max_periods} periods; "
+                         f"an unstable period-{unstable.periods} orbit exists there (max "
+                         f"|Floquet multiplier| {mu:.3g}), and other orbits may coexist; "
+                         "statistics are of the last period")
     return orbit
 
 
