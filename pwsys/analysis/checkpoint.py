@@ -15,14 +15,14 @@ from __future__ import annotations
 
 import json
 import os
+from typing import Any
+
+from ..errors import PwsysError
 
 try:
     import fcntl
 except ImportError:  # not POSIX: no lock
     fcntl = None  # type: ignore[assignment]
-from typing import Any
-
-from ..errors import PwsysError
 
 VERSION = 2
 ENGINE = "kernel"  # the one exact engine; a checkpoint of another engine is not resumed

@@ -22,7 +22,6 @@ from ..core.options import (
     MAX_PERIODS,
     N_MAX,
     NEWTON_GAP,
-    PERIOD_MAX_EVENTS,
     SHORTER,
     STEADY_MAX_WALL,
     TOL,
@@ -90,8 +89,7 @@ def steady_state(model: ModelLike, *, params: Mapping[str, float | str] | None =
     max_newton : int
         Bound on Newton iterations per attempt.
     options : SimOptions, optional
-        Bounds of every period map (default: at most ``PERIOD_MAX_EVENTS``
-        transitions per map).
+        Bounds of every period map (default: at most ``MAX_EVENTS`` transitions each).
     max_wall : float or None
         Wall-clock bound of the whole search in seconds (default 300; None: none).
     method : str, optional
@@ -112,23 +110,22 @@ def steady_state(model: ModelLike, *, params: Mapping[str, float | str] | None =
         If the model has no (commensurate) harmonic input, or a period map stops
         (event loop, Zeno behaviour, diverging flow).
     """
-    check_search(n_max, tol)
+    check_search(n_max, tol, max_wall)
     nm = numeric_model(model, params)
     if method:
         nm = nm.with_solver(method=method)
-    if max_wall is not None and not max_wall > 0:
-        raise ParameterError(f"max_wall must be positive (or None), not {max_wall!r}")
-    options = options or SimOptions(max_events=PERIOD_MAX_EVENTS)
     return find_orbit(period_map(nm, options), nm, n_max=n_max, tol=tol, guess=guess,
                       warmup_periods=warmup_periods, max_periods=max_periods,
                       max_newton=max_newton, attracting=attracting, max_wall=max_wall)
 
 
-def check_search(n_max: int, tol: float) -> None:
-    """Refuse search settings that cannot work: ``n_max < 1``, or a tolerance that is not
-    a positive number at least :data:`~pwsys.core.options.TOL_FLOOR` (a period map is
-    exact only to rounding, ~1e-15 of the state: below that, the least period cannot be
-    told and a period-1 orbit would be reported as a longer one)."""
+def check_search(n_max: int, tol: float, max_wall: float | None = None,
+                 max_events: int = 1) -> None:
+    """Refuse search settings that cannot work: ``n_max < 1``, a tolerance that is not a
+    positive number at least :data:`~pwsys.core.options.TOL_FLOOR` (a period map is exact
+    only to rounding, ~1e-15 of the state: below that, the least period cannot be told
+    and a period-1 orbit would be reported as a longer one), a wall-clock bound that is
+    not positive, an event bound below 1."""
     if not (isinstance(n_max, int | np.integer) and n_max >= 1):
         raise ParameterError(f"n_max must be a positive integer, not {n_max!r}")
     if not (isinstance(tol, float | int | np.floating) and np.isfinite(tol) and tol > 0):
@@ -136,6 +133,10 @@ def check_search(n_max: int, tol: float) -> None:
     if tol < TOL_FLOOR:
         raise ParameterError(f"tol={tol:g} is below what rounding allows: a period map is "
                              f"exact to ~1e-15 of the state; use tol >= {TOL_FLOOR:g}")
+    if max_wall is not None and not max_wall > 0:
+        raise ParameterError(f"max_wall must be positive (or None), not {max_wall!r}")
+    if not (isinstance(max_events, int) and max_events >= 1):
+        raise ParameterError(f"max_events must be a positive integer, not {max_events!r}")
 
 
 def find_orbit(pmap: PeriodMap, nm: NumericModel, *, n_max: int = N_MAX, tol: float = TOL,
@@ -203,13 +204,10 @@ def _search(pmap: PeriodMap, nm: NumericModel, n_max: int, tol: float, guess: Gu
         integrated += 1
         size = float(np.linalg.norm(x[act]))
         if not size <= FAR_BEYOND**2 * (1.0 + start_size):  # (also NaN)
-            last = _map(pmap, start[0], start[1], 1, False)
-            orbit = _orbit(nm, pmap, start[0], start[1], None, last, "none", iterations,
-                           integrated, float("nan"), tol)
-            orbit.message = (f"the response grows without bound: |x| = {size:.3g} after "
-                             f"{integrated} periods from |x| = {start_size:.3g} (no periodic "
-                             "orbit; statistics are of one period from the start)")
-            return orbit
+            return _no_orbit(nm, pmap, start, iterations, integrated, tol, (
+                f"the response grows without bound: |x| = {size:.3g} after {integrated} "
+                f"periods from |x| = {start_size:.3g} (no periodic orbit; statistics are of "
+                "one period from the start)"))
         reach = max(reach, size)
         strobe.append((x.copy(), m))
         for n in range(1, n_max + 1):
@@ -271,20 +269,28 @@ def _accept(model: NumericModel, pmap: PeriodMap, x: np.ndarray, m: int, n: int,
     beyond = size > FAR_BEYOND * (1.0 + reach)
     if not (at_one or beyond):
         return orbit
-    last = _map(pmap, start[0], start[1], 1, False)
-    failed = _orbit(model, pmap, start[0], start[1], None, last, "none", iterations,
-                    integrated, float("nan"), tol)
     if beyond:
         why = "a Floquet multiplier at +1 and" if at_one else "Newton's"
-        failed.message = (
+        message = (
             f"resonance: the response grows without bound ({why} fixed point of the period "
             f"map at |x| = {size:.3g}, far beyond the |x| = {reach:.3g} the motion reaches: "
             "no isolated periodic orbit; statistics are of one period from the start)")
     else:
-        failed.message = (
+        message = (
             "no isolated periodic orbit: a Floquet multiplier at +1, so the orbits form a "
             "family (a free coordinate that should be marked `cyclic: true`, or the fold of "
             "a response curve); statistics are of one period from the start")
+    return _no_orbit(model, pmap, start, iterations, integrated, tol, message)
+
+
+def _no_orbit(model: NumericModel, pmap: PeriodMap, start: tuple[np.ndarray, int],
+              iterations: int, integrated: int, tol: float, message: str) -> PeriodicOrbit:
+    """No orbit, and why: the statistics of one period of the real motion from the
+    search's start (not of a fixed point that is no orbit)."""
+    last = _map(pmap, start[0], start[1], 1, False)
+    failed = _orbit(model, pmap, start[0], start[1], None, last, "none", iterations,
+                    integrated, float("nan"), tol)
+    failed.message = message
     return failed
 
 
@@ -322,9 +328,10 @@ def _orbit(model: NumericModel, pmap: PeriodMap, x: np.ndarray, m: int, n: int |
             if n % d:
                 continue
             short = _map(pmap, x, m, d, True)
-            if short.mode != m or residual(x, short) > SHORTER * tol:
+            gap = residual(x, short)
+            if short.mode != m or gap > SHORTER * tol:
                 continue
-            if residual(x, short) > tol:
+            if gap > tol:
                 polished = newton(pmap, x, m, d, tol, MAX_NEWTON, model.structure.cyclic)
                 if not polished.converged or polished.mode != m:
                     continue

@@ -26,9 +26,9 @@ import numpy as np
 from ..core import kernel
 from ..core.numeric import ModelLike, NumericModel, batch
 from ..core.options import (
+    MAX_EVENTS,
     MAX_PERIODS,
     N_MAX,
-    PERIOD_MAX_EVENTS,
     POINT_MAX_WALL,
     RETRY_PERIODS,
     SWEEP_CHUNK,
@@ -156,7 +156,7 @@ def predict(last: PeriodicOrbit | None, before: PeriodicOrbit | None, values: Se
 
 def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str | None],
               n_max: int = N_MAX, tol: float = TOL, max_wall: float | None = POINT_MAX_WALL,
-              max_events: int = PERIOD_MAX_EVENTS,
+              max_events: int = MAX_EVENTS,
               progress: Callable[[int], None] | None = None) -> list[SweepPoint]:
     """Attracting steady states of consecutive points, each continuing from the orbits
     before it (an unstable orbit found on the way is not the response: the motion from the
@@ -224,7 +224,7 @@ def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
           progress: Callable[[int, int], None] | None = None,
           checkpoint: Checkpoint | None = None, curve: int = 0,
           method: str | None = None, max_wall: float | None = POINT_MAX_WALL,
-          max_events: int = PERIOD_MAX_EVENTS) -> SweepResult:
+          max_events: int = MAX_EVENTS) -> SweepResult:
     """Steady-state sweep of ``parameter`` over ``values``.
 
     Parameters
@@ -262,11 +262,7 @@ def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
     SweepResult
         A point that failed carries its error in ``message``; the sweep goes on.
     """
-    check_search(n_max, tol)
-    if max_wall is not None and not max_wall > 0:
-        raise ParameterError(f"max_wall must be positive (or None), not {max_wall!r}")
-    if not (isinstance(max_events, int) and max_events >= 1):
-        raise ParameterError(f"max_events must be a positive integer, not {max_events!r}")
+    check_search(n_max, tol, max_wall, max_events)
     fixed = dict(params or {})
     names = tuple(getattr(model, "parameter_names", ()))
     if parameter not in names:

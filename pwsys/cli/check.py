@@ -5,9 +5,6 @@ from __future__ import annotations
 import argparse
 import sys
 
-import numpy as np
-
-from ..errors import PwsysError
 from ..spec import load
 from .common import EXIT_OK
 
@@ -20,23 +17,8 @@ def add(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     model = load(args.model)
     print(model.summary())
-    for line in idle_guards(model):
+    for line in model.idle_guards():
         print(f"{args.model}: warning: {line}", file=sys.stderr)
     print("OK")
     return EXIT_OK
 
-
-def idle_guards(model) -> list[str]:
-    """Guards that are identically zero at the default parameters: they never fire."""
-    try:
-        nm = model.numeric()
-    except PwsysError:
-        return []  # (defaults that break a bound are reported at first use)
-    st = nm.structure
-    out = []
-    for m, name in enumerate(st.mode_names):
-        for g in range(int(st.n_guards[m])):
-            if not np.any(nm.guards[0, m, g]):
-                out.append(f"guard '{st.guard_text[m][g]}' of mode {name} is identically "
-                           "zero at the default parameters: its transitions never fire")
-    return out

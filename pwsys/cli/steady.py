@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from ..analysis.steady import steady_state
-from ..core.options import N_MAX, PERIOD_MAX_EVENTS, STEADY_MAX_WALL, TOL, SimOptions
+from ..core.options import MAX_EVENTS, N_MAX, STEADY_MAX_WALL, TOL, SimOptions
 from ..outputs.export import write_json
 from ..spec import load
 from .common import (
@@ -31,8 +31,8 @@ def add(sub: argparse._SubParsersAction) -> None:
                     help=f"periodicity tolerance (default {TOL:g})")
     st.add_argument("--max-wall", type=positive, default=STEADY_MAX_WALL, metavar="SECONDS",
                     help=f"wall-clock bound of the search (default {STEADY_MAX_WALL:g} s)")
-    st.add_argument("--max-events", type=int, default=PERIOD_MAX_EVENTS, metavar="N",
-                    help=f"transitions allowed per period (default {PERIOD_MAX_EVENTS:,})")
+    st.add_argument("--max-events", type=int, default=MAX_EVENTS, metavar="N",
+                    help=f"transitions allowed per period (default {MAX_EVENTS:,})")
     st.add_argument("--json", metavar="FILE", help="write the orbit as JSON ('-' for stdout)")
     add_method(st)
     add_rerun(st)

@@ -11,9 +11,9 @@ from ..analysis.boundaries import boundaries
 from ..analysis.checkpoint import Checkpoint, sweep_header
 from ..analysis.sweep import NOT_COMPUTED, sweep
 from ..core.options import (
+    MAX_EVENTS,
     MAX_SWEEP_POINTS,
     N_MAX,
-    PERIOD_MAX_EVENTS,
     POINT_MAX_WALL,
     SWEEP_CHUNK,
     TOL,
@@ -59,8 +59,8 @@ def add(sub: argparse._SubParsersAction) -> None:
     sw.add_argument("--max-wall", type=positive, default=POINT_MAX_WALL, metavar="SECONDS",
                     help=f"wall-clock bound of each point's search (default "
                          f"{POINT_MAX_WALL:g} s; a point past it fails, the sweep goes on)")
-    sw.add_argument("--max-events", type=int, default=PERIOD_MAX_EVENTS, metavar="N",
-                    help=f"transitions allowed per period (default {PERIOD_MAX_EVENTS:,})")
+    sw.add_argument("--max-events", type=int, default=MAX_EVENTS, metavar="N",
+                    help=f"transitions allowed per period (default {MAX_EVENTS:,})")
     sw.add_argument("--workers", type=int, default=1, help="local processes (default 1)")
     sw.add_argument("--scheduler", metavar="ADDRESS",
                     help="run on a Dask distributed scheduler (e.g. tcp://host:8786)")

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import ParameterError
 from . import kernel
 from .numeric import DIRECTION_NAMES, NumericModel
 from .options import CAP_TRANSITIONS, STEP_BUDGET, ZENO_WINDOW, SimOptions
@@ -220,9 +221,10 @@ class Runner:
 def zeno_window(model: NumericModel) -> float:
     """The default Zeno window of a model: ``ZENO_WINDOW`` times its time scale (the
     forcing period, at least 1 s), so that it belongs to the dynamics, not to a run."""
-    om = np.abs(model.omegas[0])
-    om = om[om > 0]
-    scale = 2 * np.pi / float(om.min()) if om.size else 1.0
+    try:
+        scale = model.forcing_period()
+    except ParameterError:  # no (commensurate) harmonic input: the scale is seconds
+        scale = 1.0
     return ZENO_WINDOW * max(1.0, scale)
 
 

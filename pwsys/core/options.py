@@ -8,6 +8,7 @@ from dataclasses import dataclass
 MAX_SAMPLES = 5e7  # most output samples a run may ask for
 CAP_TRANSITIONS = 4096  # transitions the kernel records per call (more: it pauses)
 ZENO_WINDOW = 1e-9  # Zeno window over the model's time scale (forcing period, >= 1 s)
+MAX_EVENTS = 200_000  # transitions of a run or period map: ~7 s, 0.45 GB of a 1 µs relay
 STEP_BUDGET = 200_000  # search steps per kernel call (the wall clock is read between calls)
 
 # -- steady states and sweeps
@@ -24,7 +25,6 @@ FAR_BEYOND = 1e6  # a fixed point this many times beyond the motion's reach is n
 SWEEP_CHUNK = 32  # points per chunk: fixed, so results do not depend on the worker count
 MAX_SWEEP_POINTS = 1_000_000  # steady states one sweep command may ask for
 RETRY_PERIODS = 50  # plain integration of a sweep's second (backward) try at a point
-PERIOD_MAX_EVENTS = 200_000  # transitions per period map (steady states and sweeps)
 STEADY_MAX_WALL = 300.0  # wall-clock bound of one steady-state search (s)
 POINT_MAX_WALL = 60.0  # wall-clock bound of each sweep point's search (s)
 
@@ -57,7 +57,7 @@ class SimOptions:
         radian of each mode's fastest eigenvalue and of the forcing.
     """
 
-    max_events: int = 200_000  # ~7 s, 0.45 GB of a 1 µs chattering relay
+    max_events: int = MAX_EVENTS
     max_iterations: int = 32
     zeno_events: int = 20
     zeno_window: float | None = None

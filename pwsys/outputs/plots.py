@@ -50,23 +50,22 @@ def plot_sweep(results: Sequence[SweepResult], outputs: Sequence[str], path: str
             lab = _label(res.fixed, vary) or None
             bad = np.array([not p.converged for p in res.points])
             weak = np.array([p.converged and p.stable is False for p in res.points])
-            hi, lo = res.metric(out, "max"), res.metric(out, "min")
-            rm = res.metric(out, "rms")
-            for y in (hi, lo, rm):
-                y[bad] = np.nan
-            ax.plot(v, hi, linestyle=ls, marker=marker, color=color, markersize=4, label=lab)
-            ax.plot(v, lo, linestyle=ls, marker=marker, color=color, markersize=4)
-            for c, y in ((0, hi), (0, lo), (1, rm)):
-                if weak.any() and (c == 0 or rms):
-                    axes[r][c].plot(v[weak], y[weak], "o", mfc="white", mec=color,
-                                    markersize=5, label="unstable orbit"
-                                    if k == 0 and y is hi else None)
+            y_max, y_min, y_rms = (res.metric(out, s) for s in ("max", "min", "rms"))
+            for y in (y_max, y_min, y_rms):
+                y[bad] = np.nan  # no orbit: no data
+            ax.plot(v, y_max, linestyle=ls, marker=marker, color=color, markersize=4,
+                    label=lab)
+            ax.plot(v, y_min, linestyle=ls, marker=marker, color=color, markersize=4)
+            hollow = [(ax, y_max), (ax, y_min)] + ([(axes[r][1], y_rms)] if rms else [])
+            for j, (where, y) in enumerate(hollow if weak.any() else []):
+                where.plot(v[weak], y[weak], "o", mfc="white", mec=color, markersize=5,
+                           label="unstable orbit" if k == 0 and j == 0 else None)
             if bad.any():
                 ax.plot(v[bad], np.zeros(bad.sum()), "x", color="tab:red", markersize=6,
                         transform=ax.get_xaxis_transform(), clip_on=False,
                         label="no periodic orbit" if k == 0 else None)
             if rms:
-                axes[r][1].plot(v, rm, linestyle=ls, marker=marker, color=color,
+                axes[r][1].plot(v, y_rms, linestyle=ls, marker=marker, color=color,
                                 markersize=4, label=lab)
         for k, reg in enumerate(regimes):
             for lo, hi in reg.intervals:

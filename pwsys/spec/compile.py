@@ -32,7 +32,7 @@ from ..core.numeric import (
     NumericModel,
     Structure,
 )
-from ..errors import Diagnostic, ModelError, ParameterError
+from ..errors import Diagnostic, ModelError, ParameterError, PwsysError
 from .expand import MAX_DEGREE, degree, expand_in
 from .expressions import RESERVED, ExpressionError, numeric, parse, symbol
 from .graph import check_graph
@@ -456,6 +456,19 @@ class CompiledModel:
     def __reduce__(self) -> tuple[Any, ...]:
         # The closures of the parameters do not pickle; the checked specification does.
         return (compile_spec, (self.spec,))
+
+    def idle_guards(self) -> list[str]:
+        """The guards identically zero at the default parameters (their transitions never
+        fire), one sentence each."""
+        try:
+            nm = self.numeric()
+        except PwsysError:
+            return []  # (defaults that break a bound are reported at first use)
+        st = nm.structure
+        return [f"guard '{st.guard_text[m][g]}' of mode {name} is identically zero at the "
+                "default parameters: its transitions never fire"
+                for m, name in enumerate(st.mode_names) for g in range(int(st.n_guards[m]))
+                if not np.any(nm.guards[0, m, g])]
 
     def summary(self) -> str:
         """A human-readable overview: states, parameters, inputs, modes and transitions."""

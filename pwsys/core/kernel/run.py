@@ -40,8 +40,7 @@ COMPLETED, PAUSED, MAX_EVENTS, STUCK, ZENO, DIVERGED, ESCAPED = 0, 1, 2, 3, 4, 5
 MODE, ENTERING, INITIAL, SAME, CROSSED, BACK, BACK_MODE, SALT, N_RECENT, RECENT_POS, \
     EVENTS, PAUSE, ESCAPE = range(13)
 # Float run state (fst).
-TIME, CROSSED_DIR, BACK_T, BACK_DIR, SALT_T, SALT_RATE, FIRST_T, ZENO_LIMIT, ZENO_COUNT = \
-    range(9)
+TIME, CROSSED_DIR, BACK_T, BACK_DIR, SALT_T, SALT_RATE, ZENO_LIMIT, ZENO_COUNT = range(8)
 # Vectors of the run state (vst rows).
 CROSSED_ROW, BACK_ROW, F_MINUS, SALT_G = range(4)
 # Pack fields (pwsys.core.kernel.flow.pack).
@@ -53,7 +52,7 @@ def new_state(N: int, n: int, GM: int, ring: int) -> tuple:
     """Arrays of a run state: ``(z, J, J0, R_acc, ist, fst, vst, ov, ov_sign, recent)``
     (set by :func:`start` before each run; one state serves run after run)."""
     return (np.zeros(N), np.zeros((N, n)), np.zeros((N, n)), np.zeros((N, N)),
-            np.zeros(13, dtype=np.int64), np.zeros(9), np.zeros((4, N)),
+            np.zeros(13, dtype=np.int64), np.zeros(8), np.zeros((4, N)),
             np.zeros(max(GM, 1), dtype=np.bool_), np.zeros(max(GM, 1)),
             np.zeros(max(ring, 12)))
 
@@ -254,8 +253,6 @@ def fire(pm, rs, rule, imm, c_guard, c_dir, sensitivity, rec, counts):
     copy_into(tr_za[k], z_new)
     tr_seg[k] = counts[0]
     counts[1] = k + 1
-    if ist[EVENTS] == 0:
-        fst[FIRST_T] = t
     ist[EVENTS] += 1
     copy_into(z, z_new)
     if imm:
