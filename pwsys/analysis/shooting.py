@@ -61,12 +61,17 @@ class PeriodMap(Protocol):
 
 
 def moving_states(model: NumericModel) -> np.ndarray:
-    """Per mode, the states its flow changes: shape (n_modes, n), bool."""
+    """Per mode, the states its flow changes: shape (n_modes, n), bool (of the first
+    parameter set; derived for all the model's sets at once)."""
+    return model.per_set("moving states", _moving)[0]
+
+
+def _moving(model: NumericModel) -> np.ndarray:
     st = model.structure
-    moving = np.any(model.M[0, :, : st.n, :] != 0, axis=2)
+    moving = np.any(model.M[:, :, : st.n, :] != 0, axis=3)
     for m, terms in enumerate(st.nonlinear_terms):
         for i, _ in terms:
-            moving[m, i] = True
+            moving[:, m, i] = True
     return moving
 
 
@@ -285,9 +290,8 @@ def floquet(jacobian: np.ndarray | None, active: np.ndarray
     if jacobian is None:
         return np.zeros(0, dtype=complex), None
     mults = _multipliers(np.ascontiguousarray(jacobian), active)
-    if mults.size and np.isnan(mults[0].real):
-        return mults, False
-    return mults, bool(np.all(np.abs(mults) < 1.0))
+    # Sorted by modulus: the first decides (NaN, from a Jacobian that is not finite, fails).
+    return mults, not mults.size or bool(abs(mults[0]) < 1.0)
 
 
 @njit(cache=True)
@@ -307,5 +311,13 @@ def _multipliers(J, act):
     if k == 0:
         return np.zeros(0, dtype=np.complex128)
     w = np.linalg.eigvals(A)
-    order = np.argsort(-np.abs(w), kind="mergesort")
-    return w[order]
+    # Largest modulus first, ties in LAPACK's order (an insertion sort: k is small, and
+    # numba's mergesort costs seconds of a cold compile).
+    for a in range(1, k):
+        v = w[a]
+        b = a
+        while b > 0 and abs(w[b - 1]) < abs(v):
+            w[b] = w[b - 1]
+            b -= 1
+        w[b] = v
+    return w

@@ -26,7 +26,7 @@ of the sampling.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -53,9 +53,9 @@ GAP = float(np.max(np.diff(_SAMPLE_POS)))  # widest gap between a step's samples
 SAMPLES = 4000  # per period, for general signals and smoothed orbits
 
 
-@dataclass(frozen=True)
-class OutputStats:
-    """Steady-state statistics of one signal over an interval."""
+class OutputStats(NamedTuple):
+    """Steady-state statistics of one signal over an interval (an immutable record:
+    a sweep makes one per signal and point)."""
 
     max: float
     min: float
@@ -184,8 +184,8 @@ def _step_count(H, t_lo, t_hi, seg_t, seg_mode, n_seg):
 
 @njit(cache=True)
 def orbit_stats(pm, sg, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
-    """Max, min, integral and integral of the square of every affine or quadratic
-    signal over ``[t_lo, t_hi]``: shape (4, n_sig); general signals are left out."""
+    """Max, min, mean and rms of every affine or quadratic signal over ``[t_lo, t_hi]``:
+    shape (4, n_sig); general signals are left out."""
     M, H, PHI, T, OMEGAS, n = pm[0], pm[1], pm[2], pm[3], pm[16], pm[17]
     kind, ptr, ta, tb, tc, nodes, ready = sg
     N = M.shape[1]
@@ -198,7 +198,7 @@ def orbit_stats(pm, sg, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
     step_z = np.empty((S, N))
     step_t = np.empty(S)
     step_len = np.empty(S)
-    step_mode = np.empty(S, dtype=np.int64)
+    step_mode = np.zeros(S, dtype=np.int64)  # rows past the last step: never flagged
     flag = np.zeros((S, n_sig), dtype=np.bool_)
     best = np.empty((S, n_sig, 2))  # best sample of the step: max of y, max of -y
     lad_end = np.empty((S, n_sig, 3))  # y', y'', y''' at the step end
@@ -302,89 +302,121 @@ def orbit_stats(pm, sg, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
             for c_ in range(N):
                 z[c_] = z_end[c_]
             j += 1
-    _refine(pm, kind, ptr, ta, tb, tc, j, step_z, step_t, step_len, step_mode, flag, best,
+    _refine(pm, kind, ptr, ta, tb, tc, step_z, step_t, step_len, step_mode, flag, best,
             lad_end, curv, y2_all, out)
+    span = t_hi - t_lo
+    for i in range(n_sig):
+        out[2, i] /= span
+        out[3, i] = np.sqrt(max(out[3, i] / span, 0.0))
     return out
 
 
 @njit(cache=True)
-def _refine(pm, kind, ptr, ta, tb, tc, n_steps, step_z, step_t, step_len, step_mode, flag,
-            best, lad_end, curv, y2_all, out):
+def _refine(pm, kind, ptr, ta, tb, tc, step_z, step_t, step_len, step_mode, flag, best,
+            lad_end, curv, y2_all, out):
     """The interior extrema of the flagged steps that could beat the best sample: the
     zeros of ``y'`` on the step's Taylor polynomial, located by the event search's
-    polynomial crossing, then ``y`` there."""
-    M, T, OMEGAS, n = pm[0], pm[3], pm[16], pm[17]
+    polynomial crossing, then ``y`` there.
+
+    The step with the best sample of each signal and side is refined first: its
+    extremum is (nearly always) the true one, and the bound then rules out the other
+    flagged steps without refining them.
+    """
+    M, T, n = pm[0], pm[3], pm[17]
     K, N = T.shape[1], M.shape[1]
     n_sig = kind.shape[1]
+    S = step_mode.shape[0]
     V = np.empty((K, N))
-    p = np.empty(K)
-    c = np.zeros((3, K))
-    v_end = np.empty(3)
-    zr = np.empty(N)
-    for jj in range(n_steps):
+    work = (np.empty(K), np.zeros((3, K)), np.empty(3), np.empty(N))
+    first = np.full((n_sig, 2), -1, dtype=np.int64)
+    for jj in range(S):
         m = step_mode[jj]
-        L = step_len[jj]
-        have_v = False
         for i in range(n_sig):
-            if not flag[jj, i] or kind[m, i] == GENERAL:
-                continue
-            dev = GAP * GAP * L * L / 8.0 * (2.0 * (curv[jj, i, 0] + L * curv[jj, i, 1])
-                                              + 0.1 * y2_all[i])
-            lo_t, hi_t = ptr[m, i], ptr[m, i + 1]
-            have_c = False
-            for side in range(2):
-                top = out[0, i] if side == 0 else -out[1, i]
-                if best[jj, i, side] + dev < top:
+            if flag[jj, i] and kind[m, i] != GENERAL:
+                for side in range(2):
+                    f = first[i, side]
+                    if f < 0 or best[jj, i, side] > best[f, i, side]:
+                        first[i, side] = jj
+    for rnd in range(2):
+        for jj in range(S):
+            m = step_mode[jj]
+            L = step_len[jj]
+            have_v = False
+            for i in range(n_sig):
+                if not flag[jj, i] or kind[m, i] == GENERAL:
                     continue
-                if not have_v:
-                    taylor(M[m], step_z[jj], V)
-                    have_v = True
-                if not have_c:
-                    _series(lo_t, hi_t, ta, tb, tc, V, p)
-                    for k in range(K - 1):  # y', y'', y''' by differentiating the series
-                        c[0, k] = (k + 1) * p[k + 1]
-                    c[0, K - 1] = 0.0
-                    for d in range(1, 3):
-                        for k in range(K - 1):
-                            c[d, k] = (k + 1) * c[d - 1, k + 1]
-                        c[d, K - 1] = 0.0
-                    have_c = True
-                for d in range(3):
-                    v_end[d] = lad_end[jj, i, d]
-                scale = 0.0
-                for k in range(K):
-                    scale = max(scale, abs(c[0, k]) * L ** k)
-                touch = 64 * EPS * scale
-                s_start = sign_or(c[0, 0], sign(c[1, 0]))
-                lo = 0.0
-                for _ in range(4):
-                    # A maximum: y' crosses zero downwards (side 0); a minimum: upwards.
-                    tau, dr = poly_crossing(c, L, v_end, 0.0, lo, s_start, side == 1,
-                                            side == 0, touch)
-                    if dr == 0.0:
-                        break
-                    horner_vec(V, tau, zr)
-                    generator_state(OMEGAS, step_t[jj] + tau, zr, n)
-                    y = _value(lo_t, hi_t, ta, tb, tc, zr)
-                    if side == 0:
-                        out[0, i] = max(out[0, i], y)
-                    else:
-                        out[1, i] = min(out[1, i], y)
-                    if tau >= L:
-                        break
-                    lo = tau
-                    s_start = dr
+                dev = GAP * GAP * L * L / 8.0 * (2.0 * (curv[jj, i, 0] + L * curv[jj, i, 1])
+                                                  + 0.1 * y2_all[i])
+                for side in range(2):
+                    if (first[i, side] == jj) != (rnd == 0):
+                        continue  # round 0: the best steps; round 1: the others
+                    top = out[0, i] if side == 0 else -out[1, i]
+                    if best[jj, i, side] + dev < top:
+                        continue
+                    if not have_v:
+                        taylor(M[m], step_z[jj], V)
+                        have_v = True
+                    _extremum(pm, ta, tb, tc, ptr[m, i], ptr[m, i + 1], n, V, L, step_t[jj],
+                              lad_end[jj, i], side, i, out, work)
 
 
 @njit(cache=True)
-def _series(lo, hi, ta, tb, tc, V, p):
+def _extremum(pm, ta, tb, tc, lo_t, hi_t, n, V, L, t_a, lad_end, side, i, out, work):
+    """Signal ``i``'s interior maxima (``side`` 0) or minima (1) on one step into ``out``:
+    its series on the step's state series ``V``, the zeros of its derivative by the
+    polynomial crossing."""
+    OMEGAS = pm[16]
+    p, c, v_end, zr = work
+    K = V.shape[0]
+    _series(lo_t, hi_t, ta, tb, tc, n, V, p)
+    for k in range(K - 1):  # the derivatives y', y'', y''' of the series
+        c[0, k] = (k + 1) * p[k + 1]
+    c[0, K - 1] = 0.0
+    for d in range(1, 3):
+        for k in range(K - 1):
+            c[d, k] = (k + 1) * c[d - 1, k + 1]
+        c[d, K - 1] = 0.0
+    for d in range(3):
+        v_end[d] = lad_end[d]
+    scale = 0.0
+    for k in range(K):
+        scale = max(scale, abs(c[0, k]) * L ** k)
+    touch = 64 * EPS * scale
+    s_start = sign_or(c[0, 0], sign(c[1, 0]))
+    lo = 0.0
+    for _ in range(4):
+        # A maximum: y' crosses zero downwards (side 0); a minimum: upwards.
+        tau, dr = poly_crossing(c, L, v_end, 0.0, lo, s_start, side == 1, side == 0, touch)
+        if dr == 0.0:
+            break
+        horner_vec(V, tau, zr)
+        generator_state(OMEGAS, t_a + tau, zr, n)
+        y = _value(lo_t, hi_t, ta, tb, tc, zr)
+        if side == 0:
+            out[0, i] = max(out[0, i], y)
+        else:
+            out[1, i] = min(out[1, i], y)
+        if tau >= L:
+            break
+        lo = tau
+        s_start = dr
+
+
+@njit(cache=True)
+def _series(lo, hi, ta, tb, tc, n, V, p):
     """Taylor coefficients ``p`` of a signal along a flow whose state series is ``V``
-    (``z(tau) = sum_k V[k] tau^k``): a Cauchy product per term."""
+    (``z(tau) = sum_k V[k] tau^k``): a Cauchy product per term. The constant input
+    ``z[n] = 1`` has no higher coefficients, so a term with it is one series (the same
+    sums without their zero products)."""
     K = V.shape[0]
     for k in range(K):
         p[k] = 0.0
     for t in range(lo, hi):
         a, b, c = ta[t], tb[t], tc[t]
+        if b == n:
+            for k in range(K):
+                p[k] += c * (V[k, a] * V[0, b])
+            continue
         for k in range(K):
             acc = 0.0
             for q in range(k + 1):
@@ -408,25 +440,21 @@ def segment_stats(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,
         The interval (e.g. one period of an orbit).
     """
     st = model.structure
-    span = t1 - t0
     if st.smooth:
         table = np.full((4, len(st.signal_names)), np.nan)
     else:
         pm = kernel.pack_of(model, 0)
-        raw = orbit_stats(pm, signal_data(model), float(t0), float(t1),
-                          np.ascontiguousarray(seg_t), np.ascontiguousarray(seg_mode),
-                          np.ascontiguousarray(seg_z), len(seg_mode))
-        table = raw.copy()
-        table[2] = raw[2] / span
-        table[3] = np.sqrt(np.maximum(raw[3] / span, 0.0))
-        squares = _never_negative(model, table)
-        table[1:3, squares] = np.maximum(table[1:3, squares], 0.0)
+        table = orbit_stats(pm, signal_data(model), float(t0), float(t1),
+                            np.ascontiguousarray(seg_t), np.ascontiguousarray(seg_mode),
+                            np.ascontiguousarray(seg_z), len(seg_mode))
+        if table[1].min() < 0.0:  # (a sweep point rarely has a negative minimum)
+            squares = _never_negative(model, table)
+            table[1:3, squares] = np.maximum(table[1:3, squares], 0.0)
     general = list(st.general_signals)
     if general:
         sampled = _sampled_general(model, seg_t, seg_mode, seg_z, t0, t1)
         table[:, general] = sampled[:, general]
-    return dict(zip(st.signal_names, (OutputStats(*c) for c in table.T.tolist()),
-                    strict=True))
+    return dict(zip(st.signal_names, map(OutputStats._make, table.T.tolist()), strict=True))
 
 
 def _semidefinite(ta: np.ndarray, tb: np.ndarray, tc: np.ndarray, N: int) -> bool:
@@ -520,8 +548,8 @@ def sampled_stats(t: np.ndarray, Y: np.ndarray) -> np.ndarray:
 def mode_fractions(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray, t0: float,
                    t1: float) -> dict[str, float]:
     """Fraction of ``[t0, t1]`` spent in each mode."""
-    lo = np.clip(seg_t[:, 0], t0, t1)
-    hi = np.clip(seg_t[:, 1], t0, t1)
+    lo = np.minimum(np.maximum(seg_t[:, 0], t0), t1)
+    hi = np.minimum(np.maximum(seg_t[:, 1], t0), t1)
     share = np.bincount(seg_mode, weights=hi - lo, minlength=model.structure.n_modes)
     return dict(zip(model.mode_names, (share / (t1 - t0)).tolist(), strict=True))
 

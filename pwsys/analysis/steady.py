@@ -262,8 +262,7 @@ def _accept(model: NumericModel, pmap: PeriodMap, x: np.ndarray, m: int, n: int,
     point; the statistics are then of one period from the search's start.
     """
     orbit = _orbit(model, pmap, x, m, n, image, method, iterations, integrated, res, tol)
-    mults = orbit.floquet_multipliers
-    at_one = bool(mults.size) and bool(np.any(np.abs(mults - 1.0) <= UNIT_MULTIPLIER))
+    at_one = any(abs(mu - 1.0) <= UNIT_MULTIPLIER for mu in orbit.floquet_multipliers.tolist())
     act = ~model.structure.cyclic
     size = float(np.linalg.norm(np.asarray(x)[act]))
     beyond = size > FAR_BEYOND * (1.0 + reach)
@@ -357,7 +356,8 @@ def _orbit(model: NumericModel, pmap: PeriodMap, x: np.ndarray, m: int, n: int |
         mode0=st.mode_names[m], floquet_multipliers=mults, stable=stable, residual=res,
         iterations=iterations, periods_integrated=integrated, outputs=stats,
         mode_fraction=fractions,
-        active_states=tuple(np.array(st.state_names)[image.active].tolist()),
+        active_states=tuple(name for name, a in zip(st.state_names, image.active.tolist(),
+                                                    strict=True) if a),
         state_names=st.state_names, record=rec, units=dict(st.units))
 
 

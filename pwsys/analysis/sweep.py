@@ -38,7 +38,7 @@ from ..core.options import (
 from ..errors import ParameterError, PwsysError
 from .checkpoint import Checkpoint
 from .orbit import OrbitGuess, PeriodicOrbit
-from .shooting import PeriodMap
+from .shooting import PeriodMap, moving_states
 from .steady import check_search, find_orbit, period_map
 
 NOT_COMPUTED = "not computed"  # the method of a point no worker finished
@@ -166,7 +166,9 @@ def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str
     ``errors[k]`` says why a set is unusable. A top-level function, so that process
     pools and Dask workers can run it.
     """
-    kernel.spectral_radii(model)  # one batched eigenvalue call for the chunk's rows
+    # Derived once for the chunk's rows (one batched eigenvalue call, one zero pattern).
+    kernel.spectral_radii(model)
+    moving_states(model)
     options = SimOptions(max_events=max_events)
     failures = (PwsysError, ArithmeticError, ValueError, np.linalg.LinAlgError)
     out: list[SweepPoint] = []

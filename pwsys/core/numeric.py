@@ -19,7 +19,7 @@ powers) or a :class:`~pwsys.core.program.Program` of ``[z, p]`` (general).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import cached_property
@@ -29,6 +29,8 @@ import numpy as np
 
 from ..errors import ParameterError
 from .program import Bound, Program
+
+PER_SET = "per set"  # cache keys (PER_SET, name): derived per parameter set, axis 0
 
 RISING, FALLING, EITHER = 1, -1, 0
 DIRECTION_NAMES = {RISING: "rising", FALLING: "falling", EITHER: "either"}
@@ -193,9 +195,9 @@ class NumericModel:
             k %= len(self)
             index = slice(k, k + 1)
         out = NumericModel(self.structure, *(getattr(self, a)[index] for a in self._ARRAYS))
-        rho = self.cache.get("rho")
-        if rho is not None:  # derived per set: the subset's rows stay valid
-            out.cache["rho"] = rho[index]
+        for key, derived in self.cache.items():  # the subset's rows stay valid
+            if isinstance(key, tuple) and key[0] == PER_SET:
+                out.cache[key] = derived[index]
         return out
 
     def __repr__(self) -> str:
@@ -241,6 +243,16 @@ class NumericModel:
 
     def mode_index(self, mode: str | int) -> int:
         return self.structure.mode_index(mode)
+
+    def per_set(self, name: str, compute: Callable[[NumericModel], np.ndarray]) -> np.ndarray:
+        """``compute(self)``, a quantity derived from every parameter set at once (leading
+        axis K), kept with the model and with every subset taken from it (``model[k]``):
+        a sweep derives it once for all its points."""
+        key = (PER_SET, name)
+        out = self.cache.get(key)
+        if out is None:
+            out = self.cache[key] = compute(self)
+        return out
 
     def single(self) -> NumericModel:
         """This model, which must hold one parameter set."""
@@ -296,7 +308,11 @@ class NumericModel:
         ParameterError
             If the model has no harmonic input, or incommensurate frequencies.
         """
-        return period_of(self.omegas[k])
+        key = ("forcing period", k)
+        T = self.cache.get(key)
+        if T is None:
+            T = self.cache[key] = period_of(self.omegas[k])
+        return T
 
     def with_solver(self, **options: Any) -> NumericModel:
         """The same model with ``solve_ivp`` options for its non-linear mode changed."""

@@ -16,15 +16,24 @@ A cold compile is announced once, truthfully: numba reports every compilation
 that is not a load from its cache, and the first one in a process logs a
 warning on the ``pwsys`` logger (shown on standard error unless logging is
 configured otherwise).
+
+The kernel is compiled at LLVM optimisation level :data:`OPT_LEVEL` (1), not
+numba's default 3: the kernel's loops over a few dozen numbers gain nothing
+measurable from level 3, which costs a fifth of a cold compile. The level is
+set only while numba compiles a pwsys function (numba compiles one function at
+a time, under its global compiler lock) and restored after; a ``NUMBA_OPT`` in
+the environment is the user's choice and is left alone.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import threading
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numba.core import config as _config
 from numba.core import event as _event
 
 if TYPE_CHECKING:  # the kernel works on arrays; the model is only passed through
@@ -32,24 +41,42 @@ if TYPE_CHECKING:  # the kernel works on arrays; the model is only passed throug
 
 _LOG = logging.getLogger("pwsys")
 _said = threading.Event()
+OPT_LEVEL = 1  # LLVM optimisation level of the kernel's compilation (see above)
 
 
 class _CompileNotice(_event.Listener):
-    """Logs once per process when numba starts compiling a pwsys function."""
+    """Logs once per process when numba starts compiling a pwsys function, and holds
+    the optimisation level at :data:`OPT_LEVEL` while pwsys functions compile."""
 
-    def on_start(self, event: Any) -> None:
-        if _said.is_set():
-            return
+    def __init__(self) -> None:
+        self._depth = 0
+        self._saved: Any = None
+
+    @staticmethod
+    def _ours(event: Any) -> bool:
         disp = (event.data or {}).get("dispatcher")
         module = getattr(getattr(disp, "py_func", None), "__module__", "") or ""
-        if module.startswith("pwsys."):
+        return module.startswith("pwsys.")
+
+    def on_start(self, event: Any) -> None:
+        if not self._ours(event):
+            return
+        if self._depth == 0 and "NUMBA_OPT" not in os.environ:
+            self._saved = _config.OPT
+            _config.OPT = type(_config.OPT)(OPT_LEVEL)
+        self._depth += 1
+        if not _said.is_set():
             _said.set()
             _LOG.warning("pwsys: compiling the numba kernel for this machine (first use of "
-                         "this part only; about a minute; kept on disk afterwards, and "
+                         "this part only; under a minute; kept on disk afterwards, and "
                          "`pwsys warmup` does it ahead)")
 
     def on_end(self, event: Any) -> None:
-        pass
+        if not self._ours(event):
+            return
+        self._depth -= 1
+        if self._depth == 0 and self._saved is not None:
+            _config.OPT, self._saved = self._saved, None
 
 
 _event.register("numba:compile", _CompileNotice())
@@ -85,19 +112,20 @@ def spectral_radii(model: NumericModel) -> np.ndarray:
     Kept with the model; a mode whose block is the same in every set (a sweep of a
     forcing parameter) costs one eigenvalue problem.
     """
-    rho = model.cache.get("rho")
-    if rho is None:
-        K, nm = model.M.shape[:2]
-        n = model.n
-        rho = np.zeros((K, nm))
-        if n:
-            for m in range(nm):
-                blocks = model.M[:, m, :n, :n]
-                if K and (blocks == blocks[0]).all():
-                    rho[:, m] = _radius(blocks[:1])[0]
-                else:
-                    rho[:, m] = _radius(blocks)
-        model.cache["rho"] = rho
+    return model.per_set("spectral radii", _radii)
+
+
+def _radii(model: NumericModel) -> np.ndarray:
+    K, nm = model.M.shape[:2]
+    n = model.n
+    rho = np.zeros((K, nm))
+    if n:
+        for m in range(nm):
+            blocks = model.M[:, m, :n, :n]
+            if K and (blocks == blocks[0]).all():
+                rho[:, m] = _radius(blocks[:1])[0]
+            else:
+                rho[:, m] = _radius(blocks)
     return rho
 
 

@@ -202,8 +202,8 @@ def balanced_norm(M):
 @njit(cache=True)
 def solve(A, r):
     """``A x = r``: Gaussian elimination with partial pivoting when ``A`` is well
-    conditioned by its pivots, else least squares (a held or rank-deficient
-    direction gets the minimum-norm step)."""
+    conditioned by its pivots, else the minimum-norm least-squares solution
+    (:func:`least_squares`: a held or rank-deficient direction gets no step)."""
     n = A.shape[0]
     LU = A.copy()
     x = r.copy()
@@ -229,10 +229,70 @@ def solve(A, r):
                     LU[i, j] -= f * LU[k, j]
                 x[i] -= f * x[k]
     if n == 0 or not small > 1e-8 * big:
-        return np.linalg.lstsq(A, r, EPS * n)[0]
+        return least_squares(A, r, EPS * n)
     for k in range(n - 1, -1, -1):
         acc = x[k]
         for j in range(k + 1, n):
             acc -= LU[k, j] * x[j]
         x[k] = acc / LU[k, k]
+    return x
+
+
+@njit(cache=True)
+def least_squares(A, r, rcond):
+    """Minimum-norm least-squares solution of ``A x = r`` (``A`` square), as LAPACK's
+    ``gelsd`` gives it: singular values below ``rcond`` times the largest count as zero.
+
+    One-sided Jacobi SVD (Hestenes): plane rotations ``V`` make the columns of
+    ``A V = U S`` orthogonal; a loop of a few dozen lines instead of LAPACK, whose
+    numba wrapper costs seconds of every cold compile for a path Newton rarely takes.
+    """
+    n = A.shape[0]
+    U = A.copy()
+    V = np.zeros((n, n))
+    for i in range(n):
+        V[i, i] = 1.0
+    for _ in range(60):
+        rotated = False
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                a, b, g = 0.0, 0.0, 0.0
+                for i in range(n):
+                    a += U[i, p] * U[i, p]
+                    b += U[i, q] * U[i, q]
+                    g += U[i, p] * U[i, q]
+                if g == 0.0 or abs(g) <= EPS * np.sqrt(a * b):
+                    continue
+                rotated = True
+                zeta = (b - a) / (2.0 * g)
+                t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / np.sqrt(1.0 + t * t)
+                s = c * t
+                for i in range(n):
+                    up, uq = U[i, p], U[i, q]
+                    U[i, p] = c * up - s * uq
+                    U[i, q] = s * up + c * uq
+                    vp, vq = V[i, p], V[i, q]
+                    V[i, p] = c * vp - s * vq
+                    V[i, q] = s * vp + c * vq
+        if not rotated:
+            break
+    sigma = np.zeros(n)
+    top = 0.0
+    for j in range(n):
+        acc = 0.0
+        for i in range(n):
+            acc += U[i, j] * U[i, j]
+        sigma[j] = np.sqrt(acc)
+        top = max(top, sigma[j])
+    x = np.zeros(n)
+    for j in range(n):
+        if not sigma[j] > rcond * top:
+            continue
+        coef = 0.0
+        for i in range(n):
+            coef += U[i, j] * r[i]
+        coef /= sigma[j] * sigma[j]  # u_j = U[:, j] / sigma_j, so u_j . r / sigma_j
+        for i in range(n):
+            x[i] += coef * V[i, j]
     return x

@@ -64,7 +64,8 @@ def start(pm, rs, t0, x0, m0):
     z, J, J0, R_acc, ist, fst, vst, ov, ov_sign, recent = rs
     n = pm[P_N]
     N = z.shape[0]
-    z[:n] = x0
+    for i in range(n):
+        z[i] = x0[i]
     generator_state(pm[P_OMEGAS], t0, z, n)
     J[:, :] = 0.0
     for i in range(n):
@@ -303,18 +304,20 @@ def zeno(rs, zeno_events, zeno_window):
     """
     ist, fst = rs[4], rs[5]
     have = ist[N_RECENT]
-    if have >= zeno_events and _recent(rs, 0) - _recent(rs, zeno_events - 1) <= zeno_window:
+    # Typed indices, not literals: numba would compile _recent once per literal value.
+    i0, i10, i11 = np.int64(0), np.int64(10), np.int64(11)
+    if have >= zeno_events and _recent(rs, i0) - _recent(rs, zeno_events - 1) <= zeno_window:
         distinct = 1
         for k in range(1, zeno_events):
             if _recent(rs, k) != _recent(rs, k - 1):
                 distinct += 1
         if distinct >= 5:
-            fst[ZENO_LIMIT] = _recent(rs, 0)
+            fst[ZENO_LIMIT] = _recent(rs, i0)
             fst[ZENO_COUNT] = zeno_events
             return True
     if have < 12:
         return False
-    g_prev = _recent(rs, 10) - _recent(rs, 11)
+    g_prev = _recent(rs, i10) - _recent(rs, i11)
     r = 0.0
     for k in range(9, -1, -1):
         gap = _recent(rs, k) - _recent(rs, k + 1)
@@ -323,7 +326,7 @@ def zeno(rs, zeno_events, zeno_window):
         r = max(r, gap / g_prev)
         g_prev = gap
     if g_prev < 1e3 * zeno_window:
-        fst[ZENO_LIMIT] = _recent(rs, 0) + g_prev * r / (1 - r)
+        fst[ZENO_LIMIT] = _recent(rs, i0) + g_prev * r / (1 - r)
         fst[ZENO_COUNT] = 12
         return True
     return False

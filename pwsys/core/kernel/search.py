@@ -96,11 +96,14 @@ def poly_crossing(c, h, v_end, offset, lo, s_start, want_up, want_down, touch):
     side of the polynomial, or ``(-1, 0)``. An extremum within ``touch`` of zero
     is a touch (grazing), not two crossings.
     """
+    # The derivative orders as typed integers, not literals: numba would compile
+    # brent and poly_value once per literal value.
+    D0, D1, D2 = np.int64(0), np.int64(1), np.int64(2)
     ends = np.empty(3)
     ends[0] = lo
     n_ends = 1
-    if poly_value(c, 2, lo, h, v_end, offset) * poly_value(c, 2, h, h, v_end, offset) < 0.0:
-        ends[n_ends] = brent(c, 2, lo, h, h, v_end, offset, XTOL, 4 * EPS)
+    if poly_value(c, D2, lo, h, v_end, offset) * poly_value(c, D2, h, h, v_end, offset) < 0.0:
+        ends[n_ends] = brent(c, D2, lo, h, h, v_end, offset, XTOL, 4 * EPS)
         n_ends += 1
     ends[n_ends] = h
     n_ends += 1
@@ -110,33 +113,33 @@ def poly_crossing(c, h, v_end, offset, lo, s_start, want_up, want_down, touch):
     n_cuts = 1
     for p in range(n_ends - 1):
         a, b = ends[p], ends[p + 1]
-        fa = poly_value(c, 1, a, h, v_end, offset)
-        fb = poly_value(c, 1, b, h, v_end, offset)
+        fa = poly_value(c, D1, a, h, v_end, offset)
+        fb = poly_value(c, D1, b, h, v_end, offset)
         if fa * fb < 0.0:
-            cuts[n_cuts] = brent(c, 1, a, b, h, v_end, offset, XTOL, 4 * EPS)
+            cuts[n_cuts] = brent(c, D1, a, b, h, v_end, offset, XTOL, 4 * EPS)
             is_ext[n_cuts] = True
             n_cuts += 1
         cuts[n_cuts] = b
         n_cuts += 1
     cs = s_start
-    ga = poly_value(c, 0, lo, h, v_end, offset)
+    ga = poly_value(c, D0, lo, h, v_end, offset)
     for p in range(n_cuts - 1):
         a, b = cuts[p], cuts[p + 1]
-        gb = poly_value(c, 0, b, h, v_end, offset)
+        gb = poly_value(c, D0, b, h, v_end, offset)
         sb = sign(gb)
         if abs(gb) <= touch:
             ext = False
             for q in range(n_cuts):
                 if is_ext[q] and cuts[q] == b:
                     ext = True
-            if ext or abs(poly_value(c, 1, b, h, v_end, offset)) * h <= touch:
+            if ext or abs(poly_value(c, D1, b, h, v_end, offset)) * h <= touch:
                 sb = cs
         if sb != 0.0 and cs != 0.0 and sb != cs:
             if sign(ga) == -sb:
-                root = brent(c, 0, a, b, h, v_end, offset, XTOL, 4 * EPS)
+                root = brent(c, D0, a, b, h, v_end, offset, XTOL, 4 * EPS)
                 step = XTOL
                 for _ in range(60):
-                    v = poly_value(c, 0, root, h, v_end, offset)
+                    v = poly_value(c, D0, root, h, v_end, offset)
                     if v == 0.0 or sign(v) == sb or root >= b:
                         break
                     root = min(b, root + step)
@@ -359,7 +362,7 @@ def search(M, PHI, T, L, ng, h, t_a, z_a, t_end, signs, want, offsets, slopes, s
                 f_guard[count] = i
                 f_t[count] = t_b + tau
                 f_dir[count] = dr
-                f_z[count] = zc
+                copy_into(f_z[count], zc)
                 count += 1
         if count > 0:
             # Sort by time (insertion: few guards), keep those simultaneous with the first.
