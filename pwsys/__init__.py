@@ -6,6 +6,7 @@
 >>> orbit = pwsys.steady_state(model, params={"f": 7})
 >>> curve = pwsys.sweep(model, "f", [5.0, 6.0, 7.0])
 >>> regimes = pwsys.boundaries(model, "f", 0.5, 40.0)
+>>> branch = pwsys.continuation(model, "f", 1.0, 40.0)
 
 ``model`` is the same object each time: the loaded model, with parameter
 overrides as the ``params`` keyword. ``model.numeric(params)`` is the numeric
@@ -17,6 +18,7 @@ from __future__ import annotations
 __version__ = "0.2.0"
 
 from .analysis.boundaries import BoundaryResult, boundaries
+from .analysis.continuation import Branch, ContinuationResult, SpecialPoint, continuation
 from .analysis.orbit import OrbitGuess, PeriodicOrbit
 from .analysis.stats import OutputStats
 from .analysis.steady import steady_state
@@ -38,7 +40,8 @@ from .warmup import warmup
 Model = CompiledModel
 
 __all__ = [
-    "BoundaryResult", "CompiledModel", "Model", "ModelError", "NumericModel", "Observer",
+    "BoundaryResult", "Branch", "CompiledModel", "ContinuationResult", "SpecialPoint",
+    "continuation", "Model", "ModelError", "NumericModel", "Observer",
     "OrbitGuess", "OutputStats", "ParameterError", "PeriodicOrbit", "PwsysError", "RunRecord",
     "Segment", "SimOptions", "SimulationError", "SweepPoint", "SweepResult", "Trajectory",
     "Transition", "__version__", "boundaries", "build", "load", "loads", "simulate",

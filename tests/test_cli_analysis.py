@@ -291,3 +291,27 @@ def test_replay_without_display_says_so(capsys, tmp_path: Path, monkeypatch) -> 
     assert rc == 2 and "no display" in err and "Traceback" not in err
     rc = main(["simulate", DRIVELINE, "--t-end", "0.5", "--spawn"])
     assert rc == 2 and "no display" in capsys.readouterr().err
+
+
+def test_continue_outputs(capsys, tmp_path: Path) -> None:
+    impact = str(ROOT / "models" / "impact.yaml")
+    js, cs, png = tmp_path / "c.json", tmp_path / "c.csv", tmp_path / "c.png"
+    rc, out, err = run(capsys, "continue", impact, "--param", "omega", "--range", "0.4",
+                       "1.0", "--outputs", "x", "v", "--json", str(js), "--csv", str(cs),
+                       "--plot", str(png))
+    assert rc == 0, err
+    doc = json.loads(js.read_text())
+    assert {"model", "parameter", "fixed", "branches", "special_points"} <= set(doc)
+    point = doc["branches"][0]["points"][0]
+    for key in ("value", "period", "t0", "x0", "mode0", "stable", "floquet_multipliers",
+                "transitions_per_period", "sequence", "outputs"):
+        assert key in point
+    (grazing,) = doc["special_points"]
+    assert grazing["type"] == "grazing" and "x - d" in grazing["detail"]
+    assert "grazing at omega = 0.7106873" in out
+    rows = list(csv.reader(cs.open()))
+    assert rows[0][:2] == ["branch", "omega"] and len(rows) == len(doc["branches"][0]["points"]) + 1
+    assert png.stat().st_size > 10_000
+    rc, _, err = run(capsys, "continue", impact, "--param", "omega", "--range", "0.4", "1.0",
+                     "--outputs", "nope")
+    assert rc == 2 and "unknown output 'nope'" in err

@@ -457,6 +457,35 @@ def segment_stats(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,
     return dict(zip(st.signal_names, map(OutputStats._make, table.T.tolist()), strict=True))
 
 
+def guard_extrema(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,
+                  seg_z: np.ndarray, t0: float, t1: float) -> np.ndarray:
+    """Max and min of every guard of every mode over the time the segments spend in that
+    mode within ``[t0, t1]``: shape (n_modes, gm, 2), NaN for a mode not visited.
+
+    Exact like the output statistics (a guard is an affine signal of its mode): how
+    close an orbit comes to a switching surface it does not cross, the test function
+    of grazing.
+    """
+    st = model.structure
+    G = np.ascontiguousarray(model.guards[0])
+    nm, gm, N = G.shape
+    out = np.full((nm, gm, 2), np.nan)
+    if gm == 0:
+        return out
+    kind = np.full((nm, gm), AFFINE, dtype=np.int64)
+    sg = _signal_pack(G, np.zeros((nm, gm, N, N)), kind, st.n)
+    pm = kernel.pack_of(model, 0)
+    seg_t, seg_mode, seg_z = (np.ascontiguousarray(a) for a in (seg_t, seg_mode, seg_z))
+    for m in np.unique(seg_mode).tolist():
+        sel = np.flatnonzero(seg_mode == m)
+        table = orbit_stats(pm, sg, float(t0), float(t1), seg_t[sel], seg_mode[sel],
+                            seg_z[sel], len(sel))
+        if np.isfinite(table[0]).any():
+            out[m, :, 0] = table[0]
+            out[m, :, 1] = table[1]
+    return out
+
+
 def _semidefinite(ta: np.ndarray, tb: np.ndarray, tc: np.ndarray, N: int) -> bool:
     """Whether the form ``sum c z[a] z[b]`` is positive semidefinite: the necessary
     conditions on its diagonal and 2x2 minors first (they settle an indefinite power
@@ -554,4 +583,4 @@ def mode_fractions(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,
     return dict(zip(model.mode_names, (share / (t1 - t0)).tolist(), strict=True))
 
 
-__all__ = ["OutputStats", "mode_fractions", "sampled_stats", "segment_stats"]
+__all__ = ["OutputStats", "guard_extrema", "mode_fractions", "sampled_stats", "segment_stats"]

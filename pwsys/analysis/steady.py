@@ -234,7 +234,7 @@ def _search(pmap: PeriodMap, nm: NumericModel, n_max: int, tol: float, guess: Gu
                     if accepted(orbit):
                         return orbit
     last = _map(pmap, x, m, 1, False)
-    orbit = _orbit(nm, pmap, x, m, None, last, "none", iterations, integrated, float("nan"),
+    orbit = build_orbit(nm, pmap, x, m, None, last, "none", iterations, integrated, float("nan"),
                    tol)
     orbit.message = (f"no periodic orbit with period up to {n_max} forcing periods found "
                      f"from this start within {max_periods} periods (statistics are of the "
@@ -261,7 +261,7 @@ def _accept(model: NumericModel, pmap: PeriodMap, x: np.ndarray, m: int, n: int,
     it is a family of orbits. Neither is reported as an orbit or seeds a sweep's next
     point; the statistics are then of one period from the search's start.
     """
-    orbit = _orbit(model, pmap, x, m, n, image, method, iterations, integrated, res, tol)
+    orbit = build_orbit(model, pmap, x, m, n, image, method, iterations, integrated, res, tol)
     at_one = any(abs(mu - 1.0) <= UNIT_MULTIPLIER for mu in orbit.floquet_multipliers.tolist())
     act = ~model.structure.cyclic
     size = float(np.linalg.norm(np.asarray(x)[act]))
@@ -287,7 +287,7 @@ def _no_orbit(model: NumericModel, pmap: PeriodMap, start: tuple[np.ndarray, int
     """No orbit, and why: the statistics of one period of the real motion from the
     search's start (not of a fixed point that is no orbit)."""
     last = _map(pmap, start[0], start[1], 1, False)
-    failed = _orbit(model, pmap, start[0], start[1], None, last, "none", iterations,
+    failed = build_orbit(model, pmap, start[0], start[1], None, last, "none", iterations,
                     integrated, float("nan"), tol)
     failed.message = message
     return failed
@@ -315,7 +315,7 @@ def _map(pmap: PeriodMap, x: np.ndarray, m: int, n: int, sensitivity: bool) -> P
     return img
 
 
-def _orbit(model: NumericModel, pmap: PeriodMap, x: np.ndarray, m: int, n: int | None,
+def build_orbit(model: NumericModel, pmap: PeriodMap, x: np.ndarray, m: int, n: int | None,
            image: PeriodImage, method: str, iterations: int, integrated: int, res: float,
            tol: float) -> PeriodicOrbit:
     """The one builder of a :class:`PeriodicOrbit`: least period, statistics, stability."""

@@ -17,14 +17,25 @@ from collections.abc import Callable, Sequence
 
 from .. import __version__
 from ..errors import ModelError, ParameterError, PwsysError, SimulationError
-from . import boundaries, check, checkout, replay, simulate, steady, sweep, warmup
+from . import (
+    boundaries,
+    check,
+    checkout,
+    continuation,
+    replay,
+    simulate,
+    steady,
+    sweep,
+    warmup,
+)
 from .common import EXIT_BAD_INPUT, EXIT_OK, EXIT_STOPPED, Parser
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_OK", "EXIT_STOPPED", "build_parser", "main"]
 
 _COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "check": check.run, "simulate": simulate.run, "steady": steady.run, "sweep": sweep.run,
-    "boundaries": boundaries.run, "replay": replay.run, "warmup": warmup.run,
+    "boundaries": boundaries.run, "continue": continuation.run, "replay": replay.run,
+    "warmup": warmup.run,
     "validate": checkout.run_validate, "bench": checkout.run_bench,
 }
 
@@ -35,7 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
                                          "transitions from YAML models.")
     p.add_argument("--version", action="version", version=f"pwsys {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
-    for module in (check, simulate, steady, sweep, boundaries, replay, checkout, warmup):
+    for module in (check, simulate, steady, sweep, continuation, boundaries, replay, checkout,
+                   warmup):
         module.add(sub)
     return p
 

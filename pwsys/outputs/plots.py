@@ -14,6 +14,7 @@ from .export import atomic_open
 
 if TYPE_CHECKING:  # results are drawn, never computed here
     from ..analysis.boundaries import BoundaryResult
+    from ..analysis.continuation import ContinuationResult
     from ..analysis.sweep import SweepResult
 
 _STYLES = ["o", "--", "x", "-.", "-", ":", "s", "^"]
@@ -109,6 +110,49 @@ def plot_boundaries(results: Sequence[BoundaryResult], path: str, *,
     ax.set_title(f"{results[0].model}: stick–slip (red) and pure {results[0].mode} (green), "
                  "linear theory", fontsize=10)
     ax.set_xlim(*results[0].range)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+_MARKS = {"fold": ("o", "fold"), "period_doubling": ("s", "period doubling"),
+          "torus": ("D", "torus"), "grazing": ("^", "grazing"),
+          "vanishing_segment": ("v", "vanishing segment")}
+
+
+def plot_branches(result: ContinuationResult, outputs: Sequence[str], path: str) -> None:
+    """Bifurcation diagram: the max of each output over the orbit against the parameter,
+    stable parts solid, unstable dashed, every special point marked and labelled."""
+    fig = Figure(figsize=(6.5, 3.4 * len(outputs)))
+    axes = fig.subplots(len(outputs), 1, squeeze=False)[:, 0]
+    units = result.units
+    par = result.parameter
+    for ax, out in zip(axes, outputs, strict=True):
+        for b in result.branches:
+            v = np.array([p.value for p in b.points])
+            y = np.array([p.outputs.get(out, {}).get("max", np.nan) for p in b.points])
+            stable = np.array([p.stable is True for p in b.points])
+            # Each run of equal stability as one line, joined to the next point.
+            start = 0
+            for k in range(1, len(v) + 1):
+                if k == len(v) or stable[k] != stable[start]:
+                    hi = min(k + 1, len(v))
+                    ax.plot(v[start:hi], y[start:hi], color="black", lw=1.2,
+                            ls="-" if stable[start] else "--")
+                    start = k
+        for sp in result.special_points:
+            y_sp = sp.outputs.get(out, {}).get("max", np.nan)
+            marker, label = _MARKS.get(sp.type, ("x", sp.type))
+            ax.plot([sp.value], [y_sp], marker, mfc="white", mec="tab:red", ms=7, mew=1.4)
+            ax.annotate(label, (sp.value, y_sp), textcoords="offset points", xytext=(5, 5),
+                        fontsize=8, color="tab:red")
+        unit = units.get(out)
+        ax.set_ylabel(f"max {out}" + (f" [{unit}]" if unit else ""))
+        ax.tick_params(direction="in", top=True, right=True)
+        ax.grid(alpha=0.25)
+    unit = units.get(par)
+    axes[-1].set_xlabel(par + (f" [{unit}]" if unit else ""))
+    axes[0].set_title(f"{result.model}: periodic orbits (solid stable, dashed unstable)",
+                      fontsize=10)
     fig.tight_layout()
     _save(fig, path)
 

@@ -1,0 +1,826 @@
+"""Pseudo-arclength continuation of periodic orbits in one parameter, with bifurcations.
+
+The unknowns are the orbit's start ``x`` (at the forcing phase ``t0``, in mode
+``m``) and the parameter ``lam``; the equations are the periodicity of the exact
+period-n map on the active states (a held or cyclic state keeps its predicted
+value) and the arclength condition ``tau . W (u - u_k) = h`` along the tangent
+``tau`` of the last point (``W`` scales every unknown by its size on the branch,
+the parameter by the range). ``P``'s Jacobian in ``x`` is exact (the kernel's
+saltation product); in ``lam`` it is a forward difference. So the branch goes
+through folds, where a sweep jumps.
+
+Between two points of the branch the test functions are watched, and a sign
+change is located by bisection with secant steps in the arclength (each trial
+point is a corrected orbit):
+
+* **fold** -- the tangent's parameter component (a real multiplier through +1);
+* **period doubling** -- ``prod(1 + mu)`` (a real multiplier through -1);
+* **torus** -- the largest modulus of a complex pair through 1;
+* **grazing** and **vanishing segment** -- a change of the orbit's transition
+  sequence (compared up to rotation): located by bisection between the last
+  orbit with the old sequence and the first with the new one; it is grazing when
+  the new (or lost) transition crosses its guard with a rate near zero (a guard
+  tangent to the orbit), a vanishing segment when a mode's time on the orbit
+  shrinks to zero.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..core.numeric import FALLING, RISING, ModelLike, NumericModel
+from ..core.options import MAX_EVENTS, N_MAX, TOL, SimOptions
+from ..errors import ParameterError, SimulationError
+from .orbit import PeriodicOrbit
+from .shooting import KernelMap, PeriodImage, floquet, residual
+from .stats import guard_extrema
+from .steady import build_orbit, period_map, steady_state
+from .sweep import SweepPoint
+
+STEP = 0.02  # default arclength step (the parameter range is 1)
+MAX_STEP = 0.1
+MIN_STEP = 1e-7
+MAX_CORRECTOR = 12  # Newton iterations of one corrector
+LOCATE_TOL = 1e-12  # special points are located to this fraction of a step
+GRAZING_RATE = 1e-3  # a crossing this slow (relative) is a guard touching the orbit
+NEAR_GRAZING = 1e-5  # a branch ending this close (relative) to a guard ends at grazing
+FD_STEP = 1e-7  # relative step of the parameter derivative
+TURN = 0.8  # least cosine between consecutive tangents of an accepted step
+SECTION_GAP = 0.02  # nearest a transition may come to the section (fraction of a period)
+
+SPECIAL_TYPES = ("fold", "period_doubling", "torus", "grazing", "vanishing_segment")
+
+
+@dataclass
+class SpecialPoint:
+    """A bifurcation located on a branch."""
+
+    type: str  # one of SPECIAL_TYPES
+    value: float
+    branch: int
+    index: int  # it lies between points index - 1 and index of the branch
+    detail: str  # the guard or mode involved ("" for fold, period doubling, torus)
+    floquet_multipliers: list[list[float]]
+    x0: list[float]
+    mode0: str
+    t0: float
+    period: float
+    stable: bool | None = None
+    outputs: dict[str, dict[str, float]] = field(default_factory=dict)  # of its orbit
+
+    def as_dict(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+@dataclass
+class Branch:
+    """A branch of periodic orbits: its points in arclength order."""
+
+    id: int
+    periods: int
+    points: list[SweepPoint] = field(default_factory=list)
+    message: str = ""  # how each end of the branch was reached
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"id": self.id, "periods": self.periods, "message": self.message,
+                "points": [p.as_dict() for p in self.points]}
+
+
+@dataclass
+class ContinuationResult:
+    """Branches of periodic orbits in one parameter and their special points."""
+
+    model: str
+    parameter: str
+    fixed: dict[str, float | str]
+    branches: list[Branch] = field(default_factory=list)
+    special_points: list[SpecialPoint] = field(default_factory=list)
+    units: dict[str, str] = field(default_factory=dict)  # of parameters, states, inputs
+
+    def as_dict(self) -> dict[str, Any]:
+        """The JSON document of ``pwsys continue``."""
+        return {"model": self.model, "parameter": self.parameter, "fixed": self.fixed,
+                "units": self.units, "branches": [b.as_dict() for b in self.branches],
+                "special_points": [s.as_dict() for s in self.special_points]}
+
+
+@dataclass(eq=False)
+class _Point:
+    """A corrected orbit on the branch: the unknowns, the orbit's map and its tangent."""
+
+    x: np.ndarray
+    lam: float
+    mode: int
+    image: PeriodImage
+    iterations: int
+    tau: np.ndarray | None = None  # unit tangent in scaled unknowns (x..., lam)
+    mults: np.ndarray | None = None
+    t0: float = 0.0  # the section: the forcing phase (time) where x is the state
+
+    @property
+    def u(self) -> np.ndarray:
+        return np.append(self.x, self.lam)
+
+
+class _Shooting:
+    """The period-n shooting problem of one model and parameter, at any parameter value."""
+
+    def __init__(self, model: ModelLike, parameter: str, fixed: Mapping[str, float | str],
+                 n: int, tol: float, options: SimOptions):
+        self.model, self.parameter, self.fixed = model, parameter, dict(fixed)
+        self.n, self.tol, self.options = n, tol, options
+        self._models: dict[float, NumericModel] = {}
+        self._pmap: KernelMap | None = None
+        self.maps = 0
+        self.t0: float | None = None  # the section (None: the model's initial time)
+
+    def numeric(self, lam: float) -> NumericModel:
+        nm = self._models.get(lam)
+        if nm is None:
+            if len(self._models) > 8:
+                self._models.clear()
+            nm = self._models[lam] = self.model.numeric({**self.fixed, self.parameter: lam})
+        return nm
+
+    def pmap(self, lam: float) -> KernelMap:
+        nm = self.numeric(lam)
+        pm = period_map(nm, self.options, like=self._pmap)
+        if not isinstance(pm, KernelMap):
+            raise ParameterError("continuation needs the exact engine: this model has a "
+                                 "non-linear (smoothed) mode")
+        self._pmap = pm
+        if self.t0 is not None:
+            pm.t0 = self.t0
+        return pm
+
+    def image(self, x: np.ndarray, mode: int, lam: float, sensitivity: bool = True
+              ) -> PeriodImage:
+        self.maps += 1
+        img = self.pmap(lam)(x, mode, self.n, sensitivity)
+        if not img.ok:
+            raise SimulationError(img.message)
+        return img
+
+    def dlam(self, x: np.ndarray, mode: int, lam: float, img: PeriodImage) -> np.ndarray:
+        """``dP/dlam`` at ``(x, lam)`` by a forward difference (on the active states)."""
+        d = FD_STEP * max(1.0, abs(lam))
+        other = self.image(x, mode, lam + d, sensitivity=False)
+        out = (other.x - img.x) / d if other.mode == img.mode else np.zeros_like(img.x)
+        out[~img.active] = 0.0
+        return out
+
+    def system(self, x: np.ndarray, img: PeriodImage, f_lam: np.ndarray) -> np.ndarray:
+        """``[dF/dx  dF/dlam]``: periodicity on the active states, holding elsewhere."""
+        n = len(x)
+        A = np.zeros((n, n + 1))
+        act = img.active
+        J = img.jacobian if img.jacobian is not None else np.eye(n)
+        A[act, :n] = J[act] - np.eye(n)[act]
+        A[act, n] = f_lam[act]
+        hold = ~act
+        A[hold, :n] = np.eye(n)[hold]
+        return A
+
+
+def _residual(x: np.ndarray, img: PeriodImage) -> float:
+    return residual(x, img)
+
+
+def continuation(model: ModelLike, parameter: str, lo: float, hi: float, *,
+                 params: Mapping[str, float | str] | None = None,
+                 start: float | PeriodicOrbit | None = None, step: float = STEP,
+                 max_step: float = MAX_STEP, max_points: int = 1000, n_max: int = N_MAX,
+                 tol: float = TOL, max_events: int = MAX_EVENTS,
+                 progress: Callable[[float], None] | None = None) -> ContinuationResult:
+    """Continue the periodic orbit through ``parameter`` over ``[lo, hi]``.
+
+    Parameters
+    ----------
+    model : model from ``pwsys.load``
+        The model (the loaded model: continuation varies a parameter).
+    parameter : str
+        The continuation parameter.
+    lo, hi : float
+        Its range; the branch ends where it leaves the range.
+    params : mapping, optional
+        Other parameter overrides.
+    start : float or PeriodicOrbit, optional
+        Where to start: a parameter value (the attracting steady state there is found
+        first), or an orbit of the model at ``params`` plus its value of ``parameter``
+        (e.g. from ``steady_state``); default ``lo``. Inside the range the branch is
+        followed both ways.
+    step, max_step : float
+        Initial and largest arclength step, as a fraction of the range (the states
+        are scaled by their size on the start orbit).
+    max_points : int
+        Bound on the points of the branch.
+    n_max : int
+        Largest period of the start orbit sought (the branch keeps that period).
+    tol : float
+        Periodicity tolerance of every point.
+    progress : callable, optional
+        ``progress(fraction)`` of the range covered, as the branch grows.
+
+    Returns
+    -------
+    ContinuationResult
+        One branch (its points, stable and unstable) and its special points.
+    """
+    fixed = dict(params or {})
+    names = tuple(getattr(model, "parameter_names", ()))
+    if not hasattr(model, "numeric") or not names:
+        raise ParameterError("continuation needs the loaded model (pwsys.load(...)) to vary "
+                             "its parameters")
+    if parameter not in names:
+        raise ParameterError(f"unknown parameter '{parameter}' (parameters: "
+                             f"{', '.join(names)})")
+    if parameter in fixed:
+        raise ParameterError(f"parameter '{parameter}' is continued and fixed at once")
+    lo, hi = float(lo), float(hi)
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+        raise ParameterError(f"the range of '{parameter}' must be finite with A < B, not "
+                             f"[{lo:g}, {hi:g}]")
+    if not (0 < step <= max_step) or max_points < 2:
+        raise ParameterError("need 0 < step <= max_step and max_points >= 2")
+    options = SimOptions(max_events=max_events)
+    if isinstance(start, PeriodicOrbit):
+        orbit = start
+        lam0 = float(orbit.parameters[parameter])
+    else:
+        lam0 = lo if start is None else float(start)
+        orbit = steady_state(model, params={**fixed, parameter: lam0}, n_max=n_max, tol=tol,
+                             options=options)
+    if not lo <= lam0 <= hi:
+        raise ParameterError(f"the start {parameter}={lam0:g} is outside [{lo:g}, {hi:g}]")
+    if not orbit.converged:
+        raise SimulationError(f"no periodic orbit to start from at {parameter}={lam0:g}: "
+                              f"{orbit.message}")
+    prob = _Shooting(model, parameter, fixed, orbit.periods or 1, tol, options)
+    nm0 = prob.numeric(lam0)
+    st = nm0.structure
+    x0 = np.asarray(orbit.x0, dtype=float)
+    m0 = st.mode_index(orbit.mode0)
+    size = np.array([max(abs(orbit.outputs[s].max), abs(orbit.outputs[s].min))
+                     for s in st.state_names])
+    # A state's scale is its size on the start orbit, at least 1e-3 of the largest (a
+    # held state, the slip speed in stick, would otherwise rule the arclength).
+    scale = np.append(np.maximum(size, 1e-3 * max(1e-12, float(size.max()))), hi - lo)
+    tracer = _Tracer(prob, scale, lo, hi, max_points, step, max_step, progress)
+    first = tracer.correct_at(x0, m0, lam0)
+    result = ContinuationResult(model=st.name, parameter=parameter, fixed=fixed,
+                                units=dict(st.units))
+    branch = Branch(id=0, periods=prob.n)
+    halves = []
+    for direction in ((+1.0,) if lam0 <= lo else (-1.0,) if lam0 >= hi else (+1.0, -1.0)):
+        pts, specials, why = tracer.trace(first, direction)
+        halves.append((direction, pts, specials, why))
+    # One branch from lo to hi: the backward half reversed, the start, the forward half.
+    # A special point found between the k-1-th and k-th point of a half gets the
+    # index, in the branch, of the point after it.
+    back = next((h for h in halves if h[0] < 0), (-1.0, [first], [], ""))
+    fwd = next((h for h in halves if h[0] > 0), (+1.0, [first], [], ""))
+    nb = len(back[1])
+    ordered = list(reversed(back[1][1:])) + [first] + fwd[1][1:]
+    specials_all = [(nb - k, t, d, p) for k, t, d, p in back[2]] + \
+                   [(nb - 1 + k, t, d, p) for k, t, d, p in fwd[2]]
+    messages = [f"toward {parameter}={bound:g}: {h[3]}" for h, bound in ((back, lo), (fwd, hi))
+                if any(h is g for g in halves)]
+    branch.message = "; ".join(messages)
+    branch.points = [tracer.sweep_point(p) for p in ordered]
+    result.branches.append(branch)
+    for index, kind, detail, p in sorted(specials_all, key=lambda s: s[3].lam):
+        orb = tracer.orbit(p)
+        result.special_points.append(SpecialPoint(
+            type=kind, value=float(p.lam), branch=0, index=int(index), detail=detail,
+            floquet_multipliers=[[float(m.real), float(m.imag)]
+                                 for m in orb.floquet_multipliers],
+            x0=orb.x0.tolist(), mode0=orb.mode0, t0=float(orb.t0),
+            period=float(orb.period or prob.n * orb.forcing_period), stable=orb.stable,
+            outputs={k: v.as_dict() for k, v in orb.outputs.items()}))
+    return result
+
+
+def canonical(sequence: tuple[str, ...]) -> tuple[str, ...]:
+    """The transition sequence of an orbit up to rotation (the phase ``t0`` may fall
+    anywhere in it): its lexicographically least rotation."""
+    if not sequence:
+        return ()
+    seq = tuple(sequence)
+    return min(seq[k:] + seq[:k] for k in range(len(seq)))
+
+
+class _Tracer:
+    """Predictor-corrector steps along one branch, with the special points between them."""
+
+    def __init__(self, prob: _Shooting, scale: np.ndarray, lo: float, hi: float,
+                 max_points: int, step: float, max_step: float,
+                 progress: Callable[[float], None] | None):
+        self.prob, self.W = prob, 1.0 / scale
+        self.lo, self.hi = lo, hi
+        self.max_points, self.step, self.max_step = max_points, step, max_step
+        self.progress = progress
+        self.seen = (np.inf, -np.inf)
+        self._orbits: dict[int, PeriodicOrbit] = {}
+
+    # ---------------------------------------------------------------- one point
+    def correct_at(self, x: np.ndarray, mode: int, lam: float) -> _Point:
+        """Newton at a fixed parameter value (the start, a switch of the phase mode)."""
+        prob = self.prob
+        x = np.array(x, dtype=float)
+        for it in range(1, MAX_CORRECTOR + 1):
+            img = prob.image(x, mode, lam)
+            if img.mode != mode:
+                x, mode = img.x.copy(), img.mode
+                continue
+            if _residual(x, img) <= prob.tol:
+                return self._finish(_Point(x, lam, mode, img, it, t0=img.record.t0))
+            A = prob.system(x, img, np.zeros_like(x))[:, :-1]
+            r = np.where(img.active, img.x - x, 0.0)
+            x = x - np.linalg.lstsq(A, r, rcond=None)[0]
+        raise SimulationError(f"no periodic orbit converged at {prob.parameter}={lam:g}")
+
+    def correct(self, base: _Point, s: float) -> _Point | None:
+        """The orbit at arclength ``s`` from ``base`` along its tangent (None: Newton
+        did not converge, or the phase point changed mode and the orbit there is
+        reached at fixed parameter instead)."""
+        prob = self.prob
+        prob.t0 = base.t0
+        W, tau = self.W, base.tau
+        u = base.u + s * tau / W
+        x, lam, mode = u[:-1].copy(), float(u[-1]), base.mode
+        f_lam = None
+        history: list[float] = []
+        for it in range(1, MAX_CORRECTOR + 1):
+            if not abs(lam - base.lam) * W[-1] <= 10.0 * abs(s):
+                return None  # Newton is running away from the step
+            try:
+                img = prob.image(x, mode, lam)
+            except (SimulationError, ParameterError):
+                return None
+            if img.mode != mode:
+                try:
+                    return self.correct_at(img.x, img.mode, lam)
+                except SimulationError:
+                    return None
+            res = _residual(x, img)
+            if res <= prob.tol:
+                return self._finish(_Point(x, lam, mode, img, it, t0=base.t0))
+            history.append(res)
+            if len(history) >= 4 and res > 0.5 * min(history[:-3]):
+                return None
+            if f_lam is None:
+                try:
+                    f_lam = prob.dlam(x, mode, lam, img)
+                except (SimulationError, ParameterError):
+                    return None
+            n = len(x)
+            # G = [P(x) - x on the active states (0 on the held ones); the arclength
+            # condition]; Newton: A du = -G.
+            A = np.vstack([prob.system(x, img, f_lam), tau * W])
+            G = np.append(np.where(img.active, img.x - x, 0.0),
+                          float(np.dot(tau * W, np.append(x, lam) - base.u)) - s)
+            try:
+                du = np.linalg.solve(A, -G)
+            except np.linalg.LinAlgError:
+                return None
+            if not np.all(np.isfinite(du)):
+                return None
+            x = x + du[:n]
+            lam = lam + float(du[n])
+        return None
+
+    def _finish(self, p: _Point) -> _Point:
+        """The tangent and the multipliers of a corrected point."""
+        mults, _ = floquet(p.image.jacobian, p.image.active)
+        p.mults = mults
+        return p
+
+    def tangent(self, p: _Point, previous: np.ndarray) -> np.ndarray:
+        """Unit tangent at ``p`` in scaled unknowns, turned like ``previous``."""
+        prob = self.prob
+        prob.t0 = p.t0
+        f_lam = prob.dlam(p.x, p.mode, p.lam, p.image)
+        A = prob.system(p.x, p.image, f_lam)  # n x (n+1), in unscaled unknowns
+        As = A / self.W  # columns in scaled unknowns
+        M = np.vstack([As, previous])
+        rhs = np.zeros(len(previous))
+        rhs[-1] = 1.0
+        try:
+            t = np.linalg.solve(M, rhs)
+        except np.linalg.LinAlgError:
+            t = np.linalg.lstsq(M, rhs, rcond=None)[0]
+        t /= np.linalg.norm(t)
+        return t if float(np.dot(t, previous)) >= 0 else -t
+
+    # ---------------------------------------------------------------- the branch
+    def trace(self, first: _Point, direction: float
+              ) -> tuple[list[_Point], list[tuple[int, str, str, _Point]], str]:
+        """Points from ``first`` in ``direction`` of the parameter, and special points
+        ``(index, type, detail, point)``."""
+        prob = self.prob
+        e_lam = np.zeros(len(first.x) + 1)
+        e_lam[-1] = direction
+        cur = _Point(first.x, first.lam, first.mode, first.image, first.iterations,
+                     mults=first.mults, t0=first.t0)
+        cur.tau = self.tangent(cur, e_lam)
+        pts = [cur]
+        specials: list[tuple[int, str, str, _Point]] = []
+        h = self.step
+        why = f"{self.max_points} points (max_points)"
+        while len(pts) < self.max_points:
+            nxt = self.correct(cur, h)
+            if nxt is None:
+                h /= 2
+                if h < MIN_STEP:
+                    graze = self._grazing_end(pts)
+                    if graze is not None:
+                        specials.append((len(pts), "grazing", graze[0], graze[1]))
+                        why = (f"a grazing point at {prob.parameter}={graze[1].lam:.12g} "
+                               f"({graze[0]} touches zero): no orbit of the new transition "
+                               "sequence continues from it (beyond it the motion may be "
+                               "of another period or not periodic)")
+                    else:
+                        why = (f"no orbit could be continued beyond {prob.parameter}="
+                               f"{cur.lam:.10g} (the step fell below {MIN_STEP:g}; the "
+                               "period map is not smooth there)")
+                    break
+                continue
+            try:
+                nxt.tau = self.tangent(nxt, cur.tau)
+            except SimulationError:
+                h /= 2
+                continue
+            if float(np.dot(nxt.tau, cur.tau)) < TURN and h > 100 * MIN_STEP:
+                h /= 2  # a sharp turn: too long a step (or another branch); go shorter
+                continue
+            if not self.lo <= nxt.lam <= self.hi:
+                end = self._clip(cur, nxt)
+                if end is not None:
+                    specials.extend((len(pts), t, d, p) for t, d, p in self.watch(cur, end))
+                    pts.append(end)
+                why = f"the end of the range at {prob.parameter}={pts[-1].lam:.10g}"
+                break
+            specials.extend((len(pts), t, d, p) for t, d, p in self.watch(cur, nxt))
+            nxt = self._reseat(nxt)
+            pts.append(nxt)
+            cur = nxt
+            self._rescale(cur)
+            touch = self._grazing_approach(pts)
+            if touch is not None:
+                specials.append((len(pts), "grazing", touch[0], touch[1]))
+                why = (f"a grazing point at {prob.parameter}={touch[1].lam:.12g} "
+                       f"({touch[0]} is crossed ever more slowly: the transition vanishes "
+                       "there)")
+                break
+            if self.progress:  # the share of the range the branch has covered
+                self.seen = (min(self.seen[0], cur.lam), max(self.seen[1], cur.lam))
+                self.progress((self.seen[1] - self.seen[0]) / (self.hi - self.lo))
+            h = min(self.max_step, h * (1.5 if nxt.iterations <= 3 else
+                                         1.0 if nxt.iterations <= 6 else 0.5))
+        return pts, specials, why
+
+    def _rescale(self, p: _Point) -> None:
+        """Grow the states' scales to the largest start states met on the branch (a
+        response that grows along the branch would otherwise make every step short in
+        the parameter), keeping ``p``'s tangent as a direction."""
+        size = np.abs(p.x)
+        scale = 1.0 / self.W[:-1]
+        grown = np.maximum(scale, np.maximum(size, 1e-3 * max(1e-12, float(size.max()))))
+        if np.all(grown <= 1.05 * scale):
+            return
+        direction = p.tau / self.W  # in unscaled unknowns
+        self.W = np.append(1.0 / grown, self.W[-1])
+        t = direction * self.W
+        p.tau = t / np.linalg.norm(t)
+
+    def _reseat(self, p: _Point) -> _Point:
+        """``p``, or the same orbit on another section if a transition comes within
+        :data:`SECTION_GAP` of a period of the section: there the start state would flip
+        between modes from one step to the next. The new section is the middle of the
+        longest time between transitions."""
+        rec = p.image.record
+        span = self.prob.n * rec.model.forcing_period()
+        if not len(rec.tr_t):
+            return p
+        phase = np.sort((rec.tr_t - p.t0) % span)
+        if min(phase[0], span - phase[-1]) >= SECTION_GAP * span:
+            return p
+        gaps = np.append(np.diff(phase), phase[0] + span - phase[-1])
+        k = int(np.argmax(gaps))
+        shift = (phase[k] + 0.5 * gaps[k]) % span
+        prob = self.prob
+        prob.t0 = p.t0
+        run = prob.pmap(p.lam).runner.run(p.t0, p.t0 + shift, p.x, p.mode)
+        if not run.completed:
+            return p
+        prob.t0 = p.t0 + shift
+        try:
+            q = self.correct_at(run.final_state, run.final_mode, p.lam)
+            q.tau = self.tangent(q, p.tau)
+        except (SimulationError, ParameterError):
+            prob.t0 = p.t0
+            return p
+        return q
+
+    def _clip(self, cur: _Point, nxt: _Point) -> _Point | None:
+        """The orbit at the end of the range between ``cur`` (inside) and ``nxt``."""
+        bound = self.hi if nxt.lam > self.hi else self.lo
+        self.prob.t0 = cur.t0
+        guess = cur.x + (nxt.x - cur.x) * (bound - cur.lam) / (nxt.lam - cur.lam) \
+            if nxt.mode == cur.mode else cur.x
+        try:
+            end = self.correct_at(guess, cur.mode, bound)
+            end.tau = self.tangent(end, cur.tau)
+        except (SimulationError, ParameterError):
+            return None
+        return end
+
+    # ---------------------------------------------------------------- special points
+    def watch(self, a: _Point, b: _Point) -> list[tuple[str, str, _Point]]:
+        """The special points between consecutive points ``a`` and ``b``."""
+        seq_a, seq_b = self.sequence(a), self.sequence(b)
+        if seq_a != seq_b:
+            return [self._sequence_change(a, b)]
+        found = []
+        for kind, test in (("fold", self._fold_test), ("period_doubling", self._pd_test),
+                           ("torus", self._torus_test)):
+            fa, fb = test(a), test(b)
+            if fa is None or fb is None or not fa * fb < 0:
+                continue
+            p = self._locate(a, b, test, fa)
+            if p is not None:
+                found.append((kind, "", p))
+        return found
+
+    def sequence(self, p: _Point) -> tuple[str, ...]:
+        rec = p.image.record
+        names = rec.model.structure.rule_name
+        return canonical(tuple(names[r] for r in rec.tr_rule.tolist()))
+
+    @staticmethod
+    def _fold_test(p: _Point) -> float:
+        return float(p.tau[-1])
+
+    @staticmethod
+    def _pd_test(p: _Point) -> float | None:
+        if p.mults is None or not p.mults.size:
+            return None
+        return float(np.prod(1.0 + p.mults).real)
+
+    @staticmethod
+    def _torus_test(p: _Point) -> float | None:
+        if p.mults is None:
+            return None
+        cplx = p.mults[np.abs(p.mults.imag) > 1e-9 * np.maximum(1.0, np.abs(p.mults))]
+        return None if not cplx.size else float(np.abs(cplx).max() - 1.0)
+
+    def _at(self, a: _Point, s: float) -> _Point | None:
+        p = self.correct(a, s)
+        if p is not None:
+            p.tau = self.tangent(p, a.tau)
+        return p
+
+    def _locate(self, a: _Point, b: _Point, test, fa: float) -> _Point | None:
+        """Where ``test`` changes sign between ``a`` and ``b``: the Illinois variant of
+        regula falsi in the arclength from ``a`` (each trial a corrected orbit)."""
+        s_b = float(np.dot(a.tau, (b.u - a.u) * self.W))
+        s0, f0, s1, f1 = 0.0, fa, s_b, test(b)
+        best, best_f = b, abs(f1)
+        for _ in range(60):
+            s = s1 - f1 * (s1 - s0) / (f1 - f0) if f1 != f0 else 0.5 * (s0 + s1)
+            if not min(s0, s1) < s < max(s0, s1):
+                s = 0.5 * (s0 + s1)
+            p = self._at(a, s)
+            f = None if p is None else test(p)
+            if f is None:
+                return best
+            if abs(f) <= best_f:
+                best, best_f = p, abs(f)
+            if f == 0.0:
+                return p
+            if f * f1 < 0:
+                s0, f0 = s1, f1
+            else:
+                f0 /= 2  # Illinois: the end that stays is pulled toward zero
+            s1, f1 = s, f
+            if abs(s1 - s0) <= LOCATE_TOL * abs(s_b):
+                break
+        return best
+
+    def _sequence_change(self, a: _Point, b: _Point) -> tuple[str, str, _Point]:
+        """Locate and classify the change of the transition sequence between ``a`` and
+        ``b``: bisection in arclength between the last orbit with ``a``'s sequence and
+        the first that has not (another sequence, or no orbit)."""
+        seq_a = self.sequence(a)
+        s_b = float(np.dot(a.tau, (b.u - a.u) * self.W))
+        lo_s, hi_s = 0.0, s_b
+        last_a, first_b = a, b
+        for _ in range(80):
+            if abs(hi_s - lo_s) <= LOCATE_TOL * abs(s_b):
+                break
+            s = 0.5 * (lo_s + hi_s)
+            p = self._at(a, s)
+            if p is not None and self.sequence(p) == seq_a:
+                lo_s, last_a = s, p
+            else:
+                hi_s = s
+                if p is not None:
+                    first_b = p
+        kind, detail = self._classify(last_a, first_b)
+        return kind, detail, last_a
+
+    def _classify(self, a: _Point, b: _Point) -> tuple[str, str]:
+        """Grazing (a transition gained or lost crosses its guard at a rate near zero: a
+        slip phase born inside a stick phase, an impact at zero speed) or vanishing
+        segment (a mode's visit shrinks to zero between transversal crossings: a stick
+        phase between slips in opposite directions), from the orbit with more
+        transitions at the located point."""
+        rich = a if len(a.image.record.tr_t) >= len(b.image.record.tr_t) else b
+        rec = rich.image.record
+        st = rec.model.structure
+        slow_rate, slow = self.slowest_crossing(rich)
+        # Mode visits of the orbit: between consecutive transitions, cyclically.
+        span = self.prob.n * rec.model.forcing_period()
+        t = rec.tr_t
+        short_frac, short_mode = np.inf, ""
+        if len(t) >= 2:
+            dur = np.append(np.diff(t), t[0] + span - t[-1])
+            k = int(np.argmin(dur))
+            short_frac = float(dur[k] / span)
+            short_mode = st.mode_names[int(st.rule_target[int(rec.tr_rule[k])])]
+        if slow_rate <= GRAZING_RATE or not short_frac <= GRAZING_RATE:
+            return "grazing", slow
+        return "vanishing_segment", short_mode
+
+    def closest_guard(self, p: _Point) -> tuple[float, str, tuple[int, int, int]]:
+        """The guard the orbit comes closest to without crossing it: ``(psi, name, key)``,
+        ``psi`` its distance to zero relative to its range on the orbit (negative: not
+        reached; zero at grazing)."""
+        rec = p.image.record
+        st = rec.model.structure
+        span = self.prob.n * rec.model.forcing_period()
+        ext = guard_extrema(rec.model, rec.seg_t, rec.seg_mode, rec.seg_z, rec.t0,
+                            rec.t0 + span)
+        crossed = {(int(st.rule_source[r]), int(st.rule_guard[r])) for r in rec.tr_rule}
+        best = (-np.inf, "", (-1, -1, 0))
+        for r in range(len(st.rule_source)):
+            m, g, d = int(st.rule_source[r]), int(st.rule_guard[r]), int(st.rule_direction[r])
+            if (m, g) in crossed or g >= st.n_guards[m] or not np.isfinite(ext[m, g, 0]):
+                continue
+            top, bot = ext[m, g]
+            size = max(abs(top), abs(bot), top - bot) + 1e-300
+            if d == RISING or (d != FALLING and top < 0):
+                psi = top / size
+            else:
+                psi = -bot / size
+            if psi > best[0]:
+                best = (float(psi), f"{st.mode_names[m]}: {st.guard_text[m][g]}", (m, g, d))
+        return best
+
+    def slowest_crossing(self, p: _Point) -> tuple[float, str]:
+        """The orbit's transition crossing its guard most slowly, and the guard: its rate
+        ``|g'|`` relative to ``omega |g|_terms`` (the forcing's angular frequency times the
+        size of the guard's terms there; zero: the guard is tangent to the orbit)."""
+        rec = p.image.record
+        st = rec.model.structure
+        M, G = rec.model.M[0], rec.model.guards[0]
+        omega = 2 * np.pi / rec.model.forcing_period()
+        slow, slow_rate = "", np.inf
+        for r, zb in zip(rec.tr_rule.tolist(), rec.tr_zb, strict=True):
+            src, g = int(st.rule_source[r]), int(st.rule_guard[r])
+            row = G[src, g]
+            rate = abs(float(row @ (M[src] @ zb))) / (
+                omega * float(np.abs(row) @ np.abs(zb)) + 1e-300)
+            if rate < slow_rate:
+                slow, slow_rate = f"{st.mode_names[src]}: {st.guard_text[src][g]}", rate
+        return slow_rate, slow
+
+    def _grazing_approach(self, pts: list[_Point]) -> tuple[str, _Point] | None:
+        """If the branch runs into a grazing point from the side where a transition is
+        taken (its crossing rate going to zero, like the square root of the distance),
+        that point: the zero of the squared rate, extrapolated along the branch."""
+        if len(pts) < 2:
+            return None
+        r1, name = self.slowest_crossing(pts[-1])
+        if not r1 <= GRAZING_RATE:
+            return None
+        r0, name0 = self.slowest_crossing(pts[-2])
+        if name0 != name or not r0 > r1:
+            return None
+        # Closer and closer orbits at fixed parameter (ten times closer each), the zero
+        # re-extrapolated from the last two: the error shrinks with the square of the
+        # distance.
+        (la, ra), (lb, rb), b = (pts[-2].lam, r0), (pts[-1].lam, r1), pts[-1]
+        self.prob.t0 = b.t0
+        lam = lb - rb**2 * (lb - la) / (rb**2 - ra**2)
+        for _ in range(30):
+            try:
+                p = self.correct_at(b.x, b.mode, lam + 0.1 * (lb - lam))
+            except (SimulationError, ParameterError):
+                break
+            r, nm = self.slowest_crossing(p)
+            if nm != name or not r < rb:
+                break
+            (la, ra), (lb, rb), b = (lb, rb), (p.lam, r), p
+            new = lb - rb**2 * (lb - la) / (rb**2 - ra**2)
+            done = abs(new - lam) <= LOCATE_TOL * max(1.0, abs(new))
+            lam = new
+            if done:
+                break
+        # The grazing orbit itself, from the other side: the orbit without the transition
+        # whose distance to the guard goes to zero (smooth there), by secant steps in the
+        # parameter from the extrapolated point.
+        at = self._touch_from_free(b, lam, name)
+        if at is None:
+            at = _Point(b.x, lam, b.mode, b.image, b.iterations, b.tau, b.mults, b.t0)
+        at.tau = b.tau
+        return name, at
+
+    def _touch_from_free(self, b: _Point, lam: float, name: str) -> _Point | None:
+        """The orbit touching guard ``name`` near ``lam``, reached from orbits that do not
+        cross it (``b``: a nearby orbit that does)."""
+        away = 1.0 if lam >= b.lam else -1.0
+        self.prob.t0 = b.t0
+        pts = []
+        for trial in (lam, lam + away * 1e-6 * (self.hi - self.lo)):
+            try:
+                p = self.correct_at(b.x if not pts else pts[-1][0].x, b.mode, trial)
+            except (SimulationError, ParameterError):
+                return None
+            psi, nm, _ = self.closest_guard(p)
+            if nm != name or not psi < 0:
+                return None
+            pts.append((p, psi))
+        (p0, f0), (p1, f1) = pts
+        crossed = np.inf * -away  # nearest parameter known to cross the guard
+        for _ in range(40):
+            if f1 == f0:
+                break
+            new = p1.lam - f1 * (p1.lam - p0.lam) / (f1 - f0)
+            if (new - crossed) * away <= 0:
+                new = 0.5 * (p1.lam + crossed)
+            try:
+                p = self.correct_at(p1.x, p1.mode, new)
+                psi, nm, _ = self.closest_guard(p)
+            except (SimulationError, ParameterError):
+                p, nm = None, ""
+            if p is None or nm != name or psi > 0:
+                crossed = new
+                continue
+            (p0, f0), (p1, f1) = (p1, f1), (p, psi)
+            if abs(f1) <= LOCATE_TOL or abs(p1.lam - p0.lam) <= LOCATE_TOL * max(
+                    1.0, abs(p1.lam)):
+                break
+        return p1
+
+    def _grazing_end(self, pts: list[_Point]) -> tuple[str, _Point] | None:
+        """If the branch ends where its orbit touches a guard, that grazing point, located
+        by secant steps on the guard's distance along the branch."""
+        cur = pts[-1]
+        psi1, name, key = self.closest_guard(cur)
+        if not -NEAR_GRAZING <= psi1 <= 0 or len(pts) < 2:
+            return None
+        prev = pts[-2]
+        s0 = -float(np.dot(cur.tau, (cur.u - prev.u) * self.W))
+        psi0 = self.closest_guard(prev)[0]
+        s1, best = 0.0, cur
+        beyond = np.inf  # the least s known to be past the grazing point
+        for _ in range(40):
+            if psi1 == psi0:
+                break
+            s = s1 - psi1 * (s1 - s0) / (psi1 - psi0)
+            if not s < beyond:
+                s = 0.5 * (s1 + beyond)
+            p = self._at(cur, s)
+            psi = None if p is None else self.closest_guard(p)
+            if psi is None or psi[2] != key or psi[0] > 0:
+                beyond = s
+                continue
+            s0, psi0, s1, psi1, best = s1, psi1, s, psi[0], p
+            if abs(psi1) <= LOCATE_TOL or abs(s1 - s0) <= LOCATE_TOL * abs(self.step):
+                break
+        return name, best
+
+    # ---------------------------------------------------------------- results
+    def orbit(self, p: _Point) -> PeriodicOrbit:
+        key = id(p)
+        orb = self._orbits.get(key)
+        if orb is None:
+            prob = self.prob
+            prob.t0 = p.t0
+            nm = prob.numeric(p.lam)
+            pmap = prob.pmap(p.lam)
+            orb = build_orbit(nm, pmap, p.x, p.mode, prob.n, p.image, "continuation",
+                              p.iterations, 0, _residual(p.x, p.image), prob.tol)
+            self._orbits[key] = orb
+        return orb
+
+    def sweep_point(self, p: _Point) -> SweepPoint:
+        return SweepPoint.from_orbit(p.lam, self.orbit(p))
+
+
+__all__ = ["Branch", "ContinuationResult", "SpecialPoint", "canonical", "continuation"]

@@ -1,0 +1,97 @@
+"""Continuation of periodic orbits and their bifurcations, against closed forms.
+
+The impact oscillator (``models/impact.yaml``): without impacts its orbit is the
+linear response of amplitude ``X = A / sqrt((k - m w^2)^2 + (c w)^2)``, which
+grazes the stop at ``X = d``; the roots of that condition are the closed-form
+grazing frequencies. Above resonance the impacting branch folds back (a multiplier
+through +1) and ends at the upper grazing point; below it the impacting orbit
+period-doubles (a multiplier through -1).
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pwsys
+
+MODELS = Path(__file__).resolve().parents[1] / "models"
+
+
+@pytest.fixture(scope="module")
+def impact():
+    return pwsys.load(MODELS / "impact.yaml")
+
+
+def _grazing_frequencies(m=1.0, c=0.1, k=1.0, A=0.5, d=1.0):
+    # (k - m w^2)^2 + (c w)^2 = (A/d)^2, a quadratic in w^2
+    w2 = np.roots([m * m, c * c - 2 * k * m, k * k - (A / d) ** 2])
+    return np.sort(np.sqrt(w2[w2 > 0].real))
+
+
+def _amplitude(w, m=1.0, c=0.1, k=1.0, A=0.5):
+    return A / np.hypot(k - m * w * w, c * w)
+
+
+@pytest.fixture(scope="module")
+def below(impact):
+    return pwsys.continuation(impact, "omega", 0.4, 1.0)
+
+
+@pytest.fixture(scope="module")
+def above(impact):
+    return pwsys.continuation(impact, "omega", 0.95, 1.6, start=1.0)
+
+
+def test_the_free_branch_is_the_linear_response(below):
+    points = below.branches[0].points
+    assert len(points) > 10
+    for p in points:
+        if p.transitions_per_period == 0:
+            X = _amplitude(p.value)
+            assert abs(p.outputs["x"]["max"] - X) <= 1e-9 * X
+            assert p.stable
+
+
+def test_grazing_is_located_on_the_closed_form(below):
+    g_lo, _ = _grazing_frequencies()
+    grazing = [s for s in below.special_points if s.type == "grazing"]
+    assert len(grazing) == 1
+    assert abs(grazing[0].value - g_lo) <= 1e-8 * g_lo
+    assert "x - d" in grazing[0].detail
+    assert abs(grazing[0].outputs["x"]["max"] - 1.0) <= 1e-8  # it touches the stop
+
+
+def test_fold_period_doubling_and_grazing_of_the_impacting_branch(above):
+    kinds = {s.type: s for s in above.special_points}
+    assert set(kinds) >= {"fold", "period_doubling", "grazing"}
+    fold = np.array([complex(*m) for m in kinds["fold"].floquet_multipliers])
+    assert np.min(np.abs(fold - 1.0)) <= 1e-6
+    pd = np.array([complex(*m) for m in kinds["period_doubling"].floquet_multipliers])
+    assert np.min(np.abs(pd + 1.0)) <= 1e-6
+    _, g_hi = _grazing_frequencies()
+    assert abs(kinds["grazing"].value - g_hi) <= 1e-8 * g_hi
+    # Below the fold the branch holds a stable and an unstable impacting orbit.
+    assert kinds["grazing"].value < kinds["fold"].value
+    pts = above.branches[0].points
+    assert any(p.stable for p in pts) and any(p.stable is False for p in pts)
+
+
+def test_the_stable_branch_is_what_steady_states_find(impact, above):
+    pts = [p for p in above.branches[0].points if p.stable and 1.0 <= p.value <= 1.2]
+    assert pts
+    for p in pts[:: max(1, len(pts) // 4)]:
+        orbit = pwsys.steady_state(impact, params={"omega": p.value})
+        assert orbit.converged and orbit.periods == 1
+        assert abs(orbit.outputs["v"].max - p.outputs["v"]["max"]) <= 1e-8
+
+
+def test_continuation_refuses_what_it_cannot_do(impact):
+    with pytest.raises(pwsys.ParameterError, match="unknown parameter"):
+        pwsys.continuation(impact, "nope", 0.4, 1.0)
+    with pytest.raises(pwsys.ParameterError, match="A < B"):
+        pwsys.continuation(impact, "omega", 1.0, 0.4)
+    with pytest.raises(pwsys.ParameterError, match="outside"):
+        pwsys.continuation(impact, "omega", 0.4, 1.0, start=2.0)
+    with pytest.raises(pwsys.ParameterError, match="continued and fixed"):
+        pwsys.continuation(impact, "omega", 0.4, 1.0, params={"omega": 0.5})
