@@ -63,7 +63,7 @@ def test_grazing_is_located_on_the_closed_form(below):
 
 
 def test_fold_period_doubling_and_grazing_of_the_impacting_branch(above):
-    kinds = {s.type: s for s in above.special_points}
+    kinds = {s.type: s for s in above.special_points if s.branch == 0}
     assert set(kinds) >= {"fold", "period_doubling", "grazing"}
     fold = np.array([complex(*m) for m in kinds["fold"].floquet_multipliers])
     assert np.min(np.abs(fold - 1.0)) <= 1e-6
@@ -75,6 +75,26 @@ def test_fold_period_doubling_and_grazing_of_the_impacting_branch(above):
     assert kinds["grazing"].value < kinds["fold"].value
     pts = above.branches[0].points
     assert any(p.stable for p in pts) and any(p.stable is False for p in pts)
+
+
+def test_branch_switching_at_the_period_doubling(impact, above):
+    """The period-2 branch starts at the doubling: its orbits are period 2 (not the
+    period-1 orbit again), and next to the doubling they approach the period-1 orbit."""
+    pd = next(s for s in above.special_points if s.type == "period_doubling")
+    doubled = [b for b in above.branches if b.periods == 2]
+    assert len(doubled) == 1 and "period doubling" in doubled[0].message
+    pts = doubled[0].points
+    assert len(pts) >= 5
+    first = pts[0]
+    assert abs(first.value - pd.value) <= 1e-6
+    assert first.periods == 2 and first.transitions_per_period == 1.0
+    # Two different impacts per two periods: the orbit is not the period-1 one.
+    single = pwsys.simulate(impact, first.t0 + first.period / 2, t0=first.t0,
+                            x0=np.array(first.x0), mode=first.mode0,
+                            params={"omega": first.value})
+    assert len(single.transitions) >= 1
+    gap = abs(single.final_state - np.array(first.x0)).max()
+    assert gap > 1e-6
 
 
 def test_the_stable_branch_is_what_steady_states_find(impact, above):

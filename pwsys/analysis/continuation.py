@@ -51,6 +51,8 @@ NEAR_GRAZING = 1e-5  # a branch ending this close (relative) to a guard ends at 
 FD_STEP = 1e-7  # relative step of the parameter derivative
 TURN = 0.8  # least cosine between consecutive tangents of an accepted step
 SECTION_GAP = 0.02  # nearest a transition may come to the section (fraction of a period)
+SWITCH_STEP = 1e-3  # first step onto a doubled branch (scaled arclength)
+SMOOTH_MULTIPLIER = 1e-3  # a located fold / doubling / torus has its multiplier this close
 
 SPECIAL_TYPES = ("fold", "period_doubling", "torus", "grazing", "vanishing_segment")
 
@@ -134,6 +136,7 @@ class _Shooting:
         self.model, self.parameter, self.fixed = model, parameter, dict(fixed)
         self.n, self.tol, self.options = n, tol, options
         self._models: dict[float, NumericModel] = {}
+        self._base: NumericModel | None = None
         self._pmap: KernelMap | None = None
         self.maps = 0
         self.t0: float | None = None  # the section (None: the model's initial time)
@@ -143,7 +146,11 @@ class _Shooting:
         if nm is None:
             if len(self._models) > 8:
                 self._models.clear()
-            nm = self._models[lam] = self.model.numeric({**self.fixed, self.parameter: lam})
+            # Only what reads the parameter is evaluated again (see CompiledModel.numeric).
+            nm = self._models[lam] = self.model.numeric({**self.fixed, self.parameter: lam},
+                                                        like=self._base)
+            if self._base is None:
+                self._base = nm
         return nm
 
     def pmap(self, lam: float) -> KernelMap:
@@ -273,35 +280,56 @@ def continuation(model: ModelLike, parameter: str, lo: float, hi: float, *,
     first = tracer.correct_at(x0, m0, lam0)
     result = ContinuationResult(model=st.name, parameter=parameter, fixed=fixed,
                                 units=dict(st.units))
-    branch = Branch(id=0, periods=prob.n)
-    halves = []
-    for direction in ((+1.0,) if lam0 <= lo else (-1.0,) if lam0 >= hi else (+1.0, -1.0)):
-        pts, specials, why = tracer.trace(first, direction)
-        halves.append((direction, pts, specials, why))
-    # One branch from lo to hi: the backward half reversed, the start, the forward half.
-    # A special point found between the k-1-th and k-th point of a half gets the
-    # index, in the branch, of the point after it.
+    e_lam = np.zeros(len(x0) + 1)
+    e_lam[-1] = 1.0
+    ways = ((+1.0, e_lam),) if lam0 <= lo else ((-1.0, -e_lam),) if lam0 >= hi else \
+        ((+1.0, e_lam), (-1.0, -e_lam))
+    _follow(tracer, first, ways, result)
+    # Branch switching: the period-2n branch born at each period doubling of branch 0.
+    for sp_point in [p for k, p in tracer.located if k == "period_doubling"]:
+        doubled = _Shooting(model, parameter, fixed, 2 * prob.n, tol, options)
+        twice = _Tracer(doubled, scale, lo, hi, max_points, step, max_step, None)
+        start2 = twice.doubling_start(sp_point)
+        if start2 is None:
+            continue
+        orient = (start2.u - sp_point.u) * twice.W
+        _follow(twice, start2, ((+1.0, orient / np.linalg.norm(orient)),), result,
+                born=f"born at the period doubling at {parameter}={sp_point.lam:.12g}")
+    return result
+
+
+def _follow(tracer: _Tracer, first: _Point, ways: tuple, result: ContinuationResult,
+            born: str = "") -> None:
+    """Trace a branch from ``first`` each way of ``ways`` (``(sign, orientation)``; the
+    negative way is reversed before the start) and add it and its special points."""
+    prob = tracer.prob
+    parameter = prob.parameter
+    halves = [(sign, *tracer.trace(first, orient)) for sign, orient in ways]
+    words = [f"toward {'larger' if o[-1] > 0 else 'smaller'} {parameter}" if o[-1] != 0
+             else "away from the start" for _, o in ways]
     back = next((h for h in halves if h[0] < 0), (-1.0, [first], [], ""))
     fwd = next((h for h in halves if h[0] > 0), (+1.0, [first], [], ""))
     nb = len(back[1])
     ordered = list(reversed(back[1][1:])) + [first] + fwd[1][1:]
-    specials_all = [(nb - k, t, d, p) for k, t, d, p in back[2]] + \
-                   [(nb - 1 + k, t, d, p) for k, t, d, p in fwd[2]]
-    messages = [f"toward {parameter}={bound:g}: {h[3]}" for h, bound in ((back, lo), (fwd, hi))
-                if any(h is g for g in halves)]
-    branch.message = "; ".join(messages)
+    # A special point between the k-1-th and k-th point of a half gets the index, in the
+    # branch, of the point after it.
+    specials = [(nb - k, t, d, p) for k, t, d, p in back[2]] + \
+               [(nb - 1 + k, t, d, p) for k, t, d, p in fwd[2]]
+    ends = [f"{w}: {h[3]}" for w, h in zip(words, halves, strict=True)]
+    bid = len(result.branches)
+    branch = Branch(id=bid, periods=prob.n, message="; ".join(([born] if born else []) + ends))
     branch.points = [tracer.sweep_point(p) for p in ordered]
     result.branches.append(branch)
-    for index, kind, detail, p in sorted(specials_all, key=lambda s: s[3].lam):
+    for index, kind, detail, p in sorted(specials, key=lambda s: s[3].lam):
         orb = tracer.orbit(p)
         result.special_points.append(SpecialPoint(
-            type=kind, value=float(p.lam), branch=0, index=int(index), detail=detail,
+            type=kind, value=float(p.lam), branch=bid, index=int(index), detail=detail,
             floquet_multipliers=[[float(m.real), float(m.imag)]
                                  for m in orb.floquet_multipliers],
             x0=orb.x0.tolist(), mode0=orb.mode0, t0=float(orb.t0),
             period=float(orb.period or prob.n * orb.forcing_period), stable=orb.stable,
             outputs={k: v.as_dict() for k, v in orb.outputs.items()}))
-    return result
+        tracer.located.append((kind, p))
 
 
 def canonical(sequence: tuple[str, ...]) -> tuple[str, ...]:
@@ -325,6 +353,7 @@ class _Tracer:
         self.progress = progress
         self.seen = (np.inf, -np.inf)
         self._orbits: dict[int, PeriodicOrbit] = {}
+        self.located: list[tuple[str, _Point]] = []  # special points of the branches
 
     # ---------------------------------------------------------------- one point
     def correct_at(self, x: np.ndarray, mode: int, lam: float) -> _Point:
@@ -352,7 +381,7 @@ class _Tracer:
         W, tau = self.W, base.tau
         u = base.u + s * tau / W
         x, lam, mode = u[:-1].copy(), float(u[-1]), base.mode
-        f_lam = None
+        f_lam = None  # dP/dlam at the predictor, a chord for the whole corrector
         history: list[float] = []
         for it in range(1, MAX_CORRECTOR + 1):
             if not abs(lam - base.lam) * W[-1] <= 10.0 * abs(s):
@@ -417,16 +446,14 @@ class _Tracer:
         return t if float(np.dot(t, previous)) >= 0 else -t
 
     # ---------------------------------------------------------------- the branch
-    def trace(self, first: _Point, direction: float
+    def trace(self, first: _Point, orient: np.ndarray
               ) -> tuple[list[_Point], list[tuple[int, str, str, _Point]], str]:
-        """Points from ``first`` in ``direction`` of the parameter, and special points
-        ``(index, type, detail, point)``."""
+        """Points from ``first`` along the tangent turned like ``orient`` (scaled unknowns),
+        and special points ``(index, type, detail, point)``."""
         prob = self.prob
-        e_lam = np.zeros(len(first.x) + 1)
-        e_lam[-1] = direction
         cur = _Point(first.x, first.lam, first.mode, first.image, first.iterations,
                      mults=first.mults, t0=first.t0)
-        cur.tau = self.tangent(cur, e_lam)
+        cur.tau = self.tangent(cur, orient)
         pts = [cur]
         specials: list[tuple[int, str, str, _Point]] = []
         h = self.step
@@ -552,9 +579,24 @@ class _Tracer:
             if fa is None or fb is None or not fa * fb < 0:
                 continue
             p = self._locate(a, b, test, fa)
-            if p is not None:
+            if p is not None and self._smooth_bifurcation(kind, p):
                 found.append((kind, "", p))
         return found
+
+    @staticmethod
+    def _smooth_bifurcation(kind: str, p: _Point) -> bool:
+        """Whether the located point has the multiplier its bifurcation needs: a test
+        function also changes sign where the map is not smooth (the branch turning at a
+        corner, multipliers jumping across -1 at a grazing), and that is no fold or
+        period doubling."""
+        mu = p.mults if p.mults is not None else np.zeros(0)
+        if kind == "fold":
+            near = np.abs(mu - 1.0)
+        elif kind == "period_doubling":
+            near = np.abs(mu + 1.0)
+        else:
+            near = np.abs(np.abs(mu[np.abs(mu.imag) > 0]) - 1.0)
+        return bool(near.size) and float(near.min()) <= SMOOTH_MULTIPLIER
 
     def sequence(self, p: _Point) -> tuple[str, ...]:
         rec = p.image.record
@@ -578,9 +620,9 @@ class _Tracer:
         cplx = p.mults[np.abs(p.mults.imag) > 1e-9 * np.maximum(1.0, np.abs(p.mults))]
         return None if not cplx.size else float(np.abs(cplx).max() - 1.0)
 
-    def _at(self, a: _Point, s: float) -> _Point | None:
+    def _at(self, a: _Point, s: float, tangent: bool = True) -> _Point | None:
         p = self.correct(a, s)
-        if p is not None:
+        if p is not None and tangent:
             p.tau = self.tangent(p, a.tau)
         return p
 
@@ -623,7 +665,7 @@ class _Tracer:
             if abs(hi_s - lo_s) <= LOCATE_TOL * abs(s_b):
                 break
             s = 0.5 * (lo_s + hi_s)
-            p = self._at(a, s)
+            p = self._at(a, s, tangent=False)
             if p is not None and self.sequence(p) == seq_a:
                 lo_s, last_a = s, p
             else:
@@ -804,6 +846,44 @@ class _Tracer:
             if abs(psi1) <= LOCATE_TOL or abs(s1 - s0) <= LOCATE_TOL * abs(self.step):
                 break
         return name, best
+
+    def doubling_start(self, pd: _Point) -> _Point | None:
+        """The first orbit of the doubled branch born at the period doubling ``pd`` (a point
+        of the single branch; this tracer's map is twice as long): a corrector step of
+        :data:`SWITCH_STEP` along the eigenvector of the multiplier -1, away from the
+        single orbit (a fixed point of the doubled map too)."""
+        prob = self.prob
+        prob.t0 = pd.t0
+        J, act = pd.image.jacobian, pd.image.active
+        if J is None or not act.any():
+            return None
+        idx = np.flatnonzero(act)
+        w, vecs = np.linalg.eig(J[np.ix_(idx, idx)])
+        k = int(np.argmin(np.abs(w + 1.0)))
+        if abs(w[k] + 1.0) > 1e-3:
+            return None
+        v = np.zeros(len(pd.x) + 1)
+        v[idx] = vecs[:, k].real
+        t = v * self.W
+        if not np.linalg.norm(t) > 0:
+            return None
+        try:
+            img = prob.image(pd.x, pd.mode, pd.lam)
+        except (SimulationError, ParameterError):
+            return None
+        base = _Point(pd.x, pd.lam, pd.mode, img, 0, tau=t / np.linalg.norm(t), t0=pd.t0)
+        for s in (SWITCH_STEP, -SWITCH_STEP):
+            p = self.correct(base, s)
+            if p is None:
+                continue
+            try:  # the orbit of the single branch is a fixed point of the doubled map too
+                half = prob.pmap(p.lam)(p.x, p.mode, prob.n // 2, False)
+            except (SimulationError, ParameterError):
+                continue
+            if half.ok and _residual(p.x, half) > 1e3 * prob.tol:
+                p.tau = self.tangent(p, base.tau)
+                return p
+        return None
 
     # ---------------------------------------------------------------- results
     def orbit(self, p: _Point) -> PeriodicOrbit:

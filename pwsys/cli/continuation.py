@@ -80,16 +80,17 @@ def run(args: argparse.Namespace) -> int:
                           progress=lambda f: bar.update(int(1000 * min(max(f, 0.0), 1.0))))
     bar.update(1000)
     out = human(args)
+    for branch in result.branches:
+        unstable = sum(p.stable is False for p in branch.points)
+        print(f"{model.name}: branch {branch.id}, period-{branch.periods}, "
+              f"{len(branch.points)} orbits in {args.param} [{lo:g}, {hi:g}] ({unstable} "
+              f"unstable); {branch.message}", file=out)
+        for sp in (s for s in result.special_points if s.branch == branch.id):
+            mults = ", ".join(f"{complex(*m):.6g}" for m in sp.floquet_multipliers[:3])
+            what = f" ({sp.detail})" if sp.detail else ""
+            print(f"  {sp.type:>17} at {args.param} = {sp.value:.12g}{what}; multipliers "
+                  f"{mults}", file=out)
     branch = result.branches[0]
-    unstable = sum(p.stable is False for p in branch.points)
-    print(f"{model.name}: a period-{branch.periods} branch of {len(branch.points)} orbits "
-          f"in {args.param} [{lo:g}, {hi:g}] ({unstable} unstable); ends: {branch.message}",
-          file=out)
-    for sp in result.special_points:
-        mults = ", ".join(f"{complex(*m):.6g}" for m in sp.floquet_multipliers[:3])
-        what = f" ({sp.detail})" if sp.detail else ""
-        print(f"  {sp.type:>17} at {args.param} = {sp.value:.12g}{what}; multipliers {mults}",
-              file=out)
     if args.json:
         with open_output(args.json) as fh:
             write_json(result.as_dict(), fh)

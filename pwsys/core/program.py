@@ -43,12 +43,13 @@ class Program:
     the variables (then ``f`` is vectorised over the remaining axes).
     """
 
-    __slots__ = ("tree", "_fn")
+    __slots__ = ("tree", "_fn", "_vars")
 
     def __init__(self, tree: Tree):
         _check(tree)
         self.tree = tree
         self._fn: Callable[[Any], Any] | None = None
+        self._vars: frozenset[int] | None = None
 
     def __call__(self, env: Any) -> Any:
         fn = self._fn
@@ -71,15 +72,17 @@ class Program:
     @property
     def variables(self) -> frozenset[int]:
         """Indices of the variables the expression reads."""
-        out: set[int] = set()
-        stack = [self.tree]
-        while stack:
-            node = stack.pop()
-            if node[0] == "v":
-                out.add(node[1])
-            elif node[0] != "c":
-                stack.extend(node[1:])
-        return frozenset(out)
+        if self._vars is None:
+            out: set[int] = set()
+            stack = [self.tree]
+            while stack:
+                node = stack.pop()
+                if node[0] == "v":
+                    out.add(node[1])
+                elif node[0] != "c":
+                    stack.extend(node[1:])
+            self._vars = frozenset(out)
+        return self._vars
 
 
 def _check(tree: Tree) -> None:

@@ -16,6 +16,7 @@ import json
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import networkx as nx
@@ -83,11 +84,23 @@ class _Errors:
             raise ModelError(self.items)
 
 
+def _variables(fns: Any) -> frozenset[int]:
+    """The parameters (indices) some of the programs ``fns`` read."""
+    out: set[int] = set()
+    for fn in fns:
+        out |= getattr(fn, "variables", frozenset())
+    return frozenset(out)
+
+
 @dataclass
 class _Rows:
     """An affine form on the augmented state: entries as closures of parameters."""
 
     entries: list[tuple[int, Callable[[Any], Any]]]
+
+    @cached_property
+    def variables(self) -> frozenset[int]:
+        return _variables(fn for _, fn in self.entries)
 
     def evaluate_batch(self, P: np.ndarray, N: int) -> np.ndarray:
         """Rows for many parameter sets: ``P`` is (n_params, K); returns (K, N)."""
@@ -102,6 +115,10 @@ class _Quad:
     """A quadratic form ``z^T Q z`` on the augmented state (``Q`` symmetric)."""
 
     entries: list[tuple[int, int, Callable[[Any], Any]]]
+
+    @cached_property
+    def variables(self) -> frozenset[int]:
+        return _variables(fn for _, _, fn in self.entries)
 
     def evaluate_batch(self, P: np.ndarray, N: int) -> np.ndarray:
         """Forms for many parameter sets: ``P`` is (n_params, K); returns (K, N, N)."""
@@ -250,11 +267,8 @@ class CompiledModel:
         errors: list[str | None] = [None] * K
         if K == 0:
             return P, errors
-        if numeric_only:
-            try:
-                self.parameters(overrides[0])  # names and structure, with clear errors
-            except ParameterError:
-                numeric_only = False  # the first set is invalid: report each set on its own
+        if numeric_only and not keys <= set(self._param_exprs):
+            numeric_only = False  # an unknown name: each set on its own, with clear errors
         if not numeric_only:
             for k, o in enumerate(overrides):  # expressions: one at a time
                 try:
@@ -368,67 +382,105 @@ class CompiledModel:
         P, errors = self.parameter_table(overrides)
         return self._pack_table(P, errors), errors
 
-    def numeric(self, overrides: Mapping[str, float | str] | None = None) -> NumericModel:
+    def numeric(self, overrides: Mapping[str, float | str] | None = None, *,
+                like: NumericModel | None = None) -> NumericModel:
         """The numeric model of one set of parameter values.
+
+        ``like``, a numeric model of this model, is where the entries that do not read
+        a parameter whose value differs from ``like``'s are taken from (a continuation
+        moves one parameter at a time: only what depends on it is evaluated again).
 
         Raises
         ------
         ParameterError
             If the values are unusable (with the parameter's line where known).
         """
-        self.parameters(overrides)  # names, expressions and bounds, with their lines
-        model, errors = self.pack([dict(overrides or {})])
+        if like is None:
+            self.parameters(overrides)  # names, expressions and bounds, with their lines
+        P, errors = self.parameter_table([dict(overrides or {})])
+        if errors[0] is None:
+            changed = None
+            if like is not None and like.structure is self.structure and len(like) == 1:
+                changed = frozenset(np.flatnonzero(P[:, 0] != like.parameters[0]).tolist())
+            model = self._pack_table(P, errors, like if changed is not None else None,
+                                     changed or frozenset())
         if errors[0] is not None:
             raise ParameterError(errors[0])
         return model
 
-    def _pack_table(self, P: np.ndarray, errors: list[str | None]) -> NumericModel:
+    def _pack_table(self, P: np.ndarray, errors: list[str | None],
+                    base: NumericModel | None = None,
+                    changed: frozenset[int] = frozenset()) -> NumericModel:
         """The arrays of parameter columns ``P`` (from :meth:`parameter_table`); sets found
-        unusable here (a flow or initial state that is not finite) get their error."""
+        unusable here (a flow or initial state that is not finite) get their error.
+
+        With ``base`` (one set of this model), a form that reads none of the parameters
+        ``changed`` is copied from it instead of evaluated."""
         st = self.structure
         K = P.shape[1]
         n, N = st.n, st.N
         nm = st.n_modes
         gm = max(1, int(st.n_guards.max()) if nm else 1)
         n_sig = len(st.signal_names)
+
+        def kept(form: Any) -> bool:
+            if base is None:
+                return False
+            reads = form.variables if hasattr(form, "variables") else frozenset()
+            return not (reads & changed)
+
         with np.errstate(all="ignore"):
             om = np.zeros((K, len(self._omegas)))
             for j, fn in enumerate(self._omegas):
-                om[:, j] = fn(P)
-            M = np.zeros((K, nm, N, N))
-            G = np.zeros((K, nm, gm, N))
-            rows = np.zeros((K, nm, n_sig, N))
-            quads = np.zeros((K, nm, n_sig, N, N))
+                om[:, j] = base.omegas[:, j] if kept(fn) else fn(P)
+            M = base.M.copy() if base is not None else np.zeros((K, nm, N, N))
+            G = base.guards.copy() if base is not None else np.zeros((K, nm, gm, N))
+            rows = base.signal_rows.copy() if base is not None else np.zeros((K, nm, n_sig, N))
+            quads = base.signal_quads.copy() if base is not None else \
+                np.zeros((K, nm, n_sig, N, N))
             resets, conds = [], []
             for mi, md in enumerate(self._modes):
                 for i, r in enumerate(md.flow):
-                    M[:, mi, i] = r.evaluate_batch(P, N)
+                    if not kept(r):
+                        M[:, mi, i] = r.evaluate_batch(P, N)
                 for j in range(om.shape[1]):
                     s_, c_ = n + 1 + 2 * j, n + 2 + 2 * j
                     M[:, mi, s_, c_] = om[:, j]
                     M[:, mi, c_, s_] = -om[:, j]
                 for j, (r, _) in enumerate(md.guards):
-                    G[:, mi, j] = r.evaluate_batch(P, N)
-                rows[:, mi, :n] = np.eye(n, N)
+                    if not kept(r):
+                        G[:, mi, j] = r.evaluate_batch(P, N)
+                if base is None:
+                    rows[:, mi, :n] = np.eye(n, N)
                 for k, o in enumerate(md.outputs):
                     if isinstance(o, _Rows):
-                        rows[:, mi, n + k] = o.evaluate_batch(P, N)
-                    elif k in md.quads:
+                        if not kept(o):
+                            rows[:, mi, n + k] = o.evaluate_batch(P, N)
+                    elif k in md.quads and not kept(md.quads[k]):
                         quads[:, mi, n + k] = md.quads[k].evaluate_batch(P, N)
                 for r in md.rules:
-                    R = np.broadcast_to(np.eye(N), (K, N, N)).copy()
-                    for i, rr in (r["reset"] or {}).items():
-                        R[:, i] = rr.evaluate_batch(P, N)
+                    reset = r["reset"] or {}
+                    if base is not None and not any(not kept(rr) for rr in reset.values()):
+                        R = base.resets[:, len(resets)]
+                    else:
+                        R = np.broadcast_to(np.eye(N), (K, N, N)).copy()
+                        for i, rr in reset.items():
+                            R[:, i] = rr.evaluate_batch(P, N)
                     resets.append(R)
                     form = r.get("condition_form")
                     if form is not None:
-                        conds.extend(f.evaluate_batch(P, N) for f, _ in form.parts)
-            inputs = np.zeros((K, len(self._inputs), N))
+                        for f, _ in form.parts:
+                            conds.append(base.cond_rows[:, len(conds)] if kept(f)
+                                         else f.evaluate_batch(P, N))
+            inputs = base.input_rows.copy() if base is not None else \
+                np.zeros((K, len(self._inputs), N))
             for i, r in enumerate(self._inputs):
-                inputs[:, i] = r.evaluate_batch(P, N)
+                if not kept(r):
+                    inputs[:, i] = r.evaluate_batch(P, N)
             x0 = np.zeros((K, n))
             for i, fn in enumerate(self._initial_state):
-                x0[:, i] = np.broadcast_to(np.asarray(fn(P), dtype=float), K)
+                x0[:, i] = base.x0[:, i] if kept(fn) else \
+                    np.broadcast_to(np.asarray(fn(P), dtype=float), K)
         bad_flow = ~np.isfinite(M).all(axis=(2, 3))
         bad_x0 = ~np.isfinite(x0).all(axis=1)
         for k in np.flatnonzero(bad_flow.any(axis=1) | bad_x0).tolist():

@@ -1,0 +1,61 @@
+"""The driveline of Duan & Singh (Table 1) continued in the forcing frequency.
+
+The linear theory of ``pwsys boundaries`` (Fig 5) gives where the pure-stick orbit
+starts to slip: continuation must find those edges as grazing points of the stick
+guard ``Gamma - Tsf``, to 1e-6 Hz. Every change of the transition sequence that
+continuation reports in between is confirmed by steady states computed on their
+own (from rest, by shooting and integration) 1e-4 Hz on either side: different
+sequences, each the branch's.
+"""
+
+from pathlib import Path
+
+import pytest
+
+import pwsys
+
+DRIVELINE = Path(__file__).resolve().parents[1] / "models" / "driveline.yaml"
+
+
+@pytest.fixture(scope="module")
+def model():
+    return pwsys.load(DRIVELINE)
+
+
+@pytest.fixture(scope="module")
+def edges(model):
+    return pwsys.boundaries(model, "f", 1.0, 40.0).intervals
+
+
+def _changes(result):
+    return [s for s in result.special_points if s.type in ("grazing", "vanishing_segment")]
+
+
+def _sequence(orbit) -> tuple:
+    return pwsys.analysis.continuation.canonical(orbit.sequence)
+
+
+@pytest.mark.parametrize("lo, hi, edge", [(1.5, 4.5, 0), (14.0, 15.0, 1)])
+def test_grazing_at_the_linear_theory_edges_and_every_change_confirmed(model, edges, lo, hi,
+                                                                       edge):
+    (interval,) = edges
+    result = pwsys.continuation(model, "f", lo, hi)
+    changes = _changes(result)
+    assert changes, "no change of the transition sequence found"
+    nearest = min(changes, key=lambda s: abs(s.value - interval[edge]))
+    assert nearest.type == "grazing" and nearest.detail == "stick: Gamma - Tsf"
+    assert abs(nearest.value - interval[edge]) <= 1e-6
+    for s in changes:
+        below = pwsys.steady_state(model, params={"f": s.value - 1e-4})
+        above = pwsys.steady_state(model, params={"f": s.value + 1e-4})
+        assert below.converged and above.converged
+        assert _sequence(below) != _sequence(above), f"no change at f = {s.value}"
+    # The branch's own orbits next to each change have the same two sequences.
+    points = result.branches[0].points
+    for s in changes:
+        before = points[s.index - 1]
+        after = points[s.index]
+        b = pwsys.steady_state(model, params={"f": before.value})
+        a = pwsys.steady_state(model, params={"f": after.value})
+        assert _sequence(b) == pwsys.analysis.continuation.canonical(tuple(before.sequence))
+        assert _sequence(a) == pwsys.analysis.continuation.canonical(tuple(after.sequence))
