@@ -23,6 +23,7 @@ from .analysis.orbit import OrbitGuess, PeriodicOrbit
 from .analysis.stats import OutputStats
 from .analysis.steady import steady_state
 from .analysis.sweep import SweepPoint, SweepResult, sweep
+from .analysis.tracking import Curve, TrackResult, track
 from .core import (
     NumericModel,
     Observer,
@@ -40,10 +41,10 @@ from .warmup import warmup
 Model = CompiledModel
 
 __all__ = [
-    "BoundaryResult", "Branch", "CompiledModel", "ContinuationResult", "SpecialPoint",
-    "continuation", "Model", "ModelError", "NumericModel", "Observer",
-    "OrbitGuess", "OutputStats", "ParameterError", "PeriodicOrbit", "PwsysError", "RunRecord",
-    "Segment", "SimOptions", "SimulationError", "SweepPoint", "SweepResult", "Trajectory",
-    "Transition", "__version__", "boundaries", "build", "load", "loads", "simulate",
-    "steady_state", "sweep", "warmup",
+    "BoundaryResult", "Branch", "CompiledModel", "ContinuationResult", "Curve", "Model",
+    "ModelError", "NumericModel", "Observer", "OrbitGuess", "OutputStats", "ParameterError",
+    "PeriodicOrbit", "PwsysError", "RunRecord", "Segment", "SimOptions", "SimulationError",
+    "SpecialPoint", "SweepPoint", "SweepResult", "TrackResult", "Trajectory", "Transition",
+    "__version__", "boundaries", "build", "continuation", "load", "loads", "simulate",
+    "steady_state", "sweep", "track", "warmup",
 ]

@@ -19,7 +19,8 @@ the four conditions ``x = -X, x' = 0`` at its start and ``x = X, x' = 0`` at its
     X k / P0 = sqrt(V0^2 - (r U)^2),   V0 = 1 / |1 - beta^2|,
     U(beta) = sin(pi/beta) / (beta (1 + cos(pi/beta))) = tan(pi / (2 beta)) / beta.
 
-**The onset of stops.** At the turning point ``x = -X`` the spring and the force push
+**The onset of stops** (Den Hartog's boundary of non-stop motion, derived here from
+the solution above). At the turning point ``x = -X`` the spring and the force push
 with ``P0 cos(phi) + k X = k beta^2 X`` (for ``beta`` below and above 1 alike); the mass
 slips on without a stop iff that exceeds ``F``: ``beta^2 X k / P0 > r``. Stops (a stick
 phase at each turning point, two per period) begin on the boundary::
@@ -29,7 +30,7 @@ phase at each turning point, two per period) begin on the boundary::
 ``pi/4`` at ``beta -> 1``, ``1/sqrt(1 + pi^2/4) = 0.537`` at ``beta -> inf``; at
 ``beta = 2``: ``U = 1/2``, ``V0 = 1/3``, ``r_b = 4 / (3 sqrt 5)``. On it the stick phase
 has zero length and both of its transitions cross their guards transversally (the
-crossing ``v = 0`` at rate ``-2F/m``, the release at rate ``-P0 omega sin(phi) != 0``):
+crossing ``v = 0`` at rate ``2F/m`` in modulus, the release at rate ``-P0 omega sin(phi) != 0``):
 a vanishing segment, not a grazing. Beyond it the stick time grows linearly in
 ``r - r_b``.
 
@@ -41,8 +42,10 @@ response grows by ``(P0 - 4F/pi) pi / (2k)`` each half cycle, see
 boundary, ``-P0 omega sin(phi)``, has the wrong sign (``U (1 - beta^2) > 0``): the
 velocity comes back to zero inside the half period before ``r_b`` is reached, and
 the stops begin at a smaller ``r``, in mid-stroke (e.g. ``r = 0.241535`` against
-``r_b = 0.250580`` at ``beta = 0.45``), as noted by Hong & Liu (J. Sound Vib. 2000)
-and Csernák & Stépán (J. Sound Vib. 2006).
+``r_b = 0.250580`` at ``beta = 0.45``, from the closed-form velocity; pwsys finds it
+there too). For the low-frequency and stick-slip motions see also Hong & Liu (J. Sound
+Vib. 2000) and Csernák & Stépán (J. Sound Vib. 2006); the limits stated here were
+derived and checked for this test, not taken from them.
 
 Checked independently (scipy ``solve_ivp``, DOP853, rtol 1e-13, with its own event
 handling, not pwsys): from the closed-form turning point one period returns to it
@@ -50,13 +53,17 @@ within 6e-14 relative for beta in 0.6 .. 3, with one reversal at half period; th
 attracting motion slips without stops at ``r = 0.999 r_b`` and sticks twice per period
 at ``r = 1.001 r_b``; the stick time of the stick-slip orbit at ``r/r_b - 1 = 1e-5,
 2e-5, 4e-5``, extrapolated to zero, vanishes at ``r/r_b - 1 = -7e-13`` (beta = 0.8) and
-``-2e-13`` (beta = 2).
+``-2e-13`` (beta = 2); the Floquet multipliers of the non-stop orbit at
+``r = r_b (1 - 1e-12)``, by central differences of that integrator's period map
+(extrapolated in the difference step, to about 2e-8), are ``0`` and ``0.3740580`` at
+``r = 1/2``, ``beta = 0.5849749`` and both below ``6e-8`` at ``beta = 2``.
 
 What pwsys gives (measured with ``tol=1e-12``): the non-stop amplitude of steady states
 and of branch points within 3e-12 relative of the closed form, the onset of stops a
 single ``vanishing_segment`` (detail ``stick``) within 7e-13 relative of ``r_b``, once
-in ``F`` at ``beta = 2`` and once in ``f`` at ``F/P0 = 1/2``. The bounds below allow a
-few times those figures.
+in ``F`` at ``beta = 2`` and once in ``f`` at ``F/P0 = 1/2``, with the multipliers above
+(``0.37405800529``; ``1e-13`` at ``beta = 2``). The bounds below allow a few times the
+amplitude and onset figures, and the reference's accuracy for the multipliers.
 """
 
 from __future__ import annotations
@@ -73,9 +80,10 @@ M, K, P0 = 1.0, 100.0, 5.0
 UNDAMPED = {"c": 0.0, "P0": P0, "k": K, "m": M}  # F or f is set per test
 OMEGA_N = math.sqrt(K / M)
 TOL = 1e-12  # periodicity tolerance of every orbit (the default 1e-10 is absolute-like
-# for these centimetre amplitudes: it leaves up to 6e-10 relative in X)
+# for these centimetre amplitudes: it left up to 6e-10 relative in X)
 AMPLITUDE_RTOL = 1e-11  # measured: at most 2.6e-12
 ONSET_RTOL = 1e-11  # measured: at most 6.6e-13
+MULTIPLIER_ATOL = 1e-6  # of the independent finite-difference multipliers (their accuracy)
 NON_STOP = ("slip_neg->slip_pos", "slip_pos->slip_neg")
 
 
@@ -172,7 +180,8 @@ def test_steady_states_have_den_hartogs_amplitude(model, beta) -> None:
         assert abs(orbit.outputs["x"].min + X) <= AMPLITUDE_RTOL * X  # symmetric
 
 
-def _check_branch(result, r_of, beta_at, onset, smaller_is_non_stop: bool) -> None:
+def _check_branch(result, r_of, beta_at, onset, smaller_is_non_stop: bool,
+                  multiplier: float) -> None:
     """The branch: Den Hartog's amplitude on the non-stop side of ``onset``, stops on the
     other, and one vanishing segment at ``onset``."""
     points = result.branches[0].points
@@ -200,15 +209,20 @@ def _check_branch(result, r_of, beta_at, onset, smaller_is_non_stop: bool) -> No
     assert X == pytest.approx(r_of(onset) * P0 / (K * beta_at(onset) ** 2), rel=1e-13)
     assert abs(onset_point.outputs["x"]["max"] - X) <= AMPLITUDE_RTOL * X
     assert onset_point.stable
+    # Its multipliers: 0 (the slip after the turn starts with zero acceleration, so the
+    # saltation at v = 0, diag(1, a+/a-), is singular) and the independent figure.
+    mu = sorted(abs(complex(*m)) for m in onset_point.floquet_multipliers)
+    assert len(mu) == 2 and mu[0] <= 1e-9
+    assert abs(mu[1] - multiplier) <= MULTIPLIER_ATOL, mu
 
 
 def test_continuation_in_friction_finds_the_onset_of_stops(in_friction) -> None:
     onset = r_boundary(2.0) * P0  # F = 2.98142397
     _check_branch(in_friction, r_of=lambda F: F / P0, beta_at=lambda F: 2.0, onset=onset,
-                  smaller_is_non_stop=True)
+                  smaller_is_non_stop=True, multiplier=0.0)
 
 
 def test_continuation_in_frequency_finds_the_onset_of_stops(in_frequency) -> None:
     onset = f_of(beta_boundary(0.5, 0.55, 0.6))  # beta = 0.58497494
     _check_branch(in_frequency, r_of=lambda f: 0.5, beta_at=beta_of, onset=onset,
-                  smaller_is_non_stop=False)
+                  smaller_is_non_stop=False, multiplier=0.3740580)

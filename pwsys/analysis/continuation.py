@@ -71,6 +71,7 @@ class SpecialPoint:
     mode0: str
     t0: float
     period: float
+    periods: int = 1  # of the branch's orbits, in forcing periods
     stable: bool | None = None
     outputs: dict[str, dict[str, float]] = field(default_factory=dict)  # of its orbit
 
@@ -327,7 +328,8 @@ def _follow(tracer: _Tracer, first: _Point, ways: tuple, result: ContinuationRes
             floquet_multipliers=[[float(m.real), float(m.imag)]
                                  for m in orb.floquet_multipliers],
             x0=orb.x0.tolist(), mode0=orb.mode0, t0=float(orb.t0),
-            period=float(orb.period or prob.n * orb.forcing_period), stable=orb.stable,
+            period=float(orb.period or prob.n * orb.forcing_period), periods=prob.n,
+            stable=orb.stable,
             outputs={k: v.as_dict() for k, v in orb.outputs.items()}))
         tracer.located.append((kind, p))
 
@@ -725,18 +727,23 @@ class _Tracer:
 
     def slowest_crossing(self, p: _Point) -> tuple[float, str]:
         """The orbit's transition crossing its guard most slowly, and the guard: its rate
-        ``|g'|`` relative to ``omega |g|_terms`` (the forcing's angular frequency times the
-        size of the guard's terms there; zero: the guard is tangent to the orbit)."""
+        ``|g'|`` relative to ``omega sum_j |g_j| A_j`` (the forcing's angular frequency
+        times the guard's terms at the orbit's amplitudes ``A_j = max |z_j|``; zero: the
+        guard is tangent to the orbit). The amplitudes, not the state at the crossing: a
+        guard ``v`` is zero there with all its terms."""
         rec = p.image.record
         st = rec.model.structure
         M, G = rec.model.M[0], rec.model.guards[0]
         omega = 2 * np.pi / rec.model.forcing_period()
+        amp = np.abs(rec.seg_z).max(axis=0)
+        if len(rec.tr_zb):
+            amp = np.maximum(amp, np.abs(rec.tr_zb).max(axis=0))
         slow, slow_rate = "", np.inf
         for r, zb in zip(rec.tr_rule.tolist(), rec.tr_zb, strict=True):
             src, g = int(st.rule_source[r]), int(st.rule_guard[r])
             row = G[src, g]
             rate = abs(float(row @ (M[src] @ zb))) / (
-                omega * float(np.abs(row) @ np.abs(zb)) + 1e-300)
+                omega * float(np.abs(row) @ amp) + 1e-300)
             if rate < slow_rate:
                 slow, slow_rate = f"{st.mode_names[src]}: {st.guard_text[src][g]}", rate
         return slow_rate, slow

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..analysis.continuation import MAX_STEP, STEP, continuation
+from ..analysis.continuation import MAX_STEP, SPECIAL_TYPES, STEP, continuation
+from ..analysis.tracking import track
 from ..core.options import MAX_EVENTS, N_MAX, TOL
 from ..errors import ParameterError
 from ..outputs.export import write_json
@@ -53,7 +54,16 @@ def add(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--csv", metavar="FILE", help="the branch as a CSV table ('-' for stdout)")
     c.add_argument("--plot", metavar="FILE.png",
                    help="bifurcation diagram (max of each output; stable solid, unstable "
-                        "dashed, special points marked)")
+                        "dashed, special points marked); with --track, the curves in the "
+                        "two parameters")
+    c.add_argument("--track", choices=SPECIAL_TYPES, metavar="KIND",
+                   help="follow the special points of this kind (grazing, fold, "
+                        "period_doubling, torus, vanishing_segment) in two parameters")
+    c.add_argument("--param2", metavar="NAME", help="the second parameter of --track")
+    c.add_argument("--range2", nargs=2, type=float, metavar=("C", "D"),
+                   help="its range (from C to D)")
+    c.add_argument("--num2", type=int, default=21, metavar="N",
+                   help="values of the second parameter (default 21)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -73,6 +83,11 @@ def run(args: argparse.Namespace) -> int:
             raise ParameterError(f"unknown output '{o}' (have: {', '.join(signals)})")
     lo, hi = sorted(args.range)
     fixed = dict(args.param_values)
+    if args.track or args.param2 or args.range2:
+        if not (args.track and args.param2 and args.range2) or args.num2 < 2:
+            return fail("pwsys: --track needs --param2 NAME and --range2 C D (and --num2 of "
+                        "at least 2)")
+        return _track(args, model, lo, hi, fixed)
     bar = CountBar(1000, "continuation")
     result = continuation(model, args.param, lo, hi, params=fixed, start=args.start,
                           step=args.step, max_step=args.max_step, max_points=args.max_points,
@@ -120,3 +135,40 @@ def _csv(result, outputs, fh) -> None:
                 s = p.outputs.get(o, {})
                 row += [repr(s.get(k, float("nan"))) for k in ("max", "min", "mean", "rms")]
             w.writerow(row)
+
+
+def _track(args: argparse.Namespace, model, lo: float, hi: float, fixed: dict) -> int:
+    import numpy as np
+
+    unknown_parameter(model, args.param2)
+    values2 = np.linspace(args.range2[0], args.range2[1], args.num2)
+    bar = CountBar(len(values2), "tracking")
+    result = track(model, args.track, args.param, lo, hi, args.param2, values2,
+                   params=fixed, n_max=args.n_max, tol=args.tol,
+                   progress=lambda d, t: bar.update(d, t))
+    out = human(args)
+    print(f"{model.name}: {len(result.curves)} {args.track} curve(s) in ({args.param}, "
+          f"{args.param2})", file=out)
+    for c in result.curves:
+        what = f" ({c.detail})" if c.detail else ""
+        print(f"  {args.track}{what}: {len(c.points)} points; {c.message}", file=out)
+        for sp, q in zip(c.points, c.q, strict=True):
+            print(f"    {args.param} = {sp.value:.12g}  {args.param2} = {q:.12g}", file=out)
+    if args.json:
+        with open_output(args.json) as fh:
+            write_json(result.as_dict(), fh)
+    if args.csv:
+        import csv
+
+        with open_output(args.csv) as fh:
+            w = csv.writer(fh)
+            w.writerow(["curve", "type", "detail", args.param, args.param2])
+            for k, c in enumerate(result.curves):
+                for sp, q in zip(c.points, c.q, strict=True):
+                    w.writerow([k, c.type, c.detail, repr(sp.value), repr(q)])
+    if args.plot:
+        from ..outputs.plots import plot_curves
+
+        plot_curves(result, args.plot)
+        print(f"plot written to {args.plot}", file=sys.stderr)
+    return EXIT_OK if result.curves else EXIT_STOPPED

@@ -16,6 +16,7 @@ if TYPE_CHECKING:  # results are drawn, never computed here
     from ..analysis.boundaries import BoundaryResult
     from ..analysis.continuation import ContinuationResult
     from ..analysis.sweep import SweepResult
+    from ..analysis.tracking import TrackResult
 
 _STYLES = ["o", "--", "x", "-.", "-", ":", "s", "^"]
 
@@ -153,6 +154,28 @@ def plot_branches(result: ContinuationResult, outputs: Sequence[str], path: str)
     axes[-1].set_xlabel(par + (f" [{unit}]" if unit else ""))
     axes[0].set_title(f"{result.model}: periodic orbits (solid stable, dashed unstable)",
                       fontsize=10)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_curves(result: TrackResult, path: str) -> None:
+    """Special-point curves in the plane of the two parameters."""
+    fig = Figure(figsize=(6.0, 4.2))
+    ax = fig.subplots()
+    styles = ["-", "--", "-.", ":"]
+    for k, c in enumerate(result.curves):
+        label = f"{c.type}" + (f" ({c.detail})" if c.detail else "")
+        ax.plot([p.value for p in c.points], c.q, styles[k % len(styles)], color="black",
+                marker=".", ms=3, lw=1.1, label=label)
+    units = result.units
+    for setter, name in ((ax.set_xlabel, result.parameter), (ax.set_ylabel, result.parameter2)):
+        unit = units.get(name)
+        setter(name + (f" [{unit}]" if unit else ""))
+    ax.tick_params(direction="in", top=True, right=True)
+    ax.grid(alpha=0.25)
+    if result.curves:
+        ax.legend(fontsize=8)
+    ax.set_title(f"{result.model}: {result.type} curves", fontsize=10)
     fig.tight_layout()
     _save(fig, path)
 

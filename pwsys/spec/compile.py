@@ -299,6 +299,8 @@ class CompiledModel:
             if spec.max is not None:
                 checks.append((v > spec.max, f"is above its maximum {spec.max:g}"))
             for bad, what in checks:
+                if not bad.any():
+                    continue
                 for k in np.flatnonzero(bad):
                     if errors[k] is None:
                         errors[k] = f"parameter {name} = {v[k]:g} {what}"
