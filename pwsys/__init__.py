@@ -20,6 +20,7 @@ __version__ = "0.2.0"
 from .analysis.boundaries import BoundaryResult, boundaries
 from .analysis.continuation import Branch, ContinuationResult, SpecialPoint, continuation
 from .analysis.orbit import OrbitGuess, PeriodicOrbit
+from .analysis.regimes import Regime, RegimeMap, regimes
 from .analysis.stats import OutputStats
 from .analysis.steady import steady_state
 from .analysis.sweep import SweepPoint, SweepResult, sweep
@@ -43,8 +44,8 @@ Model = CompiledModel
 __all__ = [
     "BoundaryResult", "Branch", "CompiledModel", "ContinuationResult", "Curve", "Model",
     "ModelError", "NumericModel", "Observer", "OrbitGuess", "OutputStats", "ParameterError",
-    "PeriodicOrbit", "PwsysError", "RunRecord", "Segment", "SimOptions", "SimulationError",
-    "SpecialPoint", "SweepPoint", "SweepResult", "TrackResult", "Trajectory", "Transition",
-    "__version__", "boundaries", "build", "continuation", "load", "loads", "simulate",
-    "steady_state", "sweep", "track", "warmup",
+    "PeriodicOrbit", "PwsysError", "Regime", "RegimeMap", "RunRecord", "Segment", "SimOptions",
+    "SimulationError", "SpecialPoint", "SweepPoint", "SweepResult", "TrackResult", "Trajectory",
+    "Transition", "__version__", "boundaries", "build", "continuation", "load", "loads",
+    "regimes", "simulate", "steady_state", "sweep", "track", "warmup",
 ]

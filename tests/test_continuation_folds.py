@@ -191,3 +191,18 @@ def test_every_sweep_point_is_on_a_stable_part_of_the_branch(model, up, down, fo
         wrong = [q.value for q in sweep.points
                  if not _branch_orbit_there(model, q, lower if on_lower(q.value) else upper)]
         assert not wrong, wrong
+
+
+@pytest.mark.parametrize("lo, hi, start", [(0.45, 1.2, None), (0.45, 1.2, 0.7)])
+def test_the_branch_turns_only_at_its_folds(lo, hi, start):
+    """Moving the section off a transition must not turn the branch back: the parameter
+    reverses only at the two folds, each reported once, from any start."""
+    r = pwsys.continuation(pwsys.load(CLEARANCE), "omega", lo, hi,
+                           params={"F1": 0.02}, start=start)
+    v = np.array([p.value for p in r.branches[0].points])
+    turns = np.nonzero(np.diff(np.sign(np.diff(v))))[0] + 1
+    folds = [s for s in r.special_points if s.type == "fold"]
+    assert len(folds) == 2 and len(turns) == 2
+    for i in turns:
+        assert min(abs(i - s.index) for s in folds) <= 1
+    assert v.min() == pytest.approx(lo) and v.max() == pytest.approx(hi)

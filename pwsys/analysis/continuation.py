@@ -288,6 +288,9 @@ def continuation(model: ModelLike, parameter: str, lo: float, hi: float, *,
     _follow(tracer, first, ways, result)
     # Branch switching: the period-2n branch born at each period doubling of branch 0.
     for sp_point in [p for k, p in tracer.located if k == "period_doubling"]:
+        if any(b.periods == 2 * prob.n and min(abs(q.value - sp_point.lam) for q in b.points)
+               <= 1e-6 * (hi - lo) for b in result.branches[1:]):
+            continue  # a doubled branch already traced joins this doubling too
         doubled = _Shooting(model, parameter, fixed, 2 * prob.n, tol, options)
         twice = _Tracer(doubled, scale, lo, hi, max_points, step, max_step, None)
         start2 = twice.doubling_start(sp_point)
@@ -543,13 +546,19 @@ class _Tracer:
         shift = (phase[k] + 0.5 * gaps[k]) % span
         prob = self.prob
         prob.t0 = p.t0
-        run = prob.pmap(p.lam).runner.run(p.t0, p.t0 + shift, p.x, p.mode)
-        if not run.completed:
+        run = prob.pmap(p.lam).runner.run(p.t0, p.t0 + shift, p.x, p.mode, sensitivity=True)
+        if not run.completed or run.jacobian is None:
             return p
         prob.t0 = p.t0 + shift
+        # The old tangent carried to the new section (the state part through the flow's
+        # Jacobian over the shift): it orients the new one, as the old one cannot (its
+        # state part is at another phase).
+        n = len(p.x)
+        old = p.tau / self.W
+        carried = np.append(run.jacobian[:n, :n] @ old[:n], old[n]) * self.W
         try:
             q = self.correct_at(run.final_state, run.final_mode, p.lam)
-            q.tau = self.tangent(q, p.tau)
+            q.tau = self.tangent(q, carried / np.linalg.norm(carried))
         except (SimulationError, ParameterError):
             prob.t0 = p.t0
             return p
@@ -572,9 +581,9 @@ class _Tracer:
     def watch(self, a: _Point, b: _Point) -> list[tuple[str, str, _Point]]:
         """The special points between consecutive points ``a`` and ``b``."""
         seq_a, seq_b = self.sequence(a), self.sequence(b)
-        if seq_a != seq_b:
-            return [self._sequence_change(a, b)]
-        found = []
+        found = [self._sequence_change(a, b)] if seq_a != seq_b else []
+        # (A fold can share a step with a change of sequence: the smooth tests run too, and
+        # what they locate counts only with its multiplier there.)
         for kind, test in (("fold", self._fold_test), ("period_doubling", self._pd_test),
                            ("torus", self._torus_test)):
             fa, fb = test(a), test(b)
@@ -894,15 +903,30 @@ class _Tracer:
 
     # ---------------------------------------------------------------- results
     def orbit(self, p: _Point) -> PeriodicOrbit:
+        """The orbit of ``p`` as results report it: at the model's own phase (its initial
+        time, modulo the forcing period), whatever section the branch was traced on, so
+        that ``x0``/``mode0`` serve as a guess or a start like any steady state's."""
         key = id(p)
         orb = self._orbits.get(key)
         if orb is None:
             prob = self.prob
-            prob.t0 = p.t0
             nm = prob.numeric(p.lam)
+            prob.t0 = p.t0
+            x, mode, img = p.x, p.mode, p.image
+            T = nm.forcing_period()
+            shift = (nm.structure.t0 - p.t0) % T
+            if 1e-12 * T < shift < T * (1 - 1e-12):
+                run = prob.pmap(p.lam).runner.run(p.t0, p.t0 + shift, p.x, p.mode)
+                if run.completed:
+                    prob.t0 = p.t0 + shift
+                    try:
+                        img = prob.image(run.final_state, run.final_mode, p.lam)
+                        x, mode = run.final_state, run.final_mode
+                    except SimulationError:
+                        prob.t0, img = p.t0, p.image
             pmap = prob.pmap(p.lam)
-            orb = build_orbit(nm, pmap, p.x, p.mode, prob.n, p.image, "continuation",
-                              p.iterations, 0, _residual(p.x, p.image), prob.tol)
+            orb = build_orbit(nm, pmap, x, mode, prob.n, img, "continuation",
+                              p.iterations, 0, _residual(x, img), prob.tol)
             self._orbits[key] = orb
         return orb
 

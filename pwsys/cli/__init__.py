@@ -22,6 +22,7 @@ from . import (
     check,
     checkout,
     continuation,
+    regimes,
     replay,
     simulate,
     steady,
@@ -34,7 +35,8 @@ __all__ = ["EXIT_BAD_INPUT", "EXIT_OK", "EXIT_STOPPED", "build_parser", "main"]
 
 _COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "check": check.run, "simulate": simulate.run, "steady": steady.run, "sweep": sweep.run,
-    "boundaries": boundaries.run, "continue": continuation.run, "replay": replay.run,
+    "boundaries": boundaries.run, "continue": continuation.run, "regimes": regimes.run,
+    "replay": replay.run,
     "warmup": warmup.run,
     "validate": checkout.run_validate, "bench": checkout.run_bench,
 }
@@ -46,8 +48,8 @@ def build_parser() -> argparse.ArgumentParser:
                                          "transitions from YAML models.")
     p.add_argument("--version", action="version", version=f"pwsys {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
-    for module in (check, simulate, steady, sweep, continuation, boundaries, replay, checkout,
-                   warmup):
+    for module in (check, simulate, steady, sweep, continuation, regimes, boundaries, replay,
+                   checkout, warmup):
         module.add(sub)
     return p
 

@@ -15,6 +15,7 @@ from .export import atomic_open
 if TYPE_CHECKING:  # results are drawn, never computed here
     from ..analysis.boundaries import BoundaryResult
     from ..analysis.continuation import ContinuationResult
+    from ..analysis.regimes import RegimeMap
     from ..analysis.sweep import SweepResult
     from ..analysis.tracking import TrackResult
 
@@ -176,6 +177,51 @@ def plot_curves(result: TrackResult, path: str) -> None:
     if result.curves:
         ax.legend(fontsize=8)
     ax.set_title(f"{result.model}: {result.type} curves", fontsize=10)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_regimes(result: RegimeMap, path: str, curves: Sequence[TrackResult] = ()) -> None:
+    """The regime map: each class of steady state a colour (points without a periodic
+    orbit grey, failed ones white), special-point curves drawn over it."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    fig = Figure(figsize=(7.5, 4.8))
+    ax = fig.subplots()
+    palette = mpl.colormaps["tab20"].colors
+    colours = []
+    k = 0
+    for r in result.regimes:
+        if r.label == "not periodic":
+            colours.append((0.55, 0.55, 0.55))
+        elif r.label == "failed":
+            colours.append((1.0, 1.0, 1.0))
+        else:
+            colours.append(palette[(2 * k) % 20 if k < 10 else (2 * k + 1) % 20])
+            k += 1
+    cmap = ListedColormap(colours or [(1, 1, 1)])
+    v, q = np.asarray(result.values), np.asarray(result.values2)
+    ax.pcolormesh(v, q, result.grid, cmap=cmap, vmin=-0.5, vmax=len(colours) - 0.5,
+                  shading="nearest", rasterized=True)
+    styles = ["-", "--", "-.", ":"]
+    for j, tr in enumerate(curves):
+        for c in tr.curves:
+            ax.plot([p.value for p in c.points], c.q, styles[j % len(styles)], color="black",
+                    lw=1.2)
+    handles = [Patch(facecolor=colours[r.id], edgecolor="0.3", label=r.label)
+               for r in result.regimes]
+    handles += [mpl.lines.Line2D([], [], color="black", ls=styles[j % len(styles)],
+                                 label=f"{tr.type} curves") for j, tr in enumerate(curves)]
+    ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+              frameon=False)
+    units = result.units
+    for setter, name in ((ax.set_xlabel, result.parameter),
+                         (ax.set_ylabel, result.parameter2)):
+        unit = units.get(name)
+        setter(name + (f" [{unit}]" if unit else ""))
+    ax.tick_params(direction="in", top=True, right=True)
+    ax.set_title(f"{result.model}: steady-state regimes", fontsize=10)
     fig.tight_layout()
     _save(fig, path)
 
