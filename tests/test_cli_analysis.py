@@ -296,9 +296,10 @@ def test_replay_without_display_says_so(capsys, tmp_path: Path, monkeypatch) -> 
 def test_continue_outputs(capsys, tmp_path: Path) -> None:
     impact = str(ROOT / "models" / "impact.yaml")
     js, cs, png = tmp_path / "c.json", tmp_path / "c.csv", tmp_path / "c.png"
+    rrd = tmp_path / "c.rrd"
     rc, out, err = run(capsys, "continue", impact, "--param", "omega", "--range", "0.4",
                        "1.0", "--outputs", "x", "v", "--json", str(js), "--csv", str(cs),
-                       "--plot", str(png))
+                       "--plot", str(png), "--rerun", str(rrd))
     assert rc == 0, err
     doc = json.loads(js.read_text())
     assert {"model", "parameter", "fixed", "branches", "special_points"} <= set(doc)
@@ -312,6 +313,23 @@ def test_continue_outputs(capsys, tmp_path: Path) -> None:
     rows = list(csv.reader(cs.open()))
     assert rows[0][:2] == ["branch", "omega"] and len(rows) == len(doc["branches"][0]["points"]) + 1
     assert png.stat().st_size > 10_000
+    assert rrd.stat().st_size > 10_000
     rc, _, err = run(capsys, "continue", impact, "--param", "omega", "--range", "0.4", "1.0",
                      "--outputs", "nope")
     assert rc == 2 and "unknown output 'nope'" in err
+
+
+def test_regimes_outputs(capsys, tmp_path: Path) -> None:
+    js, png = tmp_path / "r.json", tmp_path / "r.png"
+    rc, out, err = run(capsys, "regimes", DRIVELINE, "--param", "f", "--range", "1", "16",
+                       "--num", "6", "--param2", "Tsf", "--range2", "300", "400", "--num2",
+                       "3", "--json", str(js), "--plot", str(png))
+    assert rc == 0, err
+    doc = json.loads(js.read_text())
+    assert len(doc["grid"]) == 3 and len(doc["grid"][0]) == 6
+    labels = {r["label"] for r in doc["regimes"]}
+    assert "stick only" in labels
+    # f = 16 Hz is pure stick by linear theory at every Tsf here (Fig 5): the last column.
+    stick = next(r["id"] for r in doc["regimes"] if r["label"] == "stick only")
+    assert all(row[-1] == stick for row in doc["grid"])
+    assert png.stat().st_size > 10_000 and "regimes" in out

@@ -15,6 +15,7 @@ from ..spec import load
 from .common import (
     EXIT_OK,
     EXIT_STOPPED,
+    add_rerun,
     fail,
     human,
     model_command,
@@ -56,6 +57,7 @@ def add(sub: argparse._SubParsersAction) -> None:
                    help="bifurcation diagram (max of each output; stable solid, unstable "
                         "dashed, special points marked); with --track, the curves in the "
                         "two parameters")
+    add_rerun(c)
     c.add_argument("--track", choices=SPECIAL_TYPES, metavar="KIND",
                    help="follow the special points of this kind (grazing, fold, "
                         "period_doubling, torus, vanishing_segment) in two parameters")
@@ -67,7 +69,7 @@ def add(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    problem = output_problem(args.json, args.csv, args.plot, inputs=(args.model,))
+    problem = output_problem(args.json, args.csv, args.plot, args.rerun, inputs=(args.model,))
     problem = problem or plot_problem(args.plot)
     if problem:
         return fail(problem)
@@ -117,6 +119,19 @@ def run(args: argparse.Namespace) -> int:
 
         plot_branches(result, outputs, args.plot)
         print(f"plot written to {args.plot}", file=sys.stderr)
+    if args.rerun or args.spawn:
+        from ..analysis.sweep import SweepResult
+        from ..outputs.rerun_sink import record_sweep
+
+        # Each branch as a curve (labelled branch=<id>), each orbit simulated again from
+        # its stored start, one period (no steady state searched again).
+        curves = [SweepResult(result.model, result.parameter,
+                              {**fixed, **({"branch": b.id} if len(result.branches) > 1
+                                           else {})}, b.points) for b in result.branches]
+        record_sweep(curves, model, args.rerun, outputs=outputs, spawn=args.spawn,
+                     recording_name=model.name)
+        if args.rerun:
+            print(f"recording written to {args.rerun}", file=sys.stderr)
     return EXIT_OK if len(branch.points) > 1 else EXIT_STOPPED
 
 
