@@ -59,3 +59,14 @@ def test_grazing_at_the_linear_theory_edges_and_every_change_confirmed(model, ed
         a = pwsys.steady_state(model, params={"f": after.value})
         assert _sequence(b) == pwsys.analysis.continuation.canonical(tuple(before.sequence))
         assert _sequence(a) == pwsys.analysis.continuation.canonical(tuple(after.sequence))
+
+
+def test_the_grazing_curve_of_the_stick_orbit_is_the_linear_theory_boundary(model):
+    """In (f, Tsf) the onset of slip from pure stick moves fast (1.97 Hz at Tsf = 350 N m,
+    1.34 Hz at 346): tracked, it stays on the linear-theory edge of Fig 5."""
+    result = pwsys.track(model, "grazing", "f", 1.0, 2.5, "Tsf", [350.0, 348.0, 346.0])
+    (curve,) = [c for c in result.curves if c.detail == "stick: Gamma - Tsf"]
+    assert len(curve.points) >= 3
+    for sp, tsf in zip(curve.points, curve.q, strict=True):
+        edge = pwsys.boundaries(model, "f", 0.5, 40.0, params={"Tsf": tsf}).intervals[0][0]
+        assert abs(sp.value - edge) <= 1e-6
