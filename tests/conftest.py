@@ -62,3 +62,13 @@ def pytest_sessionstart(session: pytest.Session) -> None:  # noqa: ARG001 - pyte
         logging.getLogger("pwsys").removeHandler(notices)
     SESSION["warmed_up"] = True
     SESSION["compiled_at_start"] = notices.count > 0
+
+
+@pytest.fixture(scope="session")
+def dask_cluster():
+    """One Dask LocalCluster (two worker processes) for every test that needs one: its
+    workers start and load the kernel once per test run."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        yield cluster

@@ -81,14 +81,11 @@ def test_sweep_vary_family_with_workers(capsys, tmp_path: Path) -> None:
     assert len(doc["boundaries"]) == 3
 
 
-def test_sweep_on_dask_scheduler(capsys, tmp_path: Path) -> None:
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1,
-                                  dashboard_address=None) as cluster:
-        js = tmp_path / "d.json"
-        rc, _, err = run(capsys, "sweep", DRIVELINE, "--param", "f", "--range", "5", "15",
-                         "--num", "6", "--scheduler", cluster.scheduler_address,
-                         "--json", str(js))
+def test_sweep_on_dask_scheduler(capsys, tmp_path: Path, dask_cluster) -> None:
+    js = tmp_path / "d.json"
+    rc, _, err = run(capsys, "sweep", DRIVELINE, "--param", "f", "--range", "5", "15",
+                     "--num", "6", "--scheduler", dask_cluster.scheduler_address,
+                     "--json", str(js))
     assert rc == 0, err
     pts = json.loads(js.read_text())["curves"][0]["points"]
     assert [p["value"] for p in pts] == pytest.approx([5, 7, 9, 11, 13, 15])

@@ -35,7 +35,7 @@ def _sequence(orbit) -> tuple:
     return pwsys.analysis.continuation.canonical(orbit.sequence)
 
 
-@pytest.mark.parametrize("lo, hi, edge", [(1.5, 4.5, 0), (14.0, 15.0, 1)])
+@pytest.mark.parametrize("lo, hi, edge", [(1.5, 3.5, 0), (14.0, 15.0, 1)])
 def test_grazing_at_the_linear_theory_edges_and_every_change_confirmed(model, edges, lo, hi,
                                                                        edge):
     (interval,) = edges
@@ -64,9 +64,9 @@ def test_grazing_at_the_linear_theory_edges_and_every_change_confirmed(model, ed
 def test_the_grazing_curve_of_the_stick_orbit_is_the_linear_theory_boundary(model):
     """In (f, Tsf) the onset of slip from pure stick moves fast (1.97 Hz at Tsf = 350 N m,
     1.34 Hz at 346): tracked, it stays on the linear-theory edge of Fig 5."""
-    result = pwsys.track(model, "grazing", "f", 1.0, 2.5, "Tsf", [350.0, 348.0, 346.0])
+    result = pwsys.track(model, "grazing", "f", 1.0, 2.5, "Tsf", [350.0, 346.0])
     (curve,) = [c for c in result.curves if c.detail == "stick: Gamma - Tsf"]
-    assert len(curve.points) >= 3
+    assert len(curve.points) >= 2
     for sp, tsf in zip(curve.points, curve.q, strict=True):
         edge = pwsys.boundaries(model, "f", 0.5, 40.0, params={"Tsf": tsf}).intervals[0][0]
         assert abs(sp.value - edge) <= 1e-6

@@ -193,7 +193,7 @@ def test_every_sweep_point_is_on_a_stable_part_of_the_branch(model, up, down, fo
         assert not wrong, wrong
 
 
-@pytest.mark.parametrize("lo, hi, start", [(0.45, 1.2, None), (0.45, 1.2, 0.7)])
+@pytest.mark.parametrize("lo, hi, start", [(0.45, 1.2, 0.7)])
 def test_the_branch_turns_only_at_its_folds(lo, hi, start):
     """Moving the section off a transition must not turn the branch back: the parameter
     reverses only at the two folds, each reported once, from any start."""

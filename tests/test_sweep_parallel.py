@@ -85,11 +85,9 @@ def test_local_processes_give_the_same_sweep(model, serial) -> None:
 @pytest.mark.slow
 @pytest.mark.subprocess
 @pytest.mark.dask
-def test_dask_local_cluster_gives_the_same_sweep(model, serial) -> None:
+def test_dask_local_cluster_gives_the_same_sweep(model, serial, dask_cluster) -> None:
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as client:
+    with distributed.Client(dask_cluster) as client:
         res = pwsys.sweep(model, "F", VALUES, params=FIXED, chunk=CHUNK,
                           executor=client.get_executor())
     assert res.as_dict() == serial.as_dict()

@@ -5,9 +5,10 @@ first parameter ``P`` is followed as the second parameter ``Q`` steps over its
 values: at each ``Q`` the branch is continued over a short window of ``P`` around
 the point predicted (secant) from the last two, and the special point of the same
 kind (for grazing and vanishing segments: of the same guard or mode) nearest the
-prediction is located again, to the engine's accuracy. The window widens twice at
-most; past that the step in ``Q`` is halved (a point far from its prediction would
-belong to another curve). A curve ends where it leaves ``P``'s range or is lost.
+prediction is located again, to the engine's accuracy. Where the window holds no such
+point the step in ``Q`` is halved, never the window widened (a point far from its
+prediction would belong to another curve). A curve ends where it leaves ``P``'s range
+or is lost.
 """
 
 from __future__ import annotations
@@ -26,7 +27,6 @@ from .orbit import OrbitGuess
 from .steady import steady_state
 
 WINDOW = 0.02  # the first window's half width, as a fraction of P's range
-WIDER = 4.0  # how much a window widens when the point is not in it
 FIRST_WIDER = 5.0  # the first window of a curve (no secant prediction yet) is this wider
 MAX_HALVINGS = 6  # of a step in the second parameter before a curve is given up
 
@@ -160,33 +160,27 @@ def _advance(model: ModelLike, parameter: str, lo: float, hi: float, span: float
 def _locate_near(model: ModelLike, parameter: str, guess: float, lo: float, hi: float,
                  width: float, params: dict, curve: Curve, n_max: int, tol: float
                  ) -> SpecialPoint | str:
-    """The special point of ``curve``'s kind and detail nearest ``guess``, from branches
-    continued over windows around it (half width ``width`` first), widening until one
-    holds it."""
-    why = "no such point near the prediction"
-    first = width
+    """The special point of ``curve``'s kind and detail nearest ``guess`` within ``width``
+    of it, from the branch continued over that window (or why there is none)."""
+    a, b = max(lo, guess - width), min(hi, guess + width)
+    if not a < b:
+        return f"the prediction {parameter}={guess:.6g} is outside the range"
     last = curve.points[-1]
     guess_orbit = OrbitGuess(x0=np.array(last.x0), mode0=last.mode0, periods=last.periods)
-    while True:
-        a, b = max(lo, guess - width), min(hi, guess + width)
-        if a < b:
-            try:
-                # The window's branch starts from the curve's last orbit (Newton at the new
-                # values), not from rest: the motion from rest may settle elsewhere.
-                start = steady_state(model, params={**params, parameter: a}, n_max=n_max,
-                                     tol=tol, guess=guess_orbit)
-                res = continuation(model, parameter, a, b, params=params, n_max=n_max,
-                                   tol=tol, start=start if start.converged else None)
-            except PwsysError as exc:
-                res, why = None, str(exc)
-            if res is not None:
-                hits = [s for s in res.special_points if s.type == curve.type
-                        and s.branch == 0 and s.detail == curve.detail]
-                if hits:
-                    return min(hits, key=lambda s: abs(s.value - guess))
-        if width >= WIDER * WIDER * first or (a <= lo and b >= hi):
-            return why
-        width *= WIDER
+    try:
+        # The window's branch starts from the curve's last orbit (Newton at the new values),
+        # not from rest: the motion from rest may settle elsewhere.
+        start = steady_state(model, params={**params, parameter: a}, n_max=n_max, tol=tol,
+                             guess=guess_orbit)
+        res = continuation(model, parameter, a, b, params=params, n_max=n_max, tol=tol,
+                           start=start if start.converged else None)
+    except PwsysError as exc:
+        return str(exc)
+    hits = [s for s in res.special_points if s.type == curve.type and s.branch == 0
+            and s.detail == curve.detail]
+    if not hits:
+        return "no such point near the prediction"
+    return min(hits, key=lambda s: abs(s.value - guess))
 
 
 __all__ = ["Curve", "TrackResult", "track"]

@@ -32,9 +32,10 @@ def add(sub: argparse._SubParsersAction) -> None:
     c = model_command(sub, "continue", "continuation of periodic orbits through folds, with "
                       "bifurcations (fold, period doubling, torus, grazing, vanishing "
                       "segment)", scan="parameter to continue in, e.g. f")
-    c.add_argument("--start", type=float, metavar="VALUE",
-                   help="parameter value to start from (default: A); the attracting steady "
-                        "state there starts the branch, followed both ways if inside")
+    c.add_argument("--start", metavar="VALUE|FILE.json",
+                   help="where to start (default: A): a parameter value (the attracting "
+                        "steady state there starts the branch, followed both ways if "
+                        "inside), or the JSON of `pwsys steady` (its orbit starts it)")
     c.add_argument("--step", type=positive, default=STEP,
                    help=f"first arclength step, as a fraction of the range (default {STEP:g})")
     c.add_argument("--max-step", type=positive, default=MAX_STEP,
@@ -90,8 +91,9 @@ def run(args: argparse.Namespace) -> int:
             return fail("pwsys: --track needs --param2 NAME and --range2 C D (and --num2 of "
                         "at least 2)")
         return _track(args, model, lo, hi, fixed)
+    start = _start(args, model, fixed)
     bar = CountBar(1000, "continuation")
-    result = continuation(model, args.param, lo, hi, params=fixed, start=args.start,
+    result = continuation(model, args.param, lo, hi, params=fixed, start=start,
                           step=args.step, max_step=args.max_step, max_points=args.max_points,
                           n_max=args.n_max, tol=args.tol, max_events=args.max_events,
                           progress=lambda f: bar.update(int(1000 * min(max(f, 0.0), 1.0))))
@@ -187,3 +189,33 @@ def _track(args: argparse.Namespace, model, lo: float, hi: float, fixed: dict) -
         plot_curves(result, args.plot)
         print(f"plot written to {args.plot}", file=sys.stderr)
     return EXIT_OK if result.curves else EXIT_STOPPED
+
+
+def _start(args: argparse.Namespace, model, fixed: dict):
+    """``--start``: a number, or a steady state's JSON (its orbit, found again by Newton
+    from its stored start at its parameter values)."""
+    if args.start is None:
+        return None
+    try:
+        return float(args.start)
+    except ValueError:
+        pass
+    import json
+
+    import numpy as np
+
+    from ..analysis.orbit import OrbitGuess
+    from ..analysis.steady import steady_state
+
+    try:
+        with open(args.start, encoding="utf-8") as fh:
+            doc = json.load(fh)
+        x0 = np.array([float(doc["x0"][name]) for name in model.state_names])
+        value = float(doc["parameters"][args.param])
+        guess = OrbitGuess(x0=x0, mode0=str(doc["mode0"]), periods=int(doc["periods"]))
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ParameterError(f"--start {args.start}: not a number nor the JSON of `pwsys "
+                             f"steady` with x0, mode0, periods and {args.param} ({exc})"
+                             ) from None
+    return steady_state(model, params={**fixed, args.param: value}, guess=guess,
+                        n_max=args.n_max, tol=args.tol)
