@@ -330,3 +330,20 @@ def test_regimes_outputs(capsys, tmp_path: Path) -> None:
     stick = next(r["id"] for r in doc["regimes"] if r["label"] == "stick only")
     assert all(row[-1] == stick for row in doc["grid"])
     assert png.stat().st_size > 10_000 and "regimes" in out
+
+
+def test_continue_starts_from_a_steady_state_json(capsys, tmp_path: Path) -> None:
+    impact = str(ROOT / "models" / "impact.yaml")
+    orbit = tmp_path / "o.json"
+    rc, _, err = run(capsys, "steady", impact, "-p", "omega=1.0", "--json", str(orbit))
+    assert rc == 0, err
+    js = tmp_path / "c.json"
+    rc, out, err = run(capsys, "continue", impact, "--param", "omega", "--range", "0.95",
+                       "1.05", "--start", str(orbit), "--json", str(js))
+    assert rc == 0, err
+    values = [p["value"] for p in json.loads(js.read_text())["branches"][0]["points"]]
+    assert min(values) == pytest.approx(0.95) and max(values) == pytest.approx(1.05)
+    assert 1.0 in values  # the start, both ways from it
+    rc, _, err = run(capsys, "continue", impact, "--param", "omega", "--range", "0.95",
+                     "1.05", "--start", str(tmp_path / "missing.json"))
+    assert rc == 2 and "--start" in err and "Traceback" not in err
