@@ -70,3 +70,12 @@ def test_the_grazing_curve_of_the_stick_orbit_is_the_linear_theory_boundary(mode
     for sp, tsf in zip(curve.points, curve.q, strict=True):
         edge = pwsys.boundaries(model, "f", 0.5, 40.0, params={"Tsf": tsf}).intervals[0][0]
         assert abs(sp.value - edge) <= 1e-6
+
+
+def test_no_turn_where_the_section_moves(model):
+    """Between 5 and 9 Hz transitions reach the section and the section moves: the branch,
+    which has no fold here, must go on to larger f (it once turned back near 7.8 Hz)."""
+    result = pwsys.continuation(model, "f", 5.0, 9.0)
+    values = [p.value for p in result.branches[0].points]
+    assert all(b > a for a, b in zip(values, values[1:], strict=False))
+    assert values[-1] == pytest.approx(9.0)

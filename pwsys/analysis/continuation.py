@@ -549,13 +549,21 @@ class _Tracer:
         run = prob.pmap(p.lam).runner.run(p.t0, p.t0 + shift, p.x, p.mode, sensitivity=True)
         if not run.completed or run.jacobian is None:
             return p
-        prob.t0 = p.t0 + shift
-        # The old tangent carried to the new section (the state part through the flow's
-        # Jacobian over the shift): it orients the new one, as the old one cannot (its
-        # state part is at another phase).
+        # The old tangent carried to the new section: the state part through the flow over
+        # the shift, dx' = J dx + (d x'/d lam) dlam (a forward difference): it orients the
+        # new tangent, as the old one cannot (its state part is at another phase).
         n = len(p.x)
         old = p.tau / self.W
-        carried = np.append(run.jacobian[:n, :n] @ old[:n], old[n]) * self.W
+        d = FD_STEP * max(1.0, abs(p.lam))
+        try:
+            other = prob.pmap(p.lam + d).runner.run(p.t0, p.t0 + shift, p.x, p.mode)
+        except (SimulationError, ParameterError):
+            return p
+        if not other.completed or other.final_mode != run.final_mode:
+            return p
+        x_lam = (other.final_state - run.final_state) / d
+        carried = np.append(run.jacobian[:n, :n] @ old[:n] + x_lam * old[n], old[n]) * self.W
+        prob.t0 = p.t0 + shift
         try:
             q = self.correct_at(run.final_state, run.final_mode, p.lam)
             q.tau = self.tangent(q, carried / np.linalg.norm(carried))
