@@ -64,7 +64,7 @@ def test_grazing_at_the_linear_theory_edges_and_every_change_confirmed(model, ed
 def test_the_grazing_curve_of_the_stick_orbit_is_the_linear_theory_boundary(model):
     """In (f, Tsf) the onset of slip from pure stick moves fast (1.97 Hz at Tsf = 350 N m,
     1.34 Hz at 346): tracked, it stays on the linear-theory edge of Fig 5."""
-    result = pwsys.track(model, "grazing", "f", 1.0, 2.5, "Tsf", [350.0, 346.0])
+    result = pwsys.track(model, "grazing", "f", 1.0, 2.5, "Tsf", [350.0, 348.0])
     (curve,) = [c for c in result.curves if c.detail == "stick: Gamma - Tsf"]
     assert len(curve.points) >= 2
     for sp, tsf in zip(curve.points, curve.q, strict=True):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import functools
 import numbers
 import os
 from collections.abc import Mapping
@@ -29,7 +30,21 @@ def load(path: str | os.PathLike[str]) -> CompiledModel:
 
 
 def loads(text: str, file: str = "<string>") -> CompiledModel:
-    """Like :func:`load`, from YAML text."""
+    """Like :func:`load`, from YAML text.
+
+    The same text (and file name) compiled again in this process returns the model
+    already compiled (the :data:`RECENT` most recent are kept; a compiled model is not
+    changed by anything that uses it): checking and compiling symbolically takes about
+    half a second.
+    """
+    return _compiled(text, file)
+
+
+RECENT = 16  # compiled models kept for texts loaded again
+
+
+@functools.lru_cache(maxsize=RECENT)
+def _compiled(text: str, file: str) -> CompiledModel:
     return compile_spec(build_spec(parse_yaml(text, file)))
 
 

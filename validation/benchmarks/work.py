@@ -61,8 +61,8 @@ class Settings:
 
 
 FULL = Settings()
-QUICK = Settings(quick=True, repeat=2, fast_repeat=2, num=20, stride=10, scaling_points=(20,),
-                 scaling_repeat=1, scaling_budget=2.0, rk45_periods=0, rk45_stick=False,
+QUICK = Settings(quick=True, repeat=1, fast_repeat=1, num=20, stride=10, scaling_points=(20,),
+                 scaling_repeat=1, scaling_budget=1.0, rk45_periods=0, rk45_stick=False,
                  workers=(1,),
                  pwsys_smooth=False, compile_timing=False, deadline=30.0)
 
