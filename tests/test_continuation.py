@@ -115,3 +115,18 @@ def test_continuation_refuses_what_it_cannot_do(impact):
         pwsys.continuation(impact, "omega", 0.4, 1.0, start=2.0)
     with pytest.raises(pwsys.ParameterError, match="continued and fixed"):
         pwsys.continuation(impact, "omega", 0.4, 1.0, params={"omega": 0.5})
+
+
+def test_a_model_packed_for_period_maps_only_has_no_usable_outputs(impact):
+    """The continuation packs most parameter values without outputs: such a model runs
+    exactly like the complete one, and its statistics are NaN, never numbers."""
+    base = impact.numeric({"omega": 1.0})
+    full = impact.numeric({"omega": 1.1})
+    maps_only = impact.numeric({"omega": 1.1}, like=base, signals=False)
+    for name in ("M", "guards", "resets", "cond_rows", "omegas", "x0", "input_rows"):
+        assert np.array_equal(getattr(full, name), getattr(maps_only, name))
+    assert np.isnan(maps_only.signal_rows).all() and np.isnan(maps_only.signal_quads).all()
+    a = pwsys.simulate(full, 20.0)
+    b = pwsys.simulate(maps_only, 20.0)
+    assert [t.t for t in a.transitions] == [t.t for t in b.transitions]
+    assert np.isnan(b["gap"]).all()

@@ -142,17 +142,29 @@ class _Shooting:
         self.maps = 0
         self.t0: float | None = None  # the section (None: the model's initial time)
 
-    def numeric(self, lam: float) -> NumericModel:
-        nm = self._models.get(lam)
+    def numeric(self, lam: float, signals: bool = False) -> NumericModel:
+        """The numeric model at ``lam``: for period maps only (its outputs NaN, not made)
+        unless ``signals``, as the statistics of a reported orbit need."""
+        key = (lam, signals)
+        nm = self._models.get(key)
         if nm is None:
             if len(self._models) > 8:
                 self._models.clear()
             # Only what reads the parameter is evaluated again (see CompiledModel.numeric).
-            nm = self._models[lam] = self.model.numeric({**self.fixed, self.parameter: lam},
-                                                        like=self._base)
+            nm = self._models[key] = self.model.numeric(
+                {**self.fixed, self.parameter: lam}, like=self._base,
+                signals=signals or self._base is None)
             if self._base is None:
                 self._base = nm
         return nm
+
+    def reported(self, lam: float) -> tuple[NumericModel, KernelMap]:
+        """The complete numeric model at ``lam`` and a period map on it (for results)."""
+        nm = self.numeric(lam, signals=True)
+        pm = period_map(nm, self.options)
+        if self.t0 is not None:
+            pm.t0 = self.t0
+        return nm, pm
 
     def pmap(self, lam: float) -> KernelMap:
         nm = self.numeric(lam)
@@ -932,7 +944,7 @@ class _Tracer:
                         x, mode = run.final_state, run.final_mode
                     except SimulationError:
                         prob.t0, img = p.t0, p.image
-            pmap = prob.pmap(p.lam)
+            nm, pmap = prob.reported(p.lam)
             orb = build_orbit(nm, pmap, x, mode, prob.n, img, "continuation",
                               p.iterations, 0, _residual(x, img), prob.tol)
             self._orbits[key] = orb

@@ -385,12 +385,15 @@ class CompiledModel:
         return self._pack_table(P, errors), errors
 
     def numeric(self, overrides: Mapping[str, float | str] | None = None, *,
-                like: NumericModel | None = None) -> NumericModel:
+                like: NumericModel | None = None, signals: bool = True) -> NumericModel:
         """The numeric model of one set of parameter values.
 
         ``like``, a numeric model of this model, is where the entries that do not read
         a parameter whose value differs from ``like``'s are taken from (a continuation
         moves one parameter at a time: only what depends on it is evaluated again).
+        With ``signals=False`` (and ``like``) the outputs' rows and forms are not made and
+        hold NaN: a model for period maps only (runs never read them), whose statistics
+        could not pass for numbers.
 
         Raises
         ------
@@ -405,14 +408,16 @@ class CompiledModel:
             if like is not None and like.structure is self.structure and len(like) == 1:
                 changed = frozenset(np.flatnonzero(P[:, 0] != like.parameters[0]).tolist())
             model = self._pack_table(P, errors, like if changed is not None else None,
-                                     changed or frozenset())
+                                     changed or frozenset(),
+                                     signals=signals or changed is None)
         if errors[0] is not None:
             raise ParameterError(errors[0])
         return model
 
     def _pack_table(self, P: np.ndarray, errors: list[str | None],
                     base: NumericModel | None = None,
-                    changed: frozenset[int] = frozenset()) -> NumericModel:
+                    changed: frozenset[int] = frozenset(),
+                    signals: bool = True) -> NumericModel:
         """The arrays of parameter columns ``P`` (from :meth:`parameter_table`); sets found
         unusable here (a flow or initial state that is not finite) get their error.
 
@@ -440,6 +445,9 @@ class CompiledModel:
             rows = base.signal_rows.copy() if base is not None else np.zeros((K, nm, n_sig, N))
             quads = base.signal_quads.copy() if base is not None else \
                 np.zeros((K, nm, n_sig, N, N))
+            if not signals:
+                rows[:] = np.nan
+                quads[:] = np.nan
             resets, conds = [], []
             for mi, md in enumerate(self._modes):
                 for i, r in enumerate(md.flow):
@@ -454,7 +462,7 @@ class CompiledModel:
                         G[:, mi, j] = r.evaluate_batch(P, N)
                 if base is None:
                     rows[:, mi, :n] = np.eye(n, N)
-                for k, o in enumerate(md.outputs):
+                for k, o in enumerate(md.outputs if signals else ()):
                     if isinstance(o, _Rows):
                         if not kept(o):
                             rows[:, mi, n + k] = o.evaluate_batch(P, N)
