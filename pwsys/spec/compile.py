@@ -277,7 +277,6 @@ class CompiledModel:
                 except ParameterError as exc:
                     errors[k] = str(exc)
             return P, errors
-        env = {symbol(n): i for i, n in enumerate(names)}
         for name in self._param_order:  # numbers break no dependency: the order still holds
             i = names.index(name)
             if name in keys:
@@ -285,6 +284,7 @@ class CompiledModel:
                 continue
             fn = self._param_fns.get(name)
             if fn is None:
+                env = {symbol(n): j for j, n in enumerate(names)}
                 fn = self._param_fns[name] = numeric(self._param_exprs[name], env)
             with np.errstate(all="ignore"):
                 P[i] = np.broadcast_to(np.asarray(fn(P), dtype=float), K)
