@@ -34,3 +34,18 @@ def test_tracking_refuses_what_it_cannot_do():
         pwsys.track(model, "grazing", "omega", 0.4, 1.0, "omega", [0.5, 0.4])
     with pytest.raises(pwsys.ParameterError, match="at least two"):
         pwsys.track(model, "grazing", "omega", 0.4, 1.0, "A", [0.5])
+
+
+def test_a_fold_of_the_backlash_oscillator_followed_in_the_forcing_amplitude():
+    """The jump-up fold of the bent-over backlash response moves to lower frequencies as
+    the forcing grows; every located point keeps a multiplier at +1."""
+    model = pwsys.load(MODELS / "clearance.yaml")
+    result = pwsys.track(model, "fold", "omega", 0.7, 1.0, "F1", [0.02, 0.021, 0.022])
+    (curve,) = result.curves
+    assert len(curve.points) == 3 and curve.message.startswith("followed")
+    omegas = [sp.value for sp in curve.points]
+    assert omegas[0] == pytest.approx(0.8994009089, abs=1e-9)
+    assert omegas[0] > omegas[1] > omegas[2]
+    for sp in curve.points:
+        mu = np.array([complex(*m) for m in sp.floquet_multipliers])
+        assert np.min(np.abs(mu - 1.0)) <= 1e-6

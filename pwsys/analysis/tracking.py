@@ -167,20 +167,26 @@ def _locate_near(model: ModelLike, parameter: str, guess: float, lo: float, hi: 
         return f"the prediction {parameter}={guess:.6g} is outside the range"
     last = curve.points[-1]
     guess_orbit = OrbitGuess(x0=np.array(last.x0), mode0=last.mode0, periods=last.periods)
-    try:
-        # The window's branch starts from the curve's last orbit (Newton at the new values),
-        # not from rest: the motion from rest may settle elsewhere.
-        start = steady_state(model, params={**params, parameter: a}, n_max=n_max, tol=tol,
-                             guess=guess_orbit)
-        res = continuation(model, parameter, a, b, params=params, n_max=n_max, tol=tol,
-                           start=start if start.converged else None)
-    except PwsysError as exc:
-        return str(exc)
-    hits = [s for s in res.special_points if s.type == curve.type and s.branch == 0
-            and s.detail == curve.detail]
-    if not hits:
-        return "no such point near the prediction"
-    return min(hits, key=lambda s: abs(s.value - guess))
+    why = "no such point near the prediction"
+    # The window's branch starts from the curve's last orbit (Newton at the new values),
+    # not from rest (the motion from rest may settle elsewhere): at the window's lower
+    # end, else at its upper end or the prediction (a fold's branch lies on one side).
+    for at in (a, b, guess):
+        try:
+            start = steady_state(model, params={**params, parameter: at}, n_max=n_max,
+                                 tol=tol, guess=guess_orbit)
+            if not start.converged:
+                continue
+            res = continuation(model, parameter, a, b, params=params, n_max=n_max, tol=tol,
+                               start=start)
+        except PwsysError as exc:
+            why = str(exc)
+            continue
+        hits = [s for s in res.special_points if s.type == curve.type and s.branch == 0
+                and s.detail == curve.detail]
+        if hits:
+            return min(hits, key=lambda s: abs(s.value - guess))
+    return why
 
 
 __all__ = ["Curve", "TrackResult", "track"]
