@@ -236,7 +236,10 @@ def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
     parameter : str
         The parameter swept.
     values : sequence of float
-        Its values, in sweep order (continuation follows this order).
+        Its values, in sweep order: within a chunk each point continues from the orbits
+        before it; every chunk starts from the model's initial state (so that chunks
+        run anywhere, in any order). For a sweep that must stay on one branch (an up- or
+        down-sweep through hysteresis) pass ``chunk=len(values)``.
     params : mapping, optional
         Other parameter overrides.
     workers : int

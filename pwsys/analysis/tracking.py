@@ -151,8 +151,11 @@ def _advance(model: ModelLike, parameter: str, lo: float, hi: float, span: float
             continue
         halvings += 1
         if halvings > MAX_HALVINGS:
+            edge = min(abs(c.points[-1].value - lo), abs(c.points[-1].value - hi))
+            where = (f"it leaves the range of {parameter}" if edge <= WINDOW * span
+                     else found)
             c.message = (f"lost after {parameter2}={c.q[-1]:g} ({parameter}="
-                         f"{c.points[-1].value:.10g}): {found}")
+                         f"{c.points[-1].value:.10g}): {where}")
             return
         target = c.q[-1] + 0.5 * (target - c.q[-1])
 
