@@ -79,3 +79,13 @@ def test_no_turn_where_the_section_moves(model):
     values = [p.value for p in result.branches[0].points]
     assert all(b > a for a, b in zip(values, values[1:], strict=False))
     assert values[-1] == pytest.approx(9.0)
+
+
+def test_no_jump_to_another_part_of_the_branch(model):
+    """With C = 2 N m s/rad, Newton once converged from a step at 8.9 Hz to the same
+    branch at 4.8 Hz, far along the arclength hyperplane; such a point is refused and the
+    step shortened, so the branch, which has no fold, grows in f all the way."""
+    result = pwsys.continuation(model, "f", 1.0, 40.0, params={"C": 2.0})
+    values = [p.value for p in result.branches[0].points]
+    assert all(b > a for a, b in zip(values, values[1:], strict=False))
+    assert values[-1] == pytest.approx(40.0)

@@ -50,6 +50,7 @@ GRAZING_RATE = 1e-3  # a crossing this slow (relative) is a guard touching the o
 NEAR_GRAZING = 1e-5  # a branch ending this close (relative) to a guard ends at grazing
 FD_STEP = 1e-7  # relative step of the parameter derivative
 TURN = 0.8  # least cosine between consecutive tangents of an accepted step
+REACH = 0.5  # farthest a corrected point may lie from its predictor, in steps
 SECTION_GAP = 0.02  # nearest a transition may come to the section (fraction of a period)
 SWITCH_STEP = 1e-3  # first step onto a doubled branch (scaled arclength)
 SMOOTH_MULTIPLIER = 1e-3  # a located fold / doubling / torus has its multiplier this close
@@ -401,19 +402,25 @@ class _Tracer:
         f_lam = None  # dP/dlam at the predictor, a chord for the whole corrector
         history: list[float] = []
         for it in range(1, MAX_CORRECTOR + 1):
-            if not abs(lam - base.lam) * W[-1] <= 10.0 * abs(s):
+            if not float(np.linalg.norm((np.append(x, lam) - u) * W)) <= 10.0 * REACH * abs(s):
                 return None  # Newton is running away from the step
             try:
                 img = prob.image(x, mode, lam)
             except (SimulationError, ParameterError):
                 return None
             if img.mode != mode:
+                if abs(lam - float(u[-1])) * W[-1] > REACH * abs(s):
+                    return None  # (a phase-mode switch far from the predictor: no step)
                 try:
                     return self.correct_at(img.x, img.mode, lam)
                 except SimulationError:
                     return None
             res = _residual(x, img)
             if res <= prob.tol:
+                # Newton may land on another part of the branch, far along the hyperplane
+                # of the arclength condition: not a step, the step is shortened instead.
+                if float(np.linalg.norm((np.append(x, lam) - u) * W)) > REACH * abs(s):
+                    return None
                 return self._finish(_Point(x, lam, mode, img, it, t0=base.t0))
             history.append(res)
             if len(history) >= 4 and res > 0.5 * min(history[:-3]):
