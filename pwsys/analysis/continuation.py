@@ -124,6 +124,7 @@ class _Point:
     tau: np.ndarray | None = None  # unit tangent in scaled unknowns (x..., lam)
     mults: np.ndarray | None = None
     t0: float = 0.0  # the section: the forcing phase (time) where x is the state
+    orbit: PeriodicOrbit | None = None  # as reported (made once, by _Tracer.orbit)
 
     @property
     def u(self) -> np.ndarray:
@@ -140,7 +141,6 @@ class _Shooting:
         self._models: dict[float, NumericModel] = {}
         self._base: NumericModel | None = None
         self._pmap: KernelMap | None = None
-        self.maps = 0
         self.t0: float | None = None  # the section (None: the model's initial time)
 
     def numeric(self, lam: float, signals: bool = False) -> NumericModel:
@@ -180,7 +180,6 @@ class _Shooting:
 
     def image(self, x: np.ndarray, mode: int, lam: float, sensitivity: bool = True
               ) -> PeriodImage:
-        self.maps += 1
         img = self.pmap(lam)(x, mode, self.n, sensitivity)
         if not img.ok:
             raise SimulationError(img.message)
@@ -205,10 +204,6 @@ class _Shooting:
         hold = ~act
         A[hold, :n] = np.eye(n)[hold]
         return A
-
-
-def _residual(x: np.ndarray, img: PeriodImage) -> float:
-    return residual(x, img)
 
 
 def continuation(model: ModelLike, parameter: str, lo: float, hi: float, *,
@@ -370,7 +365,6 @@ class _Tracer:
         self.max_points, self.step, self.max_step = max_points, step, max_step
         self.progress = progress
         self.seen = (np.inf, -np.inf)
-        self._orbits: dict[int, PeriodicOrbit] = {}
         self.located: list[tuple[str, _Point]] = []  # special points of the branches
 
     # ---------------------------------------------------------------- one point
@@ -383,7 +377,7 @@ class _Tracer:
             if img.mode != mode:
                 x, mode = img.x.copy(), img.mode
                 continue
-            if _residual(x, img) <= prob.tol:
+            if residual(x, img) <= prob.tol:
                 return self._finish(_Point(x, lam, mode, img, it, t0=img.record.t0))
             A = prob.system(x, img, np.zeros_like(x))[:, :-1]
             r = np.where(img.active, img.x - x, 0.0)
@@ -415,7 +409,7 @@ class _Tracer:
                     return self.correct_at(img.x, img.mode, lam)
                 except SimulationError:
                     return None
-            res = _residual(x, img)
+            res = residual(x, img)
             if res <= prob.tol:
                 # Newton may land on another part of the branch, far along the hyperplane
                 # of the arclength condition: not a step, the step is shortened instead.
@@ -923,7 +917,7 @@ class _Tracer:
                 half = prob.pmap(p.lam)(p.x, p.mode, prob.n // 2, False)
             except (SimulationError, ParameterError):
                 continue
-            if half.ok and _residual(p.x, half) > 1e3 * prob.tol:
+            if half.ok and residual(p.x, half) > 1e3 * prob.tol:
                 p.tau = self.tangent(p, base.tau)
                 return p
         return None
@@ -933,8 +927,7 @@ class _Tracer:
         """The orbit of ``p`` as results report it: at the model's own phase (its initial
         time, modulo the forcing period), whatever section the branch was traced on, so
         that ``x0``/``mode0`` serve as a guess or a start like any steady state's."""
-        key = id(p)
-        orb = self._orbits.get(key)
+        orb = p.orbit
         if orb is None:
             prob = self.prob
             nm = prob.numeric(p.lam)
@@ -953,8 +946,8 @@ class _Tracer:
                         prob.t0, img = p.t0, p.image
             nm, pmap = prob.reported(p.lam)
             orb = build_orbit(nm, pmap, x, mode, prob.n, img, "continuation",
-                              p.iterations, 0, _residual(x, img), prob.tol)
-            self._orbits[key] = orb
+                              p.iterations, 0, residual(x, img), prob.tol)
+            p.orbit = orb
         return orb
 
     def sweep_point(self, p: _Point) -> SweepPoint:

@@ -199,3 +199,18 @@ def unknown_parameter(model, name: str) -> None:
     if name not in model.parameter_names:
         raise ParameterError(f"unknown parameter '{name}' (parameters: "
                              f"{', '.join(model.parameter_names)})")
+
+
+STATS = ("max", "min", "mean", "rms")
+
+
+def stat_header(outputs: list[str]) -> list[str]:
+    """CSV columns of the statistics of ``outputs``: ``<name>_max`` ... ``<name>_rms``."""
+    return [f"{o}_{k}" for o in outputs for k in STATS]
+
+
+def stat_cells(point, outputs: list[str]) -> list[str]:
+    """A sweep or branch point's statistics of ``outputs``, exactly (``repr``), NaN if
+    missing."""
+    return [repr(point.outputs.get(o, {}).get(k, float("nan"))) for o in outputs
+            for k in STATS]

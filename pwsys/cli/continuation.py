@@ -23,6 +23,8 @@ from .common import (
     output_problem,
     plot_problem,
     positive,
+    stat_cells,
+    stat_header,
     unknown_parameter,
 )
 from .sweep import _default_output
@@ -142,16 +144,11 @@ def _csv(result, outputs, fh) -> None:
 
     w = csv.writer(fh)
     head = ["branch", result.parameter, "periods", "stable", "transitions_per_period"]
-    for o in outputs:
-        head += [f"{o}_max", f"{o}_min", f"{o}_mean", f"{o}_rms"]
-    w.writerow(head)
+    w.writerow(head + stat_header(outputs))
     for b in result.branches:
         for p in b.points:
             row = [b.id, repr(p.value), p.periods, p.stable, p.transitions_per_period]
-            for o in outputs:
-                s = p.outputs.get(o, {})
-                row += [repr(s.get(k, float("nan"))) for k in ("max", "min", "mean", "rms")]
-            w.writerow(row)
+            w.writerow(row + stat_cells(p, outputs))
 
 
 def _track(args: argparse.Namespace, model, lo: float, hi: float, fixed: dict) -> int:

@@ -35,6 +35,8 @@ from .common import (
     output_problem,
     plot_problem,
     positive,
+    stat_cells,
+    stat_header,
     unknown_mode,
     unknown_parameter,
     vary,
@@ -206,14 +208,9 @@ def _csv(results, outputs, vary_name, fh) -> None:
     w = csv.writer(fh)
     head = ([vary_name] if vary_name else []) + [results[0].parameter, "converged", "periods",
                                                  "stable", "transitions_per_period"]
-    for o in outputs:
-        head += [f"{o}_max", f"{o}_min", f"{o}_mean", f"{o}_rms"]
-    w.writerow(head)
+    w.writerow(head + stat_header(outputs))
     for r in results:
         for p in r.points:
             row = ([r.fixed.get(vary_name)] if vary_name else []) + [
                 repr(p.value), p.converged, p.periods, p.stable, p.transitions_per_period]
-            for o in outputs:
-                s = p.outputs.get(o, {})
-                row += [repr(s.get(k, float("nan"))) for k in ("max", "min", "mean", "rms")]
-            w.writerow(row)
+            w.writerow(row + stat_cells(p, outputs))

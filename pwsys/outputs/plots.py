@@ -147,12 +147,10 @@ def plot_branches(result: ContinuationResult, outputs: Sequence[str], path: str)
             ax.plot([sp.value], [y_sp], marker, mfc="white", mec="tab:red", ms=7, mew=1.4)
             ax.annotate(label, (sp.value, y_sp), textcoords="offset points", xytext=(5, 5),
                         fontsize=8, color="tab:red")
-        unit = units.get(out)
-        ax.set_ylabel(f"max {out}" + (f" [{unit}]" if unit else ""))
+        ax.set_ylabel(f"max {_with_unit(out, units)}")
         ax.tick_params(direction="in", top=True, right=True)
         ax.grid(alpha=0.25)
-    unit = units.get(par)
-    axes[-1].set_xlabel(par + (f" [{unit}]" if unit else ""))
+    axes[-1].set_xlabel(_with_unit(par, units))
     axes[0].set_title(f"{result.model}: periodic orbits (solid stable, dashed unstable)",
                       fontsize=10)
     fig.tight_layout()
@@ -168,10 +166,8 @@ def plot_curves(result: TrackResult, path: str) -> None:
         label = f"{c.type}" + (f" ({c.detail})" if c.detail else "")
         ax.plot([p.value for p in c.points], c.q, styles[k % len(styles)], color="black",
                 marker=".", ms=3, lw=1.1, label=label)
-    units = result.units
-    for setter, name in ((ax.set_xlabel, result.parameter), (ax.set_ylabel, result.parameter2)):
-        unit = units.get(name)
-        setter(name + (f" [{unit}]" if unit else ""))
+    ax.set_xlabel(_with_unit(result.parameter, result.units))
+    ax.set_ylabel(_with_unit(result.parameter2, result.units))
     ax.tick_params(direction="in", top=True, right=True)
     ax.grid(alpha=0.25)
     if result.curves:
@@ -215,15 +211,18 @@ def plot_regimes(result: RegimeMap, path: str, curves: Sequence[TrackResult] = (
                                  label=f"{tr.type} curves") for j, tr in enumerate(curves)]
     ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0),
               frameon=False)
-    units = result.units
-    for setter, name in ((ax.set_xlabel, result.parameter),
-                         (ax.set_ylabel, result.parameter2)):
-        unit = units.get(name)
-        setter(name + (f" [{unit}]" if unit else ""))
+    ax.set_xlabel(_with_unit(result.parameter, result.units))
+    ax.set_ylabel(_with_unit(result.parameter2, result.units))
     ax.tick_params(direction="in", top=True, right=True)
     ax.set_title(f"{result.model}: steady-state regimes", fontsize=10)
     fig.tight_layout()
     _save(fig, path)
+
+
+def _with_unit(name: str, units: dict[str, str]) -> str:
+    """An axis label: the name, and its unit in brackets if the model gives one."""
+    unit = units.get(name)
+    return name + (f" [{unit}]" if unit else "")
 
 
 def _save(fig: Figure, path: str) -> None:
