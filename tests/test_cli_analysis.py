@@ -40,14 +40,17 @@ def test_steady_json_to_stdout(capsys) -> None:
 
 
 def test_steady_not_periodic_exits_3(capsys, tmp_path: Path) -> None:
-    # The clearance oscillator at omega = 0.92 has no period-1 orbit that Newton or the
-    # motion from rest reaches (its motion there does not settle within 400 periods).
+    # The clearance oscillator at omega = 0.92 has no stable period-1 orbit: the motion
+    # from rest does not settle within 400 periods, and Newton from 32 other starts finds
+    # only an unstable one.
     out = tmp_path / "o.json"
     rc, stdout, _ = run(capsys, "steady", str(Path(DRIVELINE).parent / "clearance.yaml"),
                         "-p", "omega=0.92", "--n-max", "1", "--json", str(out))
     assert rc == 3
     doc = json.loads(out.read_text())
-    assert doc["converged"] is False and "no periodic orbit" in doc["message"]
+    assert doc["converged"] is False and doc["other_start"] is False
+    assert "no attracting periodic orbit" in doc["message"]
+    assert "32 other starts" in doc["message"] and "unstable period-1 orbit" in doc["message"]
     assert "not periodic" in stdout
 
 

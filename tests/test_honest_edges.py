@@ -156,7 +156,7 @@ def test_a_stable_period_2_branch_is_reached_from_the_right() -> None:
     perturbed by 1e-4 returns to it."""
     model = load_model("clearance")
     values = np.linspace(0.3, 2.0, 171)[64:96]
-    result = pwsys.sweep(model, "omega", values)
+    result = pwsys.sweep(model, "omega", values, starts=0)  # (the backward pass alone)
     for p in result.points:
         if 0.995 < p.value < 1.045:
             assert p.converged and p.periods == 2 and p.stable, p.value
@@ -165,6 +165,47 @@ def test_a_stable_period_2_branch_is_reached_from_the_right() -> None:
     run = pwsys.simulate(model, p.t0 + 400 * T, params={"omega": p.value}, t0=p.t0,
                          x0=np.array(p.x0) + 1e-4, mode=p.mode0, t_out=[p.t0 + 400 * T])
     assert np.max(np.abs(run.final_state - np.array(p.x0))) <= 1e-9
+
+
+def test_a_coexisting_stable_orbit_is_found_from_other_starts(capsys) -> None:
+    """Clearance, omega 0.96-0.98: the motion continued from the left, and the motion
+    from rest, do not settle within 400 periods; a stable period-2 orbit (x max 1.31,
+    |mu| 0.72) coexists with them. Newton from other starts finds it, the sweep marks the
+    point where it entered the branch and continues it. Checked against the independent
+    solve_ivp reference: the orbit returns after two periods, its x max is the
+    reference's (at the zeros of v), and a start 1e-3 off it is drawn back (it attracts)."""
+    model = load_model("clearance")
+    values = np.linspace(0.3, 2.0, 171)[64:72]  # 0.94 to 1.01
+    found = pwsys.sweep(model, "omega", values)
+    window = [i for i, v in enumerate(values) if 0.955 < v < 0.985]
+    assert len(window) == 3
+    for i in window:
+        p = found.points[i]
+        assert p.converged and p.periods == 2 and p.stable, (p.value, p.message)
+    entered = [p for p in found.points if p.other_start]
+    assert entered and all("found from another start" in p.message for p in entered)
+    assert all(p.stable for p in found.points if p.converged)
+
+    p = found.points[window[1]]
+    T = 2 * np.pi / p.value
+    params = {**model.parameters(), "omega": p.value}
+    system = ref.clearance(params)
+    back = system.run(p.t0, p.t0 + 2 * T, p.x0, p.mode0, zeros={"v": lambda m, t, x: x[1]})
+    assert np.max(np.abs(back.final_state - np.array(p.x0))) <= 1e-8
+    x_top, _ = back.extremes(lambda m, t, x: x[0], "v")  # at the zeros of v = x'
+    assert abs(p.outputs["x"]["max"] - x_top) <= 1e-8
+    off = np.array(p.x0) + 1e-3
+    later = system.run(p.t0, p.t0 + 40 * T, off, p.mode0)
+    assert np.max(np.abs(later.final_state - np.array(p.x0))) <= 1e-5
+
+    orbit = pwsys.steady_state(model, params={"omega": float(values[window[1]])})
+    assert orbit.converged and orbit.other_start and orbit.periods == 2 and orbit.stable
+    assert "does not settle" in orbit.message
+    alone = pwsys.steady_state(model, params={"omega": float(values[window[1]])}, starts=0)
+    assert not alone.converged
+    rc, out, err = run_cli(capsys, "steady", str(MODELS / "clearance.yaml"), "-p",
+                           f"omega={float(values[window[1]])!r}", "--starts", "0")
+    assert rc == 3 and "not periodic" in out + err
 
 
 # --------------------------------------------------------------- bounded searches

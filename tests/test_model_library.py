@@ -605,16 +605,19 @@ def test_orbits_match_the_hand_written_reference(name: str, params: dict) -> Non
             assert abs(getattr(got, stat) - value) <= 1e-9 * size, (state, stat)
 
 
-@pytest.mark.parametrize(("omega", "periods"), [(0.709, 1), (0.935, 4), (0.313, None),
-                                                (0.991, None)])
-def test_clearance_orbits_found_from_rest_are_attractors(omega: float, periods) -> None:
-    """The backlash oscillator has coexisting orbits. What the search reports from rest is
-    stable and attracts: from its point, perturbed by 1e-3, 200 forcing periods later the
-    run is back on it (to rounding). Where no orbit of period <= 8 exists within 400
-    periods, it says so (and names the unstable orbit Newton found there instead)."""
+@pytest.mark.parametrize(("omega", "starts", "periods", "other"),
+                         [(0.709, 32, 1, False), (0.935, 32, 4, False), (0.313, 32, None, False),
+                          (0.991, 0, None, False), (0.991, 32, 4, True)])
+def test_clearance_orbits_found_from_rest_are_attractors(omega: float, starts: int, periods,
+                                                         other: bool) -> None:
+    """The backlash oscillator has coexisting orbits. What the search reports is stable
+    and attracts: from its point, perturbed by 1e-3, 200 forcing periods later the run is
+    back on it (to rounding). Where the motion from rest reaches no orbit of period <= 8
+    within 400 periods, it says so (and names the unstable orbit Newton found there
+    instead), unless Newton from other starts finds a stable one (0.991: period 4)."""
     # (tol 1e-13: the orbit's point to rounding, as the check below asks of it)
-    orbit = steady_state(CLR, params={"omega": omega}, tol=1e-13)
-    assert orbit.periods == periods
+    orbit = steady_state(CLR, params={"omega": omega}, tol=1e-13, starts=starts)
+    assert orbit.periods == periods and orbit.other_start == other
     if periods is None:
         assert not orbit.converged and orbit.message.startswith("no ")
         assert "periodic orbit" in orbit.message

@@ -154,7 +154,7 @@ def test_resume_recomputes_a_chunk_of_other_values(capsys, tmp_path: Path) -> No
     want = json.loads(js.read_text())
     values = np.linspace(5, 8, 4).tolist()
     header = sweep_header(pwsys.load(DRIVELINE).fingerprint, "f", values, [{}], 8, 1e-10, 32,
-                          None, 60.0, 200_000)
+                          None, 60.0, 200_000, 32)
     forged = [dict(p, value=p["value"] + 0.5) for p in want["curves"][0]["points"]]
     ck.write_text(json.dumps(header) + "\n" + json.dumps(
         {"curve": 0, "chunk": 0, "points": forged}) + "\n")

@@ -31,7 +31,7 @@ ENGINE = "kernel"  # the one exact engine; a checkpoint of another engine is not
 def sweep_header(fingerprint: str, parameter: str, values: list[float],
                  family: list[dict[str, Any]], n_max: int, tol: float,
                  chunk: int, method: str | None = None, max_wall: float | None = None,
-                 max_events: int | None = None) -> dict[str, Any]:
+                 max_events: int | None = None, starts: int | None = None) -> dict[str, Any]:
     """What identifies a sweep: a checkpoint only resumes the same one, computed by the
     same engine and pwsys version (points of two engines are never mixed)."""
     from .. import __version__
@@ -41,7 +41,7 @@ def sweep_header(fingerprint: str, parameter: str, values: list[float],
             "parameter": parameter, "values": [float(v) for v in values],
             "family": [{k: str(v) for k, v in f.items()} for f in family],
             "n_max": n_max, "tol": tol, "chunk": chunk, "method": method,
-            "max_wall": max_wall, "max_events": max_events}
+            "max_wall": max_wall, "max_events": max_events, "starts": starts}
 
 
 def _sweep_of(header: dict[str, Any]) -> dict[str, Any]:

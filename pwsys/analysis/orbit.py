@@ -44,6 +44,9 @@ class PeriodicOrbit:
         Time fraction of the orbit spent in each mode.
     record : RunRecord or None
         The exact run of the orbit's span (``n T``); None for a smoothed model.
+    other_start : bool
+        True if the motion from the search's start does not reach this orbit: it was
+        found from another start (attractors coexist; ``message`` says how).
     """
 
     model: str
@@ -67,6 +70,7 @@ class PeriodicOrbit:
     message: str = ""
     record: RunRecord | None = field(default=None, repr=False)
     units: dict[str, str] = field(default_factory=dict, repr=False)
+    other_start: bool = False
 
     @property
     def period(self) -> float | None:
@@ -130,6 +134,7 @@ class PeriodicOrbit:
             "converged": self.converged,
             "method": self.method,
             "message": self.message,
+            "other_start": self.other_start,
             "forcing_period": self.forcing_period,
             "period": self.period,
             "periods": self.periods,

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..core.numeric import ModelLike
-from ..core.options import N_MAX, TOL
+from ..core.options import N_MAX, OTHER_STARTS, TOL
 from ..errors import ParameterError
 from .continuation import canonical
 from .sweep import SweepPoint, sweep
@@ -85,8 +85,8 @@ def label_of(point: SweepPoint, mode_names: Sequence[str]) -> tuple[tuple, str, 
 def regimes(model: ModelLike, parameter: str, values: Sequence[float], parameter2: str,
             values2: Sequence[float], *, params: Mapping[str, float | str] | None = None,
             workers: int = 1, executor: cf.Executor | None = None, n_max: int = N_MAX,
-            tol: float = TOL, progress: Callable[[int, int], None] | None = None
-            ) -> RegimeMap:
+            tol: float = TOL, starts: int = OTHER_STARTS,
+            progress: Callable[[int, int], None] | None = None) -> RegimeMap:
     """The regime map of ``parameter`` (columns) against ``parameter2`` (rows).
 
     Parameters
@@ -100,6 +100,9 @@ def regimes(model: ModelLike, parameter: str, values: Sequence[float], parameter
         Other parameter overrides.
     workers, executor :
         As for :func:`~pwsys.analysis.sweep.sweep` (processes or a Dask executor).
+    starts : int
+        Other starts tried where the motion does not settle (see
+        :func:`~pwsys.analysis.sweep.sweep`).
     progress : callable, optional
         ``progress(done, total)`` over all points.
 
@@ -129,7 +132,7 @@ def regimes(model: ModelLike, parameter: str, values: Sequence[float], parameter
     for i, q in enumerate(rows):
         offset = i * len(vals)
         res = sweep(model, parameter, vals, params={**fixed, parameter2: q}, workers=workers,
-                    executor=executor, n_max=n_max, tol=tol,
+                    executor=executor, n_max=n_max, tol=tol, starts=starts,
                     progress=None if progress is None else
                     (lambda d, t, o=offset: progress(o + d, total)))
         name = res.model

@@ -14,6 +14,7 @@ import time
 from collections.abc import Mapping
 
 import numpy as np
+from scipy.stats import qmc
 
 from ..core.numeric import ModelLike, NumericModel, numeric_model
 from ..core.options import (
@@ -22,7 +23,9 @@ from ..core.options import (
     MAX_PERIODS,
     N_MAX,
     NEWTON_GAP,
+    OTHER_STARTS,
     SHORTER,
+    START_SPREAD,
     STEADY_MAX_WALL,
     TOL,
     TOL_FLOOR,
@@ -69,6 +72,7 @@ def steady_state(model: ModelLike, *, params: Mapping[str, float | str] | None =
                  warmup_periods: int = WARMUP_PERIODS, max_periods: int = MAX_PERIODS,
                  max_newton: int = MAX_NEWTON, options: SimOptions | None = None,
                  method: str | None = None, attracting: bool = True,
+                 starts: int = OTHER_STARTS,
                  max_wall: float | None = STEADY_MAX_WALL) -> PeriodicOrbit:
     """Periodic steady state of a harmonically forced model.
 
@@ -98,6 +102,12 @@ def steady_state(model: ModelLike, *, params: Mapping[str, float | str] | None =
         Report the attracting orbit the motion reaches (default): an unstable orbit
         Newton lands on is passed over and the motion followed on from the start. With
         False, the first orbit found is reported whatever its stability.
+    starts : int
+        When the motion from the start reaches no attracting orbit (it does not settle
+        within ``max_periods``), Newton is tried from this many other starts for every
+        period up to ``n_max`` (0: not). A stable orbit found so is reported with
+        ``other_start`` True and a message: it coexists with the motion from the start.
+        (Not for smoothed models.)
 
     Returns
     -------
@@ -110,22 +120,23 @@ def steady_state(model: ModelLike, *, params: Mapping[str, float | str] | None =
         If the model has no (commensurate) harmonic input, or a period map stops
         (event loop, Zeno behaviour, diverging flow).
     """
-    check_search(n_max, tol, max_wall)
+    check_search(n_max, tol, max_wall, starts=starts)
     nm = numeric_model(model, params)
     if method:
         nm = nm.with_solver(method=method)
     return find_orbit(period_map(nm, options), nm, n_max=n_max, tol=tol, guess=guess,
                       warmup_periods=warmup_periods, max_periods=max_periods,
-                      max_newton=max_newton, attracting=attracting, max_wall=max_wall)
+                      max_newton=max_newton, attracting=attracting, starts=starts,
+                      max_wall=max_wall)
 
 
 def check_search(n_max: int, tol: float, max_wall: float | None = None,
-                 max_events: int = 1) -> None:
+                 max_events: int = 1, starts: int = 0) -> None:
     """Refuse search settings that cannot work: ``n_max < 1``, a tolerance that is not a
     positive number at least :data:`~pwsys.core.options.TOL_FLOOR` (a period map is exact
     only to rounding, ~1e-15 of the state: below that, the least period cannot be told
     and a period-1 orbit would be reported as a longer one), a wall-clock bound that is
-    not positive, an event bound below 1."""
+    not positive, an event bound below 1, a negative number of other starts."""
     if not (isinstance(n_max, int | np.integer) and n_max >= 1):
         raise ParameterError(f"n_max must be a positive integer, not {n_max!r}")
     if not (isinstance(tol, float | int | np.floating) and np.isfinite(tol) and tol > 0):
@@ -137,17 +148,21 @@ def check_search(n_max: int, tol: float, max_wall: float | None = None,
         raise ParameterError(f"max_wall must be positive (or None), not {max_wall!r}")
     if not (isinstance(max_events, int) and max_events >= 1):
         raise ParameterError(f"max_events must be a positive integer, not {max_events!r}")
+    if not (isinstance(starts, int | np.integer) and starts >= 0):
+        raise ParameterError(f"starts must be a non-negative integer, not {starts!r}")
 
 
 def find_orbit(pmap: PeriodMap, nm: NumericModel, *, n_max: int = N_MAX, tol: float = TOL,
                guess: Guess = None, warmup_periods: int = WARMUP_PERIODS,
                max_periods: int = MAX_PERIODS, max_newton: int = MAX_NEWTON,
-               attracting: bool = False, max_wall: float | None = None) -> PeriodicOrbit:
+               attracting: bool = False, starts: int = 0,
+               max_wall: float | None = None) -> PeriodicOrbit:
     """The search of :func:`steady_state` on a period map of ``nm`` (one parameter set).
 
     With ``attracting``, an unstable orbit is not the answer: the search goes on by
     plain integration from its start (the motion a slow experiment follows) to the
-    attracting orbit, and says so if it reaches none. ``max_wall`` bounds the whole
+    attracting orbit, and says so if it reaches none; then, with ``starts``, Newton from
+    other starts looks for a coexisting stable orbit. ``max_wall`` bounds the whole
     search (s): a period map running past it stops it with a SimulationError.
     """
     if max_wall is not None:
@@ -156,96 +171,176 @@ def find_orbit(pmap: PeriodMap, nm: NumericModel, *, n_max: int = N_MAX, tol: fl
                     f"{max_wall:g} s (max_wall; raise it to go on)"))
     try:
         return _search(pmap, nm, n_max, tol, guess, warmup_periods, max_periods, max_newton,
-                       attracting)
+                       attracting, starts)
     finally:
         pmap.bound(None)
 
 
-def _search(pmap: PeriodMap, nm: NumericModel, n_max: int, tol: float, guess: Guess,
-            warmup_periods: int, max_periods: int, max_newton: int, attracting: bool
-            ) -> PeriodicOrbit:
-    if isinstance(pmap, SmoothMap):
-        tol = max(tol, pmap.tol_floor)
-    st = nm.structure
-    x, m, warm, n0 = _start(nm, guess, warmup_periods)
-    n0 = min(n0, n_max)
-    integrated = 0
-    if warm:
-        img = _map(pmap, x, m, warm, False)
-        x, m = img.x.copy(), img.mode
-        integrated += warm
-    start = (x.copy(), m)
-    act = ~st.cyclic
-    reach = float(np.linalg.norm(x[act]))  # how far the motion from the start reaches
-    start_size = reach
-    unstable: PeriodicOrbit | None = None
+class _Search:
+    """One steady-state search on a period map: its settings, its counters and the first
+    unstable orbit it met (passed over when the attracting orbit is wanted)."""
 
-    def accepted(orbit: PeriodicOrbit) -> bool:
-        nonlocal unstable
-        if attracting and orbit.converged and orbit.stable is False:
-            unstable = unstable or orbit
+    def __init__(self, pmap: PeriodMap, nm: NumericModel, n_max: int, tol: float,
+                 max_newton: int, attracting: bool):
+        self.pmap, self.nm = pmap, nm
+        self.n_max, self.tol, self.max_newton = n_max, tol, max_newton
+        self.attracting = attracting
+        self.cyclic = nm.structure.cyclic
+        self.act = ~nm.structure.cyclic
+        self.iterations = 0
+        self.integrated = 0
+        self.unstable: PeriodicOrbit | None = None
+        self.reach = 0.0  # how far the motion from the start reaches
+        self.start: tuple[np.ndarray, int] = (np.zeros(nm.n), 0)
+
+    def size(self, x: np.ndarray) -> float:
+        return float(np.linalg.norm(x[self.act]))
+
+    def accepted(self, orbit: PeriodicOrbit) -> bool:
+        if self.attracting and orbit.converged and orbit.stable is False:
+            self.unstable = self.unstable or orbit
             return False
         return True
 
-    # Newton at the guess's period first (a period-2 branch continues as period 2).
-    res = newton(pmap, x, m, n0, tol, max_newton, st.cyclic)
-    iterations = res.iterations
-    if res.converged:
-        orbit = _accept(nm, pmap, res.x, res.mode, n0, res.image, "shooting", iterations,
-                        integrated, res.residual, tol, reach, start)
-        if accepted(orbit):
-            return orbit
-    # Plain integration with period-n detection; Newton is retried on candidates.
-    strobe = [(x.copy(), m)]
-    tried: set[tuple[int, int]] = set()
-    while integrated < max_periods:
-        img = _map(pmap, x, m, 1, False)
-        x, m = img.x.copy(), img.mode
-        integrated += 1
-        size = float(np.linalg.norm(x[act]))
-        if not size <= FAR_BEYOND**2 * (1.0 + start_size):  # (also NaN)
-            return _no_orbit(nm, pmap, start, iterations, integrated, tol, (
-                f"the response grows without bound: |x| = {size:.3g} after {integrated} "
-                f"periods from |x| = {start_size:.3g} (no periodic orbit; statistics are of "
-                "one period from the start)"))
-        reach = max(reach, size)
+    def newton(self, x: np.ndarray, m: int, n: int) -> PeriodicOrbit | None:
+        """Newton on the period-``n`` map from ``(x, m)``: the orbit, if it converges to
+        one that is accepted."""
+        res = newton(self.pmap, x, m, n, self.tol, self.max_newton, self.cyclic)
+        self.iterations += res.iterations
+        if not res.converged:
+            return None
+        orbit = _accept(self.nm, self.pmap, res.x, res.mode, n, res.image, "shooting",
+                        self.iterations, self.integrated, res.residual, self.tol, self.reach,
+                        self.start)
+        return orbit if self.accepted(orbit) else None
+
+    def settle(self, x: np.ndarray, m: int, max_periods: int, strobe: list
+               ) -> PeriodicOrbit | None:
+        """Plain integration from ``(x, m)`` with period-n detection, Newton retried on
+        near returns, until ``max_periods`` periods have been integrated in all; the
+        states at the period boundaries are appended to ``strobe``.
+
+        Returns the orbit, or a failed one if the response grows without bound, or
+        None."""
+        start_size = self.size(x)
+        tried: set[tuple[int, int]] = set()
         strobe.append((x.copy(), m))
-        for n in range(1, n_max + 1):
-            if len(strobe) <= n:
-                break
-            xp, mp = strobe[-1 - n]
-            if mp != m:
-                continue
-            gap = float(np.linalg.norm(x[act] - xp[act]) / (1 + np.linalg.norm(x[act])))
-            if gap <= tol:
-                final = _map(pmap, x, m, n, True)
-                orbit = _accept(nm, pmap, x, m, n, final, "integration", iterations,
-                                integrated, residual(x, final), tol, reach, start)
-                if accepted(orbit):
-                    return orbit
-            bucket = (n, int(np.floor(np.log10(max(gap, 1e-300)))))
-            if gap <= NEWTON_GAP and bucket not in tried:
-                tried.add(bucket)
-                again = newton(pmap, x, m, n, tol, max_newton, st.cyclic)
-                iterations += again.iterations
-                if again.converged:
-                    orbit = _accept(nm, pmap, again.x, again.mode, n, again.image, "shooting",
-                                    iterations, integrated, again.residual, tol, reach, start)
-                    if accepted(orbit):
+        first = len(strobe) - 1
+        while self.integrated < max_periods:
+            img = _map(self.pmap, x, m, 1, False)
+            x, m = img.x.copy(), img.mode
+            self.integrated += 1
+            size = self.size(x)
+            if not size <= FAR_BEYOND**2 * (1.0 + start_size):  # (also NaN)
+                return _no_orbit(self.nm, self.pmap, self.start, self.iterations,
+                                 self.integrated, self.tol, (
+                    f"the response grows without bound: |x| = {size:.3g} after "
+                    f"{self.integrated} periods from |x| = {start_size:.3g} (no periodic "
+                    "orbit; statistics are of one period from the start)"))
+            self.reach = max(self.reach, size)
+            strobe.append((x.copy(), m))
+            for n in range(1, self.n_max + 1):
+                if len(strobe) - first <= n:
+                    break
+                xp, mp = strobe[-1 - n]
+                if mp != m:
+                    continue
+                gap = float(np.linalg.norm(x[self.act] - xp[self.act]) / (1 + size))
+                if gap <= self.tol:
+                    final = _map(self.pmap, x, m, n, True)
+                    orbit = _accept(self.nm, self.pmap, x, m, n, final, "integration",
+                                    self.iterations, self.integrated, residual(x, final),
+                                    self.tol, self.reach, self.start)
+                    if self.accepted(orbit):
                         return orbit
+                bucket = (n, int(np.floor(np.log10(max(gap, 1e-300)))))
+                if gap <= NEWTON_GAP and bucket not in tried:
+                    tried.add(bucket)
+                    orbit = self.newton(x, m, n)
+                    if orbit is not None:
+                        return orbit
+        return None
+
+    def other_starts(self, strobe: list, count: int) -> tuple[PeriodicOrbit, str] | None:
+        """A stable orbit found by Newton from ``count`` other starts, for every period up
+        to ``n_max`` (shortest first): the points of a Halton sequence in the box the
+        motion visited (``strobe``), widened :data:`START_SPREAD` times about its centre,
+        each in the mode of the nearest visited state. Newton's own basin is not the
+        motion's: it reaches coexisting attractors whose basins are thin."""
+        X = np.array([x for x, _ in strobe])
+        modes = [m for _, m in strobe]
+        act = np.flatnonzero(self.act)
+        if not len(act):
+            return None
+        lo, hi = X[:, act].min(axis=0), X[:, act].max(axis=0)
+        centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        half = np.maximum(half, 1e-3 * (1.0 + np.abs(centre)))
+        unit = qmc.Halton(d=len(act), scramble=False).random(count + 1)[1:]
+        starts = []
+        for u in unit:
+            x = X[-1].copy()
+            x[act] = centre + START_SPREAD * half * (2.0 * u - 1.0)
+            near = int(np.argmin(np.sum(((X[:, act] - x[act]) / half) ** 2, axis=1)))
+            starts.append((x, modes[near]))
+        for n in range(1, self.n_max + 1):
+            for i, (x, m) in enumerate(starts):
+                try:
+                    orbit = self.newton(x, m, n)
+                except SimulationError:
+                    continue  # this start's map stops (e.g. leaves its mode): not a start
+                if orbit is not None and orbit.converged and orbit.stable:
+                    return orbit, f"start {i + 1} of {count}, Newton on the period-{n} map"
+        return None
+
+
+def _search(pmap: PeriodMap, nm: NumericModel, n_max: int, tol: float, guess: Guess,
+            warmup_periods: int, max_periods: int, max_newton: int, attracting: bool,
+            starts: int) -> PeriodicOrbit:
+    if isinstance(pmap, SmoothMap):
+        tol = max(tol, pmap.tol_floor)
+        starts = 0  # (a finite-difference Newton per start: too slow to search with)
+    s = _Search(pmap, nm, n_max, tol, max_newton, attracting)
+    x, m, warm, n0 = _start(nm, guess, warmup_periods)
+    n0 = min(n0, n_max)
+    if warm:
+        img = _map(pmap, x, m, warm, False)
+        x, m = img.x.copy(), img.mode
+        s.integrated += warm
+    s.start = (x.copy(), m)
+    s.reach = s.size(x)
+    # Newton at the guess's period first (a period-2 branch continues as period 2).
+    orbit = s.newton(x, m, n0)
+    if orbit is not None:
+        return orbit
+    strobe: list[tuple[np.ndarray, int]] = []
+    orbit = s.settle(x, m, max_periods, strobe)
+    if orbit is not None:
+        return orbit
+    x, m = strobe[-1]
+    if attracting and starts:
+        found = s.other_starts(strobe, starts)
+        if found is not None:
+            orbit, how = found
+            orbit.other_start = True
+            orbit.message = (
+                f"the motion from the start does not settle into a periodic orbit within "
+                f"{max_periods} periods; this stable period-{orbit.periods} orbit coexists "
+                f"with it and was found from another start ({how})")
+            return orbit
     last = _map(pmap, x, m, 1, False)
-    orbit = build_orbit(nm, pmap, x, m, None, last, "none", iterations, integrated, float("nan"),
-                   tol)
+    orbit = build_orbit(nm, pmap, x, m, None, last, "none", s.iterations, s.integrated,
+                        float("nan"), tol)
+    tried = f" or from {starts} other starts" if attracting and starts else ""
     orbit.message = (f"no periodic orbit with period up to {n_max} forcing periods found "
-                     f"from this start within {max_periods} periods (statistics are of the "
-                     "last period)")
-    if unstable is not None:
-        mu = max(abs(v) for v in unstable.floquet_multipliers)
+                     f"from this start within {max_periods} periods{tried} (statistics are "
+                     "of the last period)")
+    if s.unstable is not None:
+        mu = max(abs(v) for v in s.unstable.floquet_multipliers)
         orbit.message = (f"no attracting periodic orbit with period up to {n_max} forcing "
-                         f"periods reached from this start within {max_periods} periods; "
-                         f"an unstable period-{unstable.periods} orbit exists there (max "
-                         f"|Floquet multiplier| {mu:.3g}), and other orbits may coexist; "
-                         "statistics are of the last period")
+                         f"periods reached from this start within {max_periods} periods"
+                         f"{tried}; an unstable period-{s.unstable.periods} orbit exists "
+                         f"there (max |Floquet multiplier| {mu:.3g}), and other orbits may "
+                         "coexist; statistics are of the last period")
     return orbit
 
 

@@ -29,6 +29,7 @@ from ..core.options import (
     MAX_EVENTS,
     MAX_PERIODS,
     N_MAX,
+    OTHER_STARTS,
     POINT_MAX_WALL,
     RETRY_PERIODS,
     SWEEP_CHUNK,
@@ -72,6 +73,7 @@ class SweepPoint:
     sequence: list[str] = field(default_factory=list)
     iterations: int = 0
     residual: float = float("nan")
+    other_start: bool = False
 
     @classmethod
     def from_orbit(cls, value: float, orbit: PeriodicOrbit) -> SweepPoint:
@@ -89,7 +91,7 @@ class SweepPoint:
                    floquet_multipliers=[[float(m.real), float(m.imag)]
                                         for m in orbit.floquet_multipliers],
                    sequence=list(orbit.sequence), iterations=orbit.iterations,
-                   residual=float(orbit.residual))
+                   residual=float(orbit.residual), other_start=orbit.other_start)
 
     @classmethod
     def failed(cls, value: float, message: str, method: str = "error") -> SweepPoint:
@@ -156,11 +158,13 @@ def predict(last: PeriodicOrbit | None, before: PeriodicOrbit | None, values: Se
 
 def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str | None],
               n_max: int = N_MAX, tol: float = TOL, max_wall: float | None = POINT_MAX_WALL,
-              max_events: int = MAX_EVENTS,
+              max_events: int = MAX_EVENTS, starts: int = OTHER_STARTS,
               progress: Callable[[int], None] | None = None) -> list[SweepPoint]:
     """Attracting steady states of consecutive points, each continuing from the orbits
     before it (an unstable orbit found on the way is not the response: the motion from the
-    predicted start is followed to the attracting one).
+    predicted start is followed to the attracting one; where it does not settle, Newton
+    from ``starts`` other starts looks for a coexisting stable orbit, which the next
+    points continue).
 
     ``model`` holds one parameter set per value (row ``k`` for ``values[k]``);
     ``errors[k]`` says why a set is unusable. A top-level function, so that process
@@ -175,14 +179,14 @@ def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str
     orbits: list[PeriodicOrbit | None] = []
     pmap: PeriodMap | None = None
 
-    def solve(i: int, guess: PeriodicOrbit | OrbitGuess | None, max_periods: int
-              ) -> PeriodicOrbit | str:
+    def solve(i: int, guess: PeriodicOrbit | OrbitGuess | None, max_periods: int,
+              others: int) -> PeriodicOrbit | str:
         nonlocal pmap
         try:
             nm = model[i]
             pmap = period_map(nm, options, like=pmap)
             return find_orbit(pmap, nm, n_max=n_max, tol=tol, attracting=True, guess=guess,
-                              max_periods=max_periods, max_wall=max_wall)
+                              max_periods=max_periods, starts=others, max_wall=max_wall)
         except failures as exc:
             # A failure at one point must not end a long sweep; the chain restarts.
             return str(exc) if isinstance(exc, PwsysError) else f"{type(exc).__name__}: {exc}"
@@ -191,7 +195,8 @@ def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str
         if progress:
             progress(i)
         found = errors[i] if errors[i] is not None else solve(
-            i, predict(_at(orbits, i - 1), _at(orbits, i - 2), values, i), MAX_PERIODS)
+            i, predict(_at(orbits, i - 1), _at(orbits, i - 2), values, i), MAX_PERIODS,
+            starts)
         if isinstance(found, str):
             out.append(SweepPoint.failed(v, found))
             orbits.append(None)
@@ -206,7 +211,7 @@ def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str
                 or orbits[i + 1] is None:
             continue
         back = [values[min(i + 2, len(values) - 1)], values[i + 1], values[i]]
-        found = solve(i, predict(orbits[i + 1], _at(orbits, i + 2), back, 2), RETRY_PERIODS)
+        found = solve(i, predict(orbits[i + 1], _at(orbits, i + 2), back, 2), RETRY_PERIODS, 0)
         if not isinstance(found, str) and found.converged:
             out[i] = SweepPoint.from_orbit(values[i], found)
             orbits[i] = found
@@ -226,7 +231,7 @@ def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
           progress: Callable[[int, int], None] | None = None,
           checkpoint: Checkpoint | None = None, curve: int = 0,
           method: str | None = None, max_wall: float | None = POINT_MAX_WALL,
-          max_events: int = MAX_EVENTS) -> SweepResult:
+          max_events: int = MAX_EVENTS, starts: int = OTHER_STARTS) -> SweepResult:
     """Steady-state sweep of ``parameter`` over ``values``.
 
     Parameters
@@ -261,13 +266,16 @@ def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
         a point past it fails with a message naming the bound, the sweep goes on.
     max_events : int
         Transitions allowed per period map.
+    starts : int
+        Other starts tried (Newton, every period up to ``n_max``) at a point where the
+        motion does not settle (0: none); see :func:`~pwsys.steady_state`.
 
     Returns
     -------
     SweepResult
         A point that failed carries its error in ``message``; the sweep goes on.
     """
-    check_search(n_max, tol, max_wall, max_events)
+    check_search(n_max, tol, max_wall, max_events, starts)
     fixed = dict(params or {})
     names = tuple(getattr(model, "parameter_names", ()))
     if parameter not in names:
@@ -306,7 +314,7 @@ def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
     def task(k: int) -> tuple:
         lo, hi = parts[k]
         return (numeric[lo:hi], vals[lo:hi].tolist(), errors[lo:hi], n_max, tol, max_wall,
-                max_events)
+                max_events, starts)
 
     todo = [k for k in range(len(parts)) if k not in results]
     if executor is None and workers <= 1:

@@ -8,6 +8,7 @@ import os
 import sys
 from typing import IO
 
+from ..core.options import OTHER_STARTS
 from ..errors import ParameterError
 from ..outputs.export import atomic_open
 
@@ -94,6 +95,13 @@ def add_method(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", choices=SOLVERS,
                    help="solve_ivp method of a non-linear (smoothed) model (default: the "
                         "model's solver, else RK45)")
+
+
+def add_starts(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--starts", type=int, default=OTHER_STARTS, metavar="N",
+                   help=f"where the motion does not settle, look for a coexisting stable "
+                        f"orbit by Newton from N other starts (default {OTHER_STARTS}; 0: "
+                        "not)")
 
 
 def family(args: argparse.Namespace) -> list[dict[str, str]]:

@@ -16,6 +16,7 @@ from ..outputs.progress import CountBar
 from ..spec import load
 from .common import (
     EXIT_OK,
+    add_starts,
     fail,
     human,
     model_command,
@@ -45,6 +46,7 @@ def add(sub: argparse._SubParsersAction) -> None:
                    help=f"largest period-n orbit at each point (default {N_MAX})")
     r.add_argument("--tol", type=positive, default=TOL,
                    help=f"periodicity tolerance (default {TOL:g})")
+    add_starts(r)
     r.add_argument("--workers", type=int, default=1, help="local processes (default 1)")
     r.add_argument("--json", metavar="FILE", help="the map as JSON ('-' for stdout)")
     r.add_argument("--csv", metavar="FILE", help="one row per point ('-' for stdout)")
@@ -58,6 +60,8 @@ def run(args: argparse.Namespace) -> int:
         return fail(problem)
     if min(args.num, args.num2, args.workers, args.n_max) < 1:
         return fail("pwsys: --num, --num2, --workers and --n-max must be at least 1")
+    if args.starts < 0:
+        return fail("pwsys: --starts must be at least 0")
     model = load(args.model)
     unknown_parameter(model, args.param)
     unknown_parameter(model, args.param2)
@@ -67,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
     bar = CountBar(len(values) * len(values2), "regimes")
     result = regimes(model, args.param, values, args.param2, values2, params=fixed,
                      workers=args.workers, n_max=args.n_max, tol=args.tol,
-                     progress=lambda d, t: bar.update(d, t))
+                     starts=args.starts, progress=lambda d, t: bar.update(d, t))
     curves = []
     for kind in args.overlay or ():
         lo, hi = sorted(args.range)

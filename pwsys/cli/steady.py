@@ -14,6 +14,7 @@ from .common import (
     EXIT_STOPPED,
     add_method,
     add_rerun,
+    add_starts,
     fail,
     human,
     model_command,
@@ -33,6 +34,7 @@ def add(sub: argparse._SubParsersAction) -> None:
                     help=f"wall-clock bound of the search (default {STEADY_MAX_WALL:g} s)")
     st.add_argument("--max-events", type=int, default=MAX_EVENTS, metavar="N",
                     help=f"transitions allowed per period (default {MAX_EVENTS:,})")
+    add_starts(st)
     st.add_argument("--json", metavar="FILE", help="write the orbit as JSON ('-' for stdout)")
     add_method(st)
     add_rerun(st)
@@ -44,11 +46,13 @@ def run(args: argparse.Namespace) -> int:
         return fail(problem)
     if args.n_max < 1 or args.max_events < 1:
         return fail("pwsys: --n-max and --max-events must be at least 1")
+    if args.starts < 0:
+        return fail("pwsys: --starts must be at least 0")
     model = load(args.model)
     overrides = dict(args.param_values)
     numeric = model.numeric(overrides)
     orbit = steady_state(numeric, n_max=args.n_max, tol=args.tol, method=args.method,
-                         max_wall=args.max_wall,
+                         max_wall=args.max_wall, starts=args.starts,
                          options=SimOptions(max_events=args.max_events))
     if args.rerun or args.spawn:
         from ..outputs.rerun_sink import record_orbit
@@ -64,6 +68,8 @@ def run(args: argparse.Namespace) -> int:
               f"{orbit.residual:.1e}), {'stable' if orbit.stable else 'UNSTABLE'} "
               f"(max |Floquet multiplier| {mult:.4g}), {orbit.transitions_per_period:g} "
               "transitions per period", file=out)
+        if orbit.other_start:
+            print(f"  {orbit.message}", file=out)
         fr = ", ".join(f"{k} {v:.1%}" for k, v in orbit.mode_fraction.items())
         print(f"  time in modes: {fr}", file=out)
         for name, s in orbit.outputs.items():

@@ -27,6 +27,7 @@ from .common import (
     EXIT_STOPPED,
     add_method,
     add_rerun,
+    add_starts,
     fail,
     family,
     human,
@@ -63,6 +64,7 @@ def add(sub: argparse._SubParsersAction) -> None:
                          f"{POINT_MAX_WALL:g} s; a point past it fails, the sweep goes on)")
     sw.add_argument("--max-events", type=int, default=MAX_EVENTS, metavar="N",
                     help=f"transitions allowed per period (default {MAX_EVENTS:,})")
+    add_starts(sw)
     sw.add_argument("--workers", type=int, default=1, help="local processes (default 1)")
     sw.add_argument("--scheduler", metavar="ADDRESS",
                     help="run on a Dask distributed scheduler (e.g. tcp://host:8786)")
@@ -87,6 +89,8 @@ def run(args: argparse.Namespace) -> int:
         return fail(problem)
     if min(args.num, args.workers, args.n_max, args.max_events) < 1:
         return fail("pwsys: --num, --workers, --n-max and --max-events must be at least 1")
+    if args.starts < 0:
+        return fail("pwsys: --starts must be at least 0")
     total = args.num * (len(args.vary[1]) if args.vary else 1)
     if total > MAX_SWEEP_POINTS:
         return fail(f"pwsys: {total:,} steady states asked for (limit {MAX_SWEEP_POINTS:,}); "
@@ -115,7 +119,8 @@ def run(args: argparse.Namespace) -> int:
             return fail(f"pwsys: cannot reach the Dask scheduler at {args.scheduler}: {exc}")
         executor = client.get_executor()
     header = sweep_header(model.fingerprint, args.param, values.tolist(), curves, args.n_max,
-                          args.tol, SWEEP_CHUNK, args.method, args.max_wall, args.max_events)
+                          args.tol, SWEEP_CHUNK, args.method, args.max_wall, args.max_events,
+                          args.starts)
     ckpt = Checkpoint(ckpt_path, header, resume=args.resume)
     bar = CountBar(len(values) * len(curves), "sweep")
     results = []
@@ -126,6 +131,7 @@ def run(args: argparse.Namespace) -> int:
                                  executor=executor, n_max=args.n_max, tol=args.tol,
                                  checkpoint=ckpt, curve=k, method=args.method,
                                  max_wall=args.max_wall, max_events=args.max_events,
+                                 starts=args.starts,
                                  progress=lambda d, t, o=offset: bar.update(o + d)))
     except KeyboardInterrupt:
         ckpt.close()
@@ -149,6 +155,8 @@ def run(args: argparse.Namespace) -> int:
     every = [p for r in results for p in r.points]
     counts = {"not periodic": sum(p.method == "none" for p in every),
               "UNSTABLE": sum(p.converged and p.stable is False for p in every),
+              "found from other starts (the motion continued there does not settle)":
+                  sum(p.other_start for p in every),
               "failed": sum(p.method == "error" for p in every),
               "not computed": sum(p.method == NOT_COMPUTED for p in every)}
     extra = "".join(f", {n} {what}" for what, n in counts.items() if n and what !=
