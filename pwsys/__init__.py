@@ -1,7 +1,7 @@
 """pwsys: piecewise-linear hybrid systems with exact transitions.
 
 >>> import pwsys
->>> model = pwsys.load("models/driveline.yaml")
+>>> model = pwsys.load("driveline")  # a bundled model by name, or a file path
 >>> run = pwsys.simulate(model, 2.0, params={"f": 7}, dt_out=1e-3)
 >>> orbit = pwsys.steady_state(model, params={"f": 7})
 >>> curve = pwsys.sweep(model, "f", [5.0, 6.0, 7.0])
@@ -37,6 +37,7 @@ from .core import (
 )
 from .errors import ModelError, ParameterError, PwsysError, SimulationError
 from .spec import CompiledModel, build, load, loads
+from .spec.library import bundled as bundled_models
 from .warmup import warmup
 
 Model = CompiledModel
@@ -46,6 +47,7 @@ __all__ = [
     "ModelError", "NumericModel", "Observer", "OrbitGuess", "OutputStats", "ParameterError",
     "PeriodicOrbit", "PwsysError", "Regime", "RegimeMap", "RunRecord", "Segment", "SimOptions",
     "SimulationError", "SpecialPoint", "SweepPoint", "SweepResult", "TrackResult", "Trajectory",
-    "Transition", "__version__", "boundaries", "build", "continuation", "load", "loads",
+    "Transition", "__version__", "boundaries", "build", "bundled_models", "continuation",
+    "load", "loads",
     "regimes", "simulate", "steady_state", "sweep", "track", "warmup",
 ]

@@ -17,11 +17,13 @@ from collections.abc import Callable, Sequence
 
 from .. import __version__
 from ..errors import ModelError, ParameterError, PwsysError, SimulationError
+from ..spec.library import model_path
 from . import (
     boundaries,
     check,
     checkout,
     continuation,
+    models,
     regimes,
     replay,
     simulate,
@@ -36,7 +38,7 @@ __all__ = ["EXIT_BAD_INPUT", "EXIT_OK", "EXIT_STOPPED", "build_parser", "main"]
 _COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "check": check.run, "simulate": simulate.run, "steady": steady.run, "sweep": sweep.run,
     "boundaries": boundaries.run, "continue": continuation.run, "regimes": regimes.run,
-    "replay": replay.run,
+    "replay": replay.run, "models": models.run,
     "warmup": warmup.run,
     "validate": checkout.run_validate, "bench": checkout.run_bench,
 }
@@ -49,7 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"pwsys {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
     for module in (check, simulate, steady, sweep, continuation, regimes, boundaries, replay,
-                   checkout, warmup):
+                   models, checkout, warmup):
         module.add(sub)
     return p
 
@@ -94,6 +96,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     try:
+        if isinstance(getattr(args, "model", None), str):
+            args.model = model_path(args.model)  # a bundled model's name: its file
         return _COMMANDS[args.command](args)
     except ModelError as exc:
         for d in exc.diagnostics:

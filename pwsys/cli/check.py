@@ -11,7 +11,8 @@ from .common import EXIT_OK
 
 def add(sub: argparse._SubParsersAction) -> None:
     c = sub.add_parser("check", help="validate a model file and summarise it")
-    c.add_argument("model", help="model YAML file")
+    c.add_argument("model", help="model YAML file, or the name of a bundled model "
+                                     "(`pwsys models` lists them)")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -58,7 +58,8 @@ def model_command(sub: argparse._SubParsersAction, name: str, help: str,
     """A command on a model file with ``-p`` overrides (and, with ``scan``, a parameter
     range ``--param NAME --range A B``)."""
     p = sub.add_parser(name, help=help)
-    p.add_argument("model", help="model YAML file")
+    p.add_argument("model", help="model YAML file, or the name of a bundled model "
+                                     "(`pwsys models` lists them)")
     if scan is not None:
         p.add_argument("--param", required=True, help=scan)
         p.add_argument("--range", nargs=2, type=float, required=True, metavar=("A", "B"))

@@ -11,6 +11,7 @@ from typing import Any
 
 from ..errors import Diagnostic, ModelError
 from .compile import CompiledModel, compile_spec
+from .library import model_path
 from .loader import Document, parse_yaml, read_text
 from .model_spec import ModelSpec, build_spec, schema
 
@@ -18,14 +19,15 @@ __all__ = ["CompiledModel", "ModelSpec", "build", "load", "loads", "schema"]
 
 
 def load(path: str | os.PathLike[str]) -> CompiledModel:
-    """Load, validate and compile a model file.
+    """Load, validate and compile a model file, or a bundled model by name
+    (``pwsys.load("driveline")``; :func:`pwsys.spec.library.bundled` lists them).
 
     Raises
     ------
     pwsys.errors.ModelError
         With every problem found, each printed as ``FILE:LINE: message``.
     """
-    name = os.fspath(path)
+    name = model_path(path)
     return loads(read_text(name), file=name)
 
 
