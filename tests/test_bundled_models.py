@@ -83,3 +83,17 @@ def test_commands_take_a_bundled_model_by_name(capsys, tmp_path: Path,
     assert rc == 2 and target.read_bytes() == before
     rc, out, err = run_cli(capsys, "check", "no_such_model")
     assert rc == 2 and "bundled: " in err and "Traceback" not in err
+
+
+def test_every_package_is_installed() -> None:
+    """pyproject lists the packages by hand (the models map from the top-level folder):
+    a sub-package missing from the list would be missing from the wheel."""
+    import tomllib
+
+    from helpers import ROOT
+
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+                 ["packages"])
+    found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "pwsys").rglob(
+        "__init__.py")}
+    assert found | {"pwsys.models"} == listed
