@@ -121,7 +121,7 @@ def _signal_pack(rows, quads, kind, n):
                             ta[t], tb[t], tc[t] = i, j, c
                             t += 1
         ptr[m, n_sig] = t
-    nodes = np.empty((nm, NODES, N, N))
+    nodes = np.empty((nm, N, N, NODES))  # see _prepare_nodes
     ready = np.zeros(nm, dtype=np.bool_)
     return (kind, ptr, ta, tb, tc, nodes, ready)
 
@@ -136,13 +136,22 @@ def _value(lo, hi, ta, tb, tc, z):
 
 
 @njit(cache=True)
-def _ladder(lo, hi, ta, tb, tc, z, w, u, v, out):
+def _ladder(lo, hi, ta, tb, tc, n, z, w, u, v, out):
     """``y`` and its first three time derivatives along the flow, from the state and its
     derivatives ``w``, ``u``, ``v`` (``M z``, ``M^2 z``, ``M^3 z``): the product rule on
-    every term."""
+    every term.
+
+    A term with the constant input (``b = n``: ``z[b] = 1``, ``w[b] = u[b] = v[b] = 0``)
+    skips its products with one and zero: the same sums (up to the sign of a zero)."""
     y0, y1, y2, y3 = 0.0, 0.0, 0.0, 0.0
     for t in range(lo, hi):
         a, b, c = ta[t], tb[t], tc[t]
+        if b == n:
+            y0 += c * z[a]
+            y1 += c * w[a]
+            y2 += c * u[a]
+            y3 += c * v[a]
+            continue
         za, zb, wa, wb, ua, ub = z[a], z[b], w[a], w[b], u[a], u[b]
         y0 += c * za * zb
         y1 += c * (wa * zb + za * wb)
@@ -152,23 +161,76 @@ def _ladder(lo, hi, ta, tb, tc, z, w, u, v, out):
 
 
 @njit(cache=True)
+def _ladders(kind, ptr, ta, tb, tc, n, m, z, w, u, v, lad):
+    """:func:`_ladder` of every affine or quadratic signal of mode ``m``, into ``lad[i]``."""
+    for i in range(kind.shape[1]):
+        if kind[m, i] != GENERAL:
+            _ladder(ptr[m, i], ptr[m, i + 1], ta, tb, tc, n, z, w, u, v, lad[i])
+
+
+@njit(cache=True)
 def _prepare_nodes(T, H, nodes, ready, m):
-    """Mode ``m``'s propagators to the Gauss nodes of a whole step."""
+    """Mode ``m``'s propagators to the Gauss nodes of a whole step, the node last:
+    ``nodes[m, j, i, q]`` is entry ``(i, j)`` of node ``q``'s (so that
+    :func:`_node_states` runs over contiguous memory)."""
     if ready[m]:
         return
     K, N = T.shape[1], T.shape[2]
     h = H[m]
     for q in range(NODES):
         tau = 0.5 * h * (1.0 + GAUSS_X[q])
-        E = nodes[m, q]
         for i in range(N):
             for j in range(N):
-                E[i, j] = T[m, K - 1, i, j]
-        for kk in range(K - 2, -1, -1):
-            for i in range(N):
-                for j in range(N):
-                    E[i, j] = E[i, j] * tau + T[m, kk, i, j]
+                e = T[m, K - 1, i, j]
+                for kk in range(K - 2, -1, -1):
+                    e = e * tau + T[m, kk, i, j]
+                nodes[m, j, i, q] = e
     ready[m] = True
+
+
+@njit(cache=True)
+def _node_states(nodes_m, z, ZQ):
+    """The states at a whole step's Gauss nodes, ``ZQ[:, q] = E_q z``: the sums of
+    :func:`~pwsys.core.kernel.linalg.matvec` in its order, all nodes at once."""
+    N = z.shape[0]
+    for i in range(N):
+        for q in range(NODES):
+            ZQ[i, q] = 0.0
+    for j in range(N):
+        zj = z[j]
+        if zj != 0.0:
+            for i in range(N):
+                for q in range(NODES):
+                    ZQ[i, q] += nodes_m[j, i, q] * zj
+
+
+@njit(cache=True)
+def _node_states_series(V, tq, ZQ):
+    """The states at the Gauss nodes ``tq`` of a partial step from its series ``V``
+    (:func:`~pwsys.core.kernel.linalg.horner_vec` per node)."""
+    K, N = V.shape
+    for q in range(NODES):
+        tau = tq[q]
+        for i in range(N):
+            s = V[K - 1, i]
+            for k in range(K - 2, -1, -1):
+                s = s * tau + V[k, i]
+            ZQ[i, q] = s
+
+
+@njit(cache=True)
+def _node_values(kind, ptr, ta, tb, tc, m, ZQ, Y):
+    """Every affine or quadratic signal of mode ``m`` at the Gauss nodes,
+    ``Y[i, q]``: :func:`_value`'s sums, a term at all nodes at once."""
+    for i in range(kind.shape[1]):
+        if kind[m, i] == GENERAL:
+            continue
+        for q in range(NODES):
+            Y[i, q] = 0.0
+        for t in range(ptr[m, i], ptr[m, i + 1]):
+            a, b, c = ta[t], tb[t], tc[t]
+            for q in range(NODES):
+                Y[i, q] += c * ZQ[a, q] * ZQ[b, q]
 
 
 @njit(cache=True)
@@ -205,14 +267,15 @@ def orbit_stats(pm, sg, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
     curv = np.empty((S, n_sig, 2))  # max |y''| and |y'''| at the step's ends
     y2_all = np.zeros(n_sig)  # max |y''| at any step end
     lad = np.empty((n_sig, 4))  # the ladder at the current step's start
-    new = np.empty(4)
+    new = np.empty((n_sig, 4))  # ... and at its end
     prev = np.zeros(n_sig)  # tracked sign of y'
     z = np.empty(N)
     z_end = np.empty(N)
     w = np.empty(N)
     u = np.empty(N)
     v = np.empty(N)
-    ZQ = np.empty((NODES, N))
+    ZQ = np.empty((N, NODES))  # the states at the nodes, a column each
+    Y = np.empty((n_sig, NODES))  # the signals there
     V = np.empty((K, N))
     tq = np.empty(NODES)
     wq = np.empty(NODES)
@@ -232,9 +295,9 @@ def orbit_stats(pm, sg, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
         matvec(Mm, z, w)
         matvec(Mm, w, u)
         matvec(Mm, u, v)
+        _ladders(kind, ptr, ta, tb, tc, n, m, z, w, u, v, lad)
         for i in range(n_sig):
             if kind[m, i] != GENERAL:
-                _ladder(ptr[m, i], ptr[m, i + 1], ta, tb, tc, z, w, u, v, lad[i])
                 prev[i] = sign_or(lad[i, 1], sign(lad[i, 2]))
         total = b - a
         k_steps = max(1, int(np.ceil(total / h - 1e-12)))
@@ -250,13 +313,11 @@ def orbit_stats(pm, sg, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
                 wq[q] = 0.5 * L * GAUSS_W[q]
             if full:
                 matvec(PHIm, z, z_end)
-                for q in range(NODES):
-                    matvec(nodes_m[q], z, ZQ[q])
+                _node_states(nodes_m, z, ZQ)
             else:
                 taylor(Mm, z, V)
                 horner_vec(V, L, z_end)
-                for q in range(NODES):
-                    horner_vec(V, tq[q], ZQ[q])
+                _node_states_series(V, tq, ZQ)
             # The step end's input state is set exactly (no drift from step to step); at the
             # nodes the propagator's own rotation is exact to rounding.
             generator_state(OMEGAS, t_a + L, z_end, n)
@@ -267,40 +328,39 @@ def orbit_stats(pm, sg, t_lo, t_hi, seg_t, seg_mode, seg_z, n_seg):
             step_t[j] = t_a
             step_len[j] = L
             step_mode[j] = m
+            _node_values(kind, ptr, ta, tb, tc, m, ZQ, Y)
+            _ladders(kind, ptr, ta, tb, tc, n, m, z_end, w, u, v, new)
             for i in range(n_sig):
                 if kind[m, i] == GENERAL:
                     continue
-                lo_t, hi_t = ptr[m, i], ptr[m, i + 1]
                 top, bot = lad[i, 0], lad[i, 0]
                 i1, i2 = 0.0, 0.0
                 for q in range(NODES):
-                    y = _value(lo_t, hi_t, ta, tb, tc, ZQ[q])
+                    y = Y[i, q]
                     wy = wq[q] * y
                     i1 += wy
                     i2 += wy * y
                     top = max(top, y)
                     bot = min(bot, y)
-                _ladder(lo_t, hi_t, ta, tb, tc, z_end, w, u, v, new)
-                top = max(top, new[0])
-                bot = min(bot, new[0])
+                top = max(top, new[i, 0])
+                bot = min(bot, new[i, 0])
                 out[2, i] += i1
                 out[3, i] += i2
                 out[0, i] = max(out[0, i], top)
                 out[1, i] = min(out[1, i], bot)
-                hit, prev[i] = flagged(prev[i], lad[i, 1], new[1], lad[i, 2], new[2],
-                                       lad[i, 3], new[3], L)
+                hit, prev[i] = flagged(prev[i], lad[i, 1], new[i, 1], lad[i, 2], new[i, 2],
+                                       lad[i, 3], new[i, 3], L)
                 flag[j, i] = hit
                 best[j, i, 0] = top
                 best[j, i, 1] = -bot
-                lad_end[j, i, 0] = new[1]
-                lad_end[j, i, 1] = new[2]
-                lad_end[j, i, 2] = new[3]
-                curv[j, i, 0] = max(abs(lad[i, 2]), abs(new[2]))
-                curv[j, i, 1] = max(abs(lad[i, 3]), abs(new[3]))
+                lad_end[j, i, 0] = new[i, 1]
+                lad_end[j, i, 1] = new[i, 2]
+                lad_end[j, i, 2] = new[i, 3]
+                curv[j, i, 0] = max(abs(lad[i, 2]), abs(new[i, 2]))
+                curv[j, i, 1] = max(abs(lad[i, 3]), abs(new[i, 3]))
                 y2_all[i] = max(y2_all[i], curv[j, i, 0])
-                lad[i, 0], lad[i, 1], lad[i, 2], lad[i, 3] = new[0], new[1], new[2], new[3]
-            for c_ in range(N):
-                z[c_] = z_end[c_]
+            lad, new = new, lad  # the step end's ladder starts the next step
+            copy_into(z, z_end)
             j += 1
     _refine(pm, kind, ptr, ta, tb, tc, step_z, step_t, step_len, step_mode, flag, best,
             lad_end, curv, y2_all, out)
@@ -320,14 +380,18 @@ def _refine(pm, kind, ptr, ta, tb, tc, step_z, step_t, step_len, step_mode, flag
 
     The step with the best sample of each signal and side is refined first: its
     extremum is (nearly always) the true one, and the bound then rules out the other
-    flagged steps without refining them.
+    flagged steps without refining them. A refinement changes only its own signal
+    and side, so both sides of a signal are decided before either is refined, and
+    share its series.
     """
     M, T, n = pm[0], pm[3], pm[17]
     K, N = T.shape[1], M.shape[1]
     n_sig = kind.shape[1]
     S = step_mode.shape[0]
     V = np.empty((K, N))
-    work = (np.empty(K), np.zeros((3, K)), np.empty(3), np.empty(N))
+    p = np.empty(K)
+    c = np.empty((3, K - 1))
+    zr = np.empty(N)
     first = np.full((n_sig, 2), -1, dtype=np.int64)
     for jj in range(S):
         m = step_mode[jj]
@@ -337,6 +401,7 @@ def _refine(pm, kind, ptr, ta, tb, tc, step_z, step_t, step_len, step_mode, flag
                     f = first[i, side]
                     if f < 0 or best[jj, i, side] > best[f, i, side]:
                         first[i, side] = jj
+    want = np.zeros(2, dtype=np.bool_)
     for rnd in range(2):
         for jj in range(S):
             m = step_mode[jj]
@@ -348,45 +413,59 @@ def _refine(pm, kind, ptr, ta, tb, tc, step_z, step_t, step_len, step_mode, flag
                 dev = GAP * GAP * L * L / 8.0 * (2.0 * (curv[jj, i, 0] + L * curv[jj, i, 1])
                                                   + 0.1 * y2_all[i])
                 for side in range(2):
-                    if (first[i, side] == jj) != (rnd == 0):
-                        continue  # round 0: the best steps; round 1: the others
+                    # round 0: the best steps; round 1: the others
                     top = out[0, i] if side == 0 else -out[1, i]
-                    if best[jj, i, side] + dev < top:
-                        continue
-                    if not have_v:
-                        taylor(M[m], step_z[jj], V)
-                        have_v = True
-                    _extremum(pm, ta, tb, tc, ptr[m, i], ptr[m, i + 1], n, V, L, step_t[jj],
-                              lad_end[jj, i], side, i, out, work)
+                    want[side] = ((first[i, side] == jj) == (rnd == 0)
+                                  and not best[jj, i, side] + dev < top)
+                if not (want[0] or want[1]):
+                    continue
+                if not have_v:
+                    taylor(M[m], step_z[jj], V)
+                    have_v = True
+                lo_t, hi_t = ptr[m, i], ptr[m, i + 1]
+                _series(lo_t, hi_t, ta, tb, tc, n, V, p)
+                touch = _slopes(p, L, c)
+                for side in range(2):
+                    if want[side]:
+                        _extremum(pm, ta, tb, tc, lo_t, hi_t, n, V, L, step_t[jj],
+                                  lad_end[jj, i], side, i, out, c, touch, zr)
 
 
 @njit(cache=True)
-def _extremum(pm, ta, tb, tc, lo_t, hi_t, n, V, L, t_a, lad_end, side, i, out, work):
-    """Signal ``i``'s interior maxima (``side`` 0) or minima (1) on one step into ``out``:
-    its series on the step's state series ``V``, the zeros of its derivative by the
-    polynomial crossing."""
-    OMEGAS = pm[16]
-    p, c, v_end, zr = work
-    K = V.shape[0]
-    _series(lo_t, hi_t, ta, tb, tc, n, V, p)
-    for k in range(K - 1):  # the derivatives y', y'', y''' of the series
+def _slopes(p, L, c):
+    """The derivatives ``y'``, ``y''``, ``y'''`` of the series ``p`` (on a step of length
+    ``L``) as the rows of ``c``, and the touch tolerance of ``y'``.
+
+    ``c`` has one column fewer than ``p``: ``y'`` has no term of ``p``'s top degree,
+    and a zero leading coefficient is a no-op in a Horner sum (up to the sign of a
+    zero), so every value of these polynomials is what the full width gives.
+    """
+    K = p.shape[0]
+    for k in range(K - 1):
         c[0, k] = (k + 1) * p[k + 1]
-    c[0, K - 1] = 0.0
     for d in range(1, 3):
-        for k in range(K - 1):
+        for k in range(K - 2):
             c[d, k] = (k + 1) * c[d - 1, k + 1]
-        c[d, K - 1] = 0.0
-    for d in range(3):
-        v_end[d] = lad_end[d]
+        c[d, K - 2] = 0.0
     scale = 0.0
-    for k in range(K):
+    for k in range(K - 1):
         scale = max(scale, abs(c[0, k]) * L ** k)
-    touch = 64 * EPS * scale
+    return 64 * EPS * scale
+
+
+@njit(cache=True)
+def _extremum(pm, ta, tb, tc, lo_t, hi_t, n, V, L, t_a, lad_end, side, i, out, c, touch,
+              zr):
+    """Signal ``i``'s interior maxima (``side`` 0) or minima (1) on one step into ``out``:
+    the zeros of its derivative (series ``c`` from :func:`_slopes`, exact values
+    ``lad_end`` at the step end) by the polynomial crossing, then the signal there on
+    the step's state series ``V``."""
+    OMEGAS = pm[16]
     s_start = sign_or(c[0, 0], sign(c[1, 0]))
     lo = 0.0
     for _ in range(4):
         # A maximum: y' crosses zero downwards (side 0); a minimum: upwards.
-        tau, dr = poly_crossing(c, L, v_end, 0.0, lo, s_start, side == 1, side == 0, touch)
+        tau, dr = poly_crossing(c, L, lad_end, 0.0, lo, s_start, side == 1, side == 0, touch)
         if dr == 0.0:
             break
         horner_vec(V, tau, zr)
