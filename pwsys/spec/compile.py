@@ -11,6 +11,7 @@ touches sympy.
 from __future__ import annotations
 
 import difflib
+import functools
 import hashlib
 import json
 import math
@@ -34,7 +35,7 @@ from ..core.numeric import (
     Structure,
 )
 from ..errors import Diagnostic, ModelError, ParameterError, PwsysError
-from .expand import MAX_DEGREE, degree, expand_in
+from .expand import CACHED, MAX_DEGREE, degree, expand_in
 from .expressions import RESERVED, ExpressionError, numeric, parse, symbol
 from .graph import check_graph
 from .model_spec import ModelSpec, Src, TransitionSpec
@@ -752,16 +753,8 @@ class _Compiler:
                 self.err.add(line, f"{what}: non-linear term '{bad}' (modes must be linear in "
                                    "the states and affine in the inputs)", shared)
             return None
-        ez = expand_in(e.xreplace(input_subst), set(zsyms), 1)
-        entries = []
-        const = ez.xreplace({v: 0 for v in zsyms})
-        for j, v in enumerate(zsyms):
-            c = sp.diff(ez, v)
-            if v.name == "_one":
-                c = c + const
-            if c != 0:
-                entries.append((j, numeric(c, self.penv)))
-        return _Rows(entries)
+        coeffs = _affine_coefficients(e.xreplace(input_subst), tuple(zsyms))
+        return _Rows([(j, numeric(c, self.penv)) for j, c in coeffs])
 
     def quadratic(self, ez: Any, zsyms: list[sp.Symbol]) -> _Quad | None:
         """``ez`` (inputs substituted) as a form ``z^T Q z`` if it is a polynomial of degree <= 2.
@@ -769,24 +762,10 @@ class _Compiler:
         Lower-degree terms are made homogeneous with the constant state ``_one``
         (``z[n] = 1``), so every such output is one symmetric matrix.
         """
-        one = next(v for v in zsyms if v.name == "_one")
-        if degree(ez, set(zsyms)) > 2:
-            return None  # (decided from the expression tree: nothing is expanded)
-        try:
-            poly = sp.Poly(expand_in(ez, set(zsyms)), *zsyms)
-        except (sp.PolynomialError, sp.GeneratorsNeeded, ValueError):
+        coeffs = _quadratic_coefficients(ez, tuple(zsyms), frozenset(self.penv))
+        if coeffs is None:
             return None
-        if poly.total_degree() > 2:
-            return None
-        k_one = zsyms.index(one)
-        entries = []
-        for exps, coeff in poly.terms():
-            if coeff.free_symbols - set(self.penv):
-                return None  # a coefficient depends on something other than parameters
-            idx = [j for j, e in enumerate(exps) for _ in range(e)]
-            idx += [k_one] * (2 - len(idx))
-            entries.append((min(idx), max(idx), numeric(coeff, self.penv)))
-        return _Quad(entries)
+        return _Quad([(i, j, numeric(c, self.penv)) for i, j, c in coeffs])
 
     def affine_condition(self, c: Any, zsyms: list[sp.Symbol],
                          input_subst: dict[sp.Symbol, Any]) -> _Condition | None:
@@ -1096,6 +1075,63 @@ class _Compiler:
                     self.err.add(b["line"], f"transitions {a['name']} and {b['name']} share the "
                                             f"guard and priority {b['priority']}: which fires "
                                             "first is undefined (give distinct priorities)")
+
+
+# The symbolic work of a row or a form is a pure function of its expression; the
+# same expression comes back in every mode that shares it, and in the next model
+# loaded with the same flows or outputs (the results are kept, not recomputed).
+@functools.lru_cache(maxsize=CACHED)
+def _affine_coefficients(ez: Any, zsyms: tuple[sp.Symbol, ...]) -> tuple[tuple[int, Any], ...]:
+    """The non-zero coefficients ``(j, c)`` of ``ez`` (inputs substituted), linear in
+    ``zsyms``; its constant part goes to the constant state ``_one``.
+
+    ``c`` is ``diff(ez, z_j)``, taken term by term over only the terms that hold
+    ``z_j`` (the same sum, without differentiating every term by every symbol).
+
+    Raises
+    ------
+    ValueError
+        If ``ez`` may be of degree above 1 in ``zsyms``.
+    """
+    ez = expand_in(ez, set(zsyms), 1)
+    const = ez.xreplace({v: 0 for v in zsyms})
+    holding: dict[sp.Symbol, list[Any]] = {v: [] for v in zsyms}
+    for term in sp.Add.make_args(ez):
+        for v in term.free_symbols & holding.keys():
+            holding[v].append(term)
+    out = []
+    for j, v in enumerate(zsyms):
+        c = sp.Add(*[term.diff(v) for term in holding[v]])
+        if v.name == "_one":
+            c = c + const
+        if c != 0:
+            out.append((j, c))
+    return tuple(out)
+
+
+@functools.lru_cache(maxsize=CACHED)
+def _quadratic_coefficients(ez: Any, zsyms: tuple[sp.Symbol, ...],
+                            params: frozenset[sp.Symbol]
+                            ) -> tuple[tuple[int, int, Any], ...] | None:
+    """The entries ``(i, j, c)`` (``i <= j``) of ``ez`` as ``z^T Q z``, or None if it is not
+    a polynomial of degree <= 2 in ``zsyms`` with coefficients of ``params`` only."""
+    if degree(ez, set(zsyms)) > 2:
+        return None  # (decided from the expression tree: nothing is expanded)
+    try:
+        poly = sp.Poly(expand_in(ez, set(zsyms)), *zsyms)
+    except (sp.PolynomialError, sp.GeneratorsNeeded, ValueError):
+        return None
+    if poly.total_degree() > 2:
+        return None
+    k_one = next(k for k, v in enumerate(zsyms) if v.name == "_one")
+    out = []
+    for exps, coeff in poly.terms():
+        if coeff.free_symbols - params:
+            return None  # a coefficient depends on something other than parameters
+        idx = [j for j, e in enumerate(exps) for _ in range(e)]
+        idx += [k_one] * (2 - len(idx))
+        out.append((min(idx), max(idx), coeff))
+    return tuple(out)
 
 
 def _with_one(e: Any, one: sp.Symbol, gens: list[sp.Symbol]) -> Any:
