@@ -14,7 +14,6 @@ import time
 from collections.abc import Mapping
 
 import numpy as np
-from scipy.stats import qmc
 
 from ..core.numeric import ModelLike, NumericModel, numeric_model
 from ..core.options import (
@@ -275,7 +274,7 @@ class _Search:
         lo, hi = X[:, act].min(axis=0), X[:, act].max(axis=0)
         centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
         half = np.maximum(half, 1e-3 * (1.0 + np.abs(centre)))
-        unit = qmc.Halton(d=len(act), scramble=False).random(count + 1)[1:]
+        unit = halton(count, len(act))
         starts = []
         for u in unit:
             x = X[-1].copy()
@@ -291,6 +290,27 @@ class _Search:
                 if orbit is not None and orbit.converged and orbit.stable:
                     return orbit, f"start {i + 1} of {count}, Newton on the period-{n} map"
         return None
+
+
+def halton(count: int, dim: int) -> np.ndarray:
+    """Points 1 to ``count`` of the (unscrambled) Halton sequence in ``[0, 1)^dim``: the
+    radical inverses of the point's index in the first ``dim`` primes (a deterministic,
+    evenly spread set; point 0, the corner, is left out)."""
+    primes: list[int] = []
+    p = 2
+    while len(primes) < dim:
+        if all(p % q for q in primes):
+            primes.append(p)
+        p += 1
+    out = np.zeros((count, dim))
+    for k in range(count):
+        for d, base in enumerate(primes):
+            i, f = k + 1, 1.0
+            while i:
+                f /= base
+                out[k, d] += f * (i % base)
+                i //= base
+    return out
 
 
 def _search(pmap: PeriodMap, nm: NumericModel, n_max: int, tol: float, guess: Guess,
