@@ -140,3 +140,22 @@ def test_one_notice_when_numba_compiles(tmp_path: Path) -> None:
     assert len(lines) == 1, err
     assert lines[0].startswith("LOG pwsys pwsys: compiling the numba kernel"), err
     assert any(cache.rglob("*.nbi")) or any(cache.rglob("*.nbc"))  # the cache is where it says
+
+
+def test_the_warmups_second_process_compiles_what_the_analyses_use() -> None:
+    """``pwsys.warmup`` has a second process compile the orbit statistics, Newton's step and
+    the Floquet multipliers on synthetic arguments: worth it only if those are the argument
+    types the analyses pass. After real steady states, a sweep and a continuation here,
+    those synthetic calls add no signature to any of the functions."""
+    from pwsys.analysis import shooting, stats
+    from pwsys.warmup import statistics
+
+    model = load_model("driveline")
+    pwsys.steady_state(model, params={"f": 7.0})
+    pwsys.sweep(model, "f", [6.0, 7.0])
+    pwsys.continuation(model, "f", 6.0, 6.3, max_points=4)
+    compiled = [getattr(m, n) for m in (stats, shooting) for n in dir(m)
+                if hasattr(getattr(m, n), "signatures") and getattr(m, n).signatures]
+    before = {f: len(f.signatures) for f in compiled}
+    statistics()
+    assert {f: len(f.signatures) for f in compiled} == before

@@ -18,6 +18,7 @@ def add(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    seconds = warmup(args.part)
+    seconds = warmup(args.part, progress=lambda stage: print(f"pwsys: warmup: {stage}",
+                                                             file=sys.stderr, flush=True))
     print(f"pwsys: kernel ready ({args.part}) in {seconds:.1f} s", file=sys.stderr)
     return EXIT_OK

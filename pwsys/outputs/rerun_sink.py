@@ -464,7 +464,8 @@ class RerunRecorder(Observer):
                      recording=self.stream)
             # rr.spawn only warns when the viewer fails to start (e.g. it cannot reach the
             # X server); a sink to a viewer that is not there would block the final flush.
-            if _port_open(spawn_port):
+            # (rr.spawn has waited for the port already: a short look is enough.)
+            if _port_open(spawn_port, wait=0.5):
                 sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{spawn_port}/proxy"))
                 self.live = True
             elif self.path is None:

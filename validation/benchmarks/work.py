@@ -115,14 +115,16 @@ def single(b: Bench) -> dict[str, Any]:
                     d2_max=exact, note="after one warm-up call (compile time: see below)"))
     progress("(a) plain solve_ivp RK45 + events")
     p = b.driveline(f)
-    t_pl, res = timed(lambda: plain.steady_state(p), s.repeat)
+    # (the hand-written approaches compile nothing: no untimed warm-up run)
+    t_pl, res = timed(lambda: plain.steady_state(p), s.repeat, warmup=False)
     rows.append(row("plain: solve_ivp RK45 + events, restarts", "plain", t_pl,
                     d2_max=res.d2_max, periods=res.periods, converged=res.converged,
                     x_active_norm=float(np.linalg.norm(res.x0[plain.ACTIVE])),
                     note=f"{res.periods} periods from rest, "
                          f"{res.solve_ivp_calls} solve_ivp calls"))
     progress("(a) smoothed model, hand-written solve_ivp LSODA")
-    t_ls, sres = timed(lambda: smoothed.steady_state(p, "LSODA", SIGMA), s.repeat)
+    t_ls, sres = timed(lambda: smoothed.steady_state(p, "LSODA", SIGMA), s.repeat,
+                       warmup=False)
     rows.append(row("smoothed tanh: solve_ivp LSODA (hand-written)", "smooth_lsoda", t_ls,
                     d2_max=sres.d2_max, periods=sres.periods, converged=sres.converged,
                     note=f"{sres.periods} periods from rest, analytic Jacobian"))
