@@ -30,7 +30,8 @@ def add(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--mode", help="locked mode (default: the initial mode)")
     b.add_argument("--num", type=int, default=BOUNDARY_SCAN,
                    help=f"scan points before refinement (default {BOUNDARY_SCAN})")
-    b.add_argument("--vary", type=vary, metavar="NAME=V1,V2,...")
+    b.add_argument("--vary", type=vary, metavar="NAME=V1,V2,...",
+                   help="a family: the boundaries once per value of a second parameter")
     b.add_argument("--json", metavar="FILE", help="intervals as JSON ('-' for stdout)")
     b.add_argument("--plot", metavar="FILE.png", help="regime plot (Fig 5 style)")
 

@@ -62,7 +62,9 @@ def model_command(sub: argparse._SubParsersAction, name: str, help: str,
                                      "(`pwsys models` lists them)")
     if scan is not None:
         p.add_argument("--param", required=True, help=scan)
-        p.add_argument("--range", nargs=2, type=float, required=True, metavar=("A", "B"))
+        p.add_argument("--range", nargs=2, type=float, required=True, metavar=("A", "B"),
+                       help="the parameter's values from A to B, in its unit (a sweep "
+                            "with B < A runs downwards)")
     add_params(p)
     return p
 
