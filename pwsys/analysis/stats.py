@@ -588,11 +588,13 @@ def _never_negative(model: NumericModel, table: np.ndarray) -> np.ndarray:
     in every mode (``c2*(v2 - v1)**2``: never negative, the minimum below zero is rounding).
     Checked only where a minimum is negative by rounding (a form that is semidefinite
     cannot be computed more negative than that), so a sweep pays nothing for it."""
-    kind, ptr, ta, tb, tc = signal_data(model)[:5]
-    n_modes, n_sig = kind.shape
-    N = model.N
-    out = np.zeros(n_sig, dtype=bool)
     small = (table[1] < 0) & (-table[1] <= 1e-8 * np.maximum(1.0, np.abs(table[0])))
+    out = np.zeros(table.shape[1], dtype=bool)
+    if not small.any():
+        return out
+    kind, ptr, ta, tb, tc = signal_data(model)[:5]
+    n_modes = kind.shape[0]
+    N = model.N
     for i in np.flatnonzero(small).tolist():
         ok = True
         for m in range(n_modes):
