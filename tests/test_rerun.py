@@ -240,6 +240,40 @@ def test_runs_share_one_recording_and_exceptions_still_finalise(tmp_path: Path) 
     assert verify_rrd(path)[0]
 
 
+@pytest.mark.subprocess
+def test_replay_serves_the_web_viewer_without_a_display(tmp_path: Path) -> None:
+    """``pwsys replay FILE --web``: no display needed; the web viewer answers over HTTP on
+    the port asked for (and the no-display message points to it)."""
+    import signal
+    import socket
+    import time
+    import urllib.request
+
+    path = tmp_path / "r.rrd"
+    with RerunRecorder(path) as rec:
+        pwsys.simulate(DRIVELINE, 0.1, observer=rec)
+    with socket.socket() as sock:  # a free port
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    proc = subprocess.Popen([sys.executable, "-P", "-m", "pwsys", "replay", str(path), "--web",
+                             "--port", str(port)], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        status, end = None, time.monotonic() + 60
+        while status is None and time.monotonic() < end and proc.poll() is None:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2) as r:
+                    status = r.status
+            except OSError:
+                time.sleep(0.2)
+        assert status == 200, proc.poll()
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # pwsys and the viewer it started
+        proc.wait()
+    assert f"http://localhost:{port}" in proc.stderr.read().decode()
+
+
 def test_spawn_and_replay_without_a_display(tmp_path: Path,
                                             monkeypatch: pytest.MonkeyPatch) -> None:
     if sys.platform.startswith(("win", "darwin")):
@@ -254,7 +288,7 @@ def test_spawn_and_replay_without_a_display(tmp_path: Path,
     path = tmp_path / "r.rrd"
     with RerunRecorder(path) as rec:
         pwsys.simulate(DRIVELINE, 0.1, observer=rec)
-    with pytest.raises(ViewerError, match="cannot replay .*no display"):
+    with pytest.raises(ViewerError, match="cannot replay .*no display.*replay FILE.rrd --web"):
         replay(path)
     with pytest.raises(ViewerError, match="no such file"):
         replay(tmp_path / "missing.rrd")

@@ -204,3 +204,17 @@ def test_sweep_of_a_test_model_family() -> None:
     res = pwsys.sweep(osc, "f", [0.8, 1.2, 3.0])
     assert all(p.converged for p in res.points)
     assert res.points[0].transitions_per_period > 0
+
+
+def test_results_print_as_a_summary() -> None:
+    """A result's repr says what it holds in one line, not every orbit (a 200-point sweep
+    printed every point: 75 kB)."""
+    model = load_model("driveline")
+    sweep = pwsys.sweep(model, "f", np.linspace(5.0, 9.0, 12))
+    text = repr(sweep)
+    assert text.startswith("SweepResult(") and "12 points from 5 to 9: 12 periodic" in text
+    assert len(text) < 200
+    bounds = pwsys.boundaries(model, "f", 1.0, 20.0, num=40)
+    assert "intervals=[[" in repr(bounds) and "margin" not in repr(bounds)
+    branch = pwsys.continuation(model, "f", 6.0, 6.4, max_points=5)
+    assert repr(branch).startswith("ContinuationResult(") and len(repr(branch)) < 300

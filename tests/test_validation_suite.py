@@ -65,3 +65,34 @@ def test_a_fast_case_writes_its_report_and_figure(workdir: Path) -> None:
     assert len(table) >= 5 and {r[0] for r in table} == {CASE}
     assert all(len(r) == 6 and r[5] == "PASS" for r in table), table
     assert all(r[1] == f"[{CASE}.png]({CASE}.png)" for r in table)
+
+
+DEVIATIONS = """
+from validation.registry import Case, Check
+from validation.suite import CaseResult, _counts, report_markdown
+
+case = Case("demo", 1, "demo", lambda path: [])
+ok = Check("a", "= 1", "1", True)
+dev = Check("b", "non-increasing", "[1, 2]", False).documented("the paper's words")
+dev_holds = Check("c", "non-increasing", "[2, 1]", True).documented("the paper's words")
+bad = Check("d", "= 0", "1", False)
+only_dev = CaseResult(case, [ok, dev, dev_holds])
+assert (dev.verdict, dev_holds.verdict, bad.verdict) == ("DEVIATION", "PASS", "FAIL")
+assert only_dev.passed and only_dev.verdict == "PASS (1 documented deviation)"
+assert _counts([only_dev]) == (3, 2, 1, 0)
+assert not CaseResult(case, [ok, dev, bad]).passed
+report = report_markdown([only_dev], 1.0)
+assert "2 PASS, 0 FAIL, 1 DEVIATION" in report and "| DEVIATION |" in report
+assert "* `demo`, b: the paper's words" in report
+print("ok")
+"""
+
+
+def test_a_documented_deviation_is_reported_and_does_not_fail(workdir: Path) -> None:
+    """A claim of the paper the model does not bear out (documented with its reason) is a
+    DEVIATION row, listed under the table, and leaves the exit code 0; an undocumented
+    failure is a FAIL; a documented claim that comes to hold is a PASS."""
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONDONTWRITEBYTECODE="1")
+    res = subprocess.run([sys.executable, "-c", DEVIATIONS], cwd=workdir, env=env,
+                         capture_output=True, text=True, timeout=300, check=False)
+    assert res.returncode == 0 and res.stdout.strip() == "ok", res.stdout + res.stderr

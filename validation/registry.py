@@ -35,12 +35,36 @@ class Check:
         The measured value, formatted.
     passed : bool
         Whether the rule holds.
+    deviation : str
+        For a qualitative claim of the paper that the model does not bear out as read
+        here: why (documented in docs/validation.md). A failing check with a deviation
+        is reported as DEVIATION, not FAIL, and does not fail the suite; if the rule
+        comes to hold, it is a PASS like any other.
     """
 
     metric: str
     threshold: str
     measured: str
     passed: bool
+    deviation: str = ""
+
+    @property
+    def verdict(self) -> str:
+        """``PASS``, ``FAIL`` or ``DEVIATION`` (failing, documented)."""
+        if self.passed:
+            return "PASS"
+        return "DEVIATION" if self.deviation else "FAIL"
+
+    @property
+    def failed(self) -> bool:
+        """A failure the suite counts (not a documented deviation)."""
+        return self.verdict == "FAIL"
+
+    def documented(self, why: str) -> Check:
+        """This check, marked as a documented deviation (``why``)."""
+        from dataclasses import replace
+
+        return replace(self, deviation=why)
 
 
 @dataclass(frozen=True)

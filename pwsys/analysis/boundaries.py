@@ -53,6 +53,11 @@ class BoundaryResult:
                 "range": list(self.range), "fixed": self.fixed,
                 "intervals": self.intervals, "locked_intervals": self.locked_intervals}
 
+    def __repr__(self) -> str:  # (without the scan's arrays)
+        return (f"BoundaryResult(model={self.model!r}, parameter={self.parameter!r}, "
+                f"mode={self.mode!r}, range={self.range!r}, intervals={self.intervals!r}, "
+                f"fixed={self.fixed!r})")
+
     def contains(self, value: float) -> bool:
         """True if ``value`` lies in a stick–slip interval."""
         return any(lo <= value <= hi for lo, hi in self.intervals)

@@ -111,6 +111,16 @@ class ContinuationResult:
                 "units": self.units, "branches": [b.as_dict() for b in self.branches],
                 "special_points": [s.as_dict() for s in self.special_points]}
 
+    def __repr__(self) -> str:  # (every orbit of every branch would be tens of kB)
+        kinds: dict[str, int] = {}
+        for s in self.special_points:
+            kinds[s.type] = kinds.get(s.type, 0) + 1
+        points = sum(len(b.points) for b in self.branches)
+        found = ", ".join(f"{n} {k}" for k, n in kinds.items()) or "none"
+        return (f"ContinuationResult(model={self.model!r}, parameter={self.parameter!r}, "
+                f"{len(self.branches)} branch(es), {points} points, special points: "
+                f"{found}, fixed={self.fixed!r})")
+
 
 @dataclass(eq=False)
 class _Point:

@@ -131,6 +131,16 @@ class SweepResult:
         return {"model": self.model, "parameter": self.parameter, "fixed": self.fixed,
                 "points": [p.as_dict() for p in self.points]}
 
+    def __repr__(self) -> str:  # (the points one by one are ~2 kB each)
+        pts = self.points
+        span = f"{pts[0].value:g} to {pts[-1].value:g}" if pts else "no values"
+        ok = sum(p.converged for p in pts)
+        unstable = sum(p.converged and p.stable is False for p in pts)
+        return (f"SweepResult(model={self.model!r}, parameter={self.parameter!r}, "
+                f"{len(pts)} points from {span}: {ok} periodic"
+                + (f" ({unstable} unstable)" if unstable else "")
+                + f", fixed={self.fixed!r})")
+
 
 def predict(last: PeriodicOrbit | None, before: PeriodicOrbit | None, values: Sequence[float],
             i: int) -> PeriodicOrbit | OrbitGuess | None:

@@ -30,6 +30,9 @@ RETRY_PERIODS = 50  # plain integration of a sweep's second (backward) try at a 
 STEADY_MAX_WALL = 300.0  # wall-clock bound of one steady-state search (s)
 POINT_MAX_WALL = 60.0  # wall-clock bound of each sweep point's search (s)
 
+# -- recordings
+WEB_VIEWER_PORT = 9090  # `pwsys replay --web`: rerun's default port of its web viewer
+
 # -- linear-theory boundaries
 BOUNDARY_SCAN = 400  # scan points before the edges are refined
 

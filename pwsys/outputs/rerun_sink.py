@@ -50,6 +50,7 @@ import rerun.blueprint as rrb
 
 from ..core import NumericModel, Observer, Trajectory, Transition, simulate
 from ..core.numeric import ModelLike, numeric_model
+from ..core.options import WEB_VIEWER_PORT
 from ..errors import PwsysError
 
 if TYPE_CHECKING:  # result types only: recordings draw results, they never compute them
@@ -85,7 +86,8 @@ def viewer_unavailable() -> str:
         return ""
     return ("no display: neither DISPLAY nor WAYLAND_DISPLAY is set, so the rerun viewer "
             "cannot open a window here. Record to a file instead (--rerun FILE.rrd) and open "
-            "it on a machine with a display: `pwsys replay FILE.rrd` or `rerun FILE.rrd`")
+            "it on a machine with a display: `pwsys replay FILE.rrd` or `rerun FILE.rrd`; "
+            "or serve it to a browser from here: `pwsys replay FILE.rrd --web`")
 
 
 def viewer_binary() -> str:
@@ -142,7 +144,8 @@ def verify_rrd(path: str | os.PathLike[str], timeout: float = 120.0) -> tuple[bo
     return proc.returncode == 0, (proc.stdout + proc.stderr).strip()
 
 
-def replay(path: str | os.PathLike[str], *, wait: bool = True) -> int:
+def replay(path: str | os.PathLike[str], *, wait: bool = True, web: bool = False,
+           port: int = WEB_VIEWER_PORT) -> int:
     """Open a recording in the rerun viewer shipped with rerun-sdk (``rerun FILE``).
 
     Parameters
@@ -152,6 +155,11 @@ def replay(path: str | os.PathLike[str], *, wait: bool = True) -> int:
     wait : bool
         Block until the viewer window is closed and return its exit code;
         otherwise return 0 as soon as it is started.
+    web : bool
+        Serve the web viewer instead (``rerun --serve-web``, no display needed): open
+        ``http://localhost:PORT`` in a browser, here or through an SSH tunnel.
+    port : int
+        The web viewer's HTTP port.
 
     Returns
     -------
@@ -166,10 +174,15 @@ def replay(path: str | os.PathLike[str], *, wait: bool = True) -> int:
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise ViewerError(f"cannot replay '{path}': no such file")
-    reason = viewer_unavailable()
-    if reason:
-        raise ViewerError(f"cannot replay '{path}': {reason}")
-    cmd = [viewer_binary(), path]
+    if web:
+        cmd = [viewer_binary(), "--serve-web", "--web-viewer-port", str(int(port)), path]
+        print(f"pwsys: serving the web viewer of '{path}' at http://localhost:{int(port)} "
+              "(open it in a browser; Ctrl-C stops it)", file=sys.stderr, flush=True)
+    else:
+        reason = viewer_unavailable()
+        if reason:
+            raise ViewerError(f"cannot replay '{path}': {reason}")
+        cmd = [viewer_binary(), path]
     if wait:
         return subprocess.call(cmd)
     subprocess.Popen(cmd, start_new_session=True)  # the viewer outlives this process

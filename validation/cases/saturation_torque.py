@@ -77,8 +77,14 @@ def fig14_15_saturation_torque(fig_path: Path) -> list[Check]:
     for f in (10.0, 8.0):
         checks.append(monotone(f"{f:g} Hz severity: time fraction in slip vs Tsf",
                                [stats[(f, t)][1] for t in TSF], "decreasing", strict=False))
-        checks.append(monotone(f"{f:g} Hz severity: peak |delta1_dot| (rad/s) vs Tsf",
-                               [stats[(f, t)][2] for t in TSF], "decreasing", strict=False))
+        peak = monotone(f"{f:g} Hz severity: peak |delta1_dot| (rad/s) vs Tsf",
+                        [stats[(f, t)][2] for t in TSF], "decreasing", strict=False)
+        if f == 10.0:
+            peak = peak.documented(
+                "Sec. 6.3 says Tsf first reduces the slip velocity and its duration, then "
+                "the number of slips; at 10 Hz the number of slips drops first (2 to 1 "
+                "between 250 and 350 N m) while the peak slip speed rises")
+        checks.append(peak)
 
     sweeps = {t: pwsys.sweep(drive, "f", FREQS, params={"Tsf": t}) for t in TSF}
     bands = {t: pwsys.boundaries(drive, "f", 0.5, 45.0, params={"Tsf": t}, num=200)

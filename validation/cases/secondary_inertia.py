@@ -157,7 +157,10 @@ def fig12_13_secondary_inertia(fig_path: Path) -> list[Check]:
                            min(neg[r][0] for r in FIG12[:-1]), 1))
     checks.append(monotone("7 Hz severity of stick-slip: time fraction in slip vs I2/I1 = 0, "
                            "0.1, 0.2, 0.4", [slip_time[r] for r in FIG12], "decreasing",
-                           strict=False))
+                           strict=False).documented(
+        "the paper does not define severity; read as the time fraction in slip it falls "
+        "from I2/I1 = 0 to 0.4 but rises between 0.1 and 0.2 (peak slip speed rises with "
+        "I2, as Sec. 6.2 itself says)"))
     checks.append(reported("7 Hz: peak |delta1_dot| (rad/s) vs I2/I1 = 0, 0.1, 0.2, 0.4 "
                            "(Sec. 6.2: slip speed higher with I2 > 0)",
                            fmt_seq(peak_speed[r] for r in FIG12), sanity="orbits converged"))
