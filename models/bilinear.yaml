@@ -89,13 +89,13 @@ flow:
   delta1: delta1_dot
 
 outputs:
-  Tf: Tf          # friction torque: K delta2 while sticking, +-Tsf while slipping
-  Te: Te
-  Re: Re
-  Gamma: Re
-  energy: I1*w1**2/2 + I3*w3**2/2 + K*delta2**2/2
-  power_in: Te*w1 - TD*w3
-  power_loss: C*u**2 + Tf*delta1_dot
+  Tf: {value: Tf, unit: N m}          # friction torque: K delta2 while sticking, +-Tsf while slipping
+  Te: {value: Te, unit: N m}
+  Re: {value: Re, unit: N m}
+  Gamma: {value: Re, unit: N m}
+  energy: {value: I1*w1**2/2 + I3*w3**2/2 + K*delta2**2/2, unit: J}
+  power_in: {value: Te*w1 - TD*w3, unit: W}
+  power_loss: {value: C*u**2 + Tf*delta1_dot, unit: W}
 
 initial:
   mode: stick

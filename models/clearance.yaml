@@ -66,11 +66,11 @@ flow:
   v: (F - c*v - Fk)/m
 
 outputs:
-  Fk: Fk                     # mesh spring force k dz(x)
-  F: F
-  energy: m*v**2/2 + Ep
-  power_in: F*v
-  power_loss: c*v**2
+  Fk: {value: Fk, unit: N}                     # mesh spring force k dz(x)
+  F: {value: F, unit: N}
+  energy: {value: m*v**2/2 + Ep, unit: J}
+  power_in: {value: F*v, unit: W}
+  power_loss: {value: c*v**2, unit: W}
 
 initial:
   mode: contact_pos

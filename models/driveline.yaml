@@ -62,13 +62,13 @@ flow:
   delta2_dot: (beta*TD - C*beta*(delta1_dot + delta2_dot) - (1 + beta)*K*delta2 + Tf)/I2
 
 outputs:
-  Tf: Tf          # friction torque: Gamma while sticking, +-Tsf while slipping
-  Te: Te
-  Gamma: Gamma
+  Tf: {value: Tf, unit: N m}          # friction torque: Gamma while sticking, +-Tsf while slipping
+  Te: {value: Te, unit: N m}
+  Gamma: {value: Gamma, unit: N m}
   # Energy bookkeeping: d(energy)/dt = power_in - power_loss (an invariant the tests check).
-  energy: I1*w1**2/2 + I2*w2**2/2 + I3*w3**2/2 + K*delta2**2/2
-  power_in: Te*w1 - TD*w3
-  power_loss: C*(w1 - w3)**2 + Tf*delta1_dot
+  energy: {value: I1*w1**2/2 + I2*w2**2/2 + I3*w3**2/2 + K*delta2**2/2, unit: J}
+  power_in: {value: Te*w1 - TD*w3, unit: W}
+  power_loss: {value: C*(w1 - w3)**2 + Tf*delta1_dot, unit: W}
 
 initial:
   mode: stick

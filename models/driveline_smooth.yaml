@@ -53,9 +53,9 @@ initial:
   state: {delta1: 0, delta1_dot: 0, delta2: Tm/K, delta2_dot: 0}
 
 outputs:
-  Tf: Tf
-  Te: Te
-  Gamma: Gamma
+  Tf: {value: Tf, unit: N m}
+  Te: {value: Te, unit: N m}
+  Gamma: {value: Gamma, unit: N m}
 
 modes:
   smooth:

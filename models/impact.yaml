@@ -48,10 +48,10 @@ flow:
   v: (F - c*v - k*x)/m
 
 outputs:
-  gap: d - x
-  energy: m*v**2/2 + k*x**2/2
-  power_in: F*v
-  power_loss: c*v**2
+  gap: {value: d - x, unit: m}
+  energy: {value: m*v**2/2 + k*x**2/2, unit: J}
+  power_in: {value: F*v, unit: W}
+  power_loss: {value: c*v**2, unit: W}
 
 initial:
   mode: free

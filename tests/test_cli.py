@@ -200,8 +200,11 @@ def test_simulate_csv(capsys, tmp_path: Path):
     with out.open(newline="", encoding="utf-8") as fh:
         rows = list(csv.reader(fh))
     header, body = rows[0], rows[1:]
-    assert header[:2] == ["t", "mode"]
-    assert set(STATES + OUTPUTS) <= set(header), header
+    # every column with its unit where the model declares one
+    assert header[:2] == ["t [s]", "mode"]
+    assert {"delta2 [rad]", "delta1_dot [rad/s]", "Tf [N m]", "energy [J]", "power_in [W]"} <= set(
+        header), header
+    assert {h.split(" [")[0] for h in header} >= set(STATES + OUTPUTS), header
     assert len(body) == 101, len(body)
     for row in body:
         assert len(row) == len(header)

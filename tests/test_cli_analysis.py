@@ -65,8 +65,11 @@ def test_sweep_outputs(capsys, tmp_path: Path) -> None:
     pts = doc["curves"][0]["points"]
     assert len(pts) == 8 and all(p["converged"] for p in pts)
     assert doc["boundaries"][0]["intervals"]
-    rows = list(csv.reader(cs.open()))
-    assert rows[0][:2] == ["f", "converged"] and "delta2_max" in rows[0] and "Tf_rms" in rows[0]
+    assert doc["units"]["f"] == "Hz" and doc["units"]["Tf"] == "N m"
+    assert doc["curves"][0]["units"]["delta2"] == "rad"
+    rows = list(csv.reader(cs.open()))  # the units in the header
+    assert rows[0][:2] == ["f [Hz]", "converged"] and "delta2_max [rad]" in rows[0]
+    assert "Tf_rms [N m]" in rows[0]
     assert len(rows) == 9
     assert png.stat().st_size > 10_000
     assert "8/8" in err
@@ -311,7 +314,8 @@ def test_continue_outputs(capsys, tmp_path: Path) -> None:
     assert grazing["type"] == "grazing" and "x - d" in grazing["detail"]
     assert "grazing at omega = 0.7106873" in out
     rows = list(csv.reader(cs.open()))
-    assert rows[0][:2] == ["branch", "omega"] and len(rows) == len(doc["branches"][0]["points"]) + 1
+    assert rows[0][:2] == ["branch", "omega [rad/s]"] and "x_max [m]" in rows[0]
+    assert len(rows) == len(doc["branches"][0]["points"]) + 1
     assert png.stat().st_size > 10_000
     assert rrd.stat().st_size > 10_000
     rc, _, err = run(capsys, "continue", impact, "--param", "omega", "--range", "0.4", "1.0",

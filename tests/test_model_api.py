@@ -189,7 +189,7 @@ def test_model_without_harmonic_input_has_no_forcing_period() -> None:
 def test_summary_names_the_model() -> None:
     text = load_model("driveline").summary()
     assert text.startswith("model driveline (")
-    for word in ("stick", "slip_pos", "slip_neg", "Tsf=350", "delta1 [cyclic]"):
+    for word in ("stick", "slip_pos", "slip_neg", "Tsf=350", "delta1 [rad] (cyclic)"):
         assert word in text
 
 

@@ -47,10 +47,11 @@ class BoundaryResult:
     locked_intervals: list[list[float]] = field(default_factory=list)
     values: np.ndarray = field(default_factory=lambda: np.zeros(0))
     margin: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    units: dict[str, str] = field(default_factory=dict)  # of parameters, states, ...
 
     def as_dict(self) -> dict[str, Any]:
         return {"model": self.model, "parameter": self.parameter, "mode": self.mode,
-                "range": list(self.range), "fixed": self.fixed,
+                "range": list(self.range), "fixed": self.fixed, "units": self.units,
                 "intervals": self.intervals, "locked_intervals": self.locked_intervals}
 
     def __repr__(self) -> str:  # (without the scan's arrays)
@@ -203,7 +204,8 @@ def boundaries(model: ModelLike, parameter: str, lo: float, hi: float, *,
     locked = _complement(intervals, lo, hi)
     return BoundaryResult(model=st.name, parameter=parameter, mode=st.mode_names[m],
                           range=(float(lo), float(hi)), fixed=fixed, intervals=intervals,
-                          locked_intervals=locked, values=values, margin=marg)
+                          locked_intervals=locked, values=values, margin=marg,
+                          units=dict(st.units))
 
 
 def _complement(intervals: Sequence[Sequence[float]], lo: float, hi: float) -> list[list[float]]:

@@ -131,6 +131,7 @@ class PeriodicOrbit:
         return {
             "model": self.model,
             "parameters": self.parameters,
+            "units": dict(self.units),
             "converged": self.converged,
             "method": self.method,
             "message": self.message,

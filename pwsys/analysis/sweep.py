@@ -118,6 +118,7 @@ class SweepResult:
     parameter: str
     fixed: dict[str, float | str]
     points: list[SweepPoint] = field(default_factory=list)
+    units: dict[str, str] = field(default_factory=dict)  # of parameters, states, ...
 
     @property
     def values(self) -> np.ndarray:
@@ -129,7 +130,7 @@ class SweepResult:
 
     def as_dict(self) -> dict[str, Any]:
         return {"model": self.model, "parameter": self.parameter, "fixed": self.fixed,
-                "points": [p.as_dict() for p in self.points]}
+                "units": self.units, "points": [p.as_dict() for p in self.points]}
 
     def __repr__(self) -> str:  # (the points one by one are ~2 kB each)
         pts = self.points
@@ -334,7 +335,7 @@ def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
             finish(k, run_chunk(*task(k), progress=tick))
     else:
         _run_parallel(task, parts, vals, todo, workers, executor, finish)
-    out = SweepResult(numeric.name, parameter, fixed)
+    out = SweepResult(numeric.name, parameter, fixed, units=dict(numeric.structure.units))
     for k in range(len(parts)):
         out.points.extend(results[k])
     return out

@@ -6,6 +6,7 @@ import argparse
 import contextlib
 import os
 import sys
+from collections.abc import Mapping
 from typing import IO
 
 from ..core.options import OTHER_STARTS
@@ -215,9 +216,11 @@ def unknown_parameter(model, name: str) -> None:
 STATS = ("max", "min", "mean", "rms")
 
 
-def stat_header(outputs: list[str]) -> list[str]:
-    """CSV columns of the statistics of ``outputs``: ``<name>_max`` ... ``<name>_rms``."""
-    return [f"{o}_{k}" for o in outputs for k in STATS]
+def stat_header(outputs: list[str], units: Mapping[str, str]) -> list[str]:
+    """CSV columns of the statistics of ``outputs``: ``<name>_max`` ... ``<name>_rms``, with
+    the unit where the model gives one (``delta2_max [rad]``)."""
+    return [f"{o}_{k}" + (f" [{units[o]}]" if units.get(o) else "") for o in outputs
+            for k in STATS]
 
 
 def stat_cells(point, outputs: list[str]) -> list[str]:

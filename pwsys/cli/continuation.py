@@ -9,7 +9,7 @@ from ..analysis.continuation import MAX_STEP, SPECIAL_TYPES, STEP, continuation
 from ..analysis.tracking import track
 from ..core.options import MAX_EVENTS, N_MAX, TOL
 from ..errors import ParameterError
-from ..outputs.export import write_json
+from ..outputs.export import with_unit, write_json
 from ..outputs.progress import CountBar
 from ..spec import load
 from .common import (
@@ -131,7 +131,8 @@ def run(args: argparse.Namespace) -> int:
         # its stored start, one period (no steady state searched again).
         curves = [SweepResult(result.model, result.parameter,
                               {**fixed, **({"branch": b.id} if len(result.branches) > 1
-                                           else {})}, b.points) for b in result.branches]
+                                           else {})}, b.points, units=result.units)
+                  for b in result.branches]
         record_sweep(curves, model, args.rerun, outputs=outputs, spawn=args.spawn,
                      recording_name=model.name)
         if args.rerun:
@@ -143,8 +144,9 @@ def _csv(result, outputs, fh) -> None:
     import csv
 
     w = csv.writer(fh)
-    head = ["branch", result.parameter, "periods", "stable", "transitions_per_period"]
-    w.writerow(head + stat_header(outputs))
+    head = ["branch", with_unit(result.parameter, result.units), "periods", "stable",
+            "transitions_per_period"]
+    w.writerow(head + stat_header(outputs, result.units))
     for b in result.branches:
         for p in b.points:
             row = [b.id, repr(p.value), p.periods, p.stable, p.transitions_per_period]

@@ -19,7 +19,7 @@ from ..core.options import (
     TOL,
 )
 from ..errors import ParameterError, SimulationError
-from ..outputs.export import write_json
+from ..outputs.export import with_unit, write_json
 from ..outputs.progress import CountBar
 from ..spec import load
 from .common import (
@@ -167,6 +167,7 @@ def run(args: argparse.Namespace) -> int:
     name = args.vary[0] if args.vary else None
     if args.json:
         doc = {"model": model.name, "parameter": args.param, "vary": name,
+               "units": results[0].units if results else {},
                "curves": [r.as_dict() for r in results],
                "boundaries": [r.as_dict() for r in regimes]}
         with open_output(args.json) as fh:
@@ -214,9 +215,11 @@ def _csv(results, outputs, vary_name, fh) -> None:
     import csv
 
     w = csv.writer(fh)
-    head = ([vary_name] if vary_name else []) + [results[0].parameter, "converged", "periods",
-                                                 "stable", "transitions_per_period"]
-    w.writerow(head + stat_header(outputs))
+    units = results[0].units
+    head = ([with_unit(vary_name, units)] if vary_name else []) + [
+        with_unit(results[0].parameter, units), "converged", "periods", "stable",
+        "transitions_per_period"]
+    w.writerow(head + stat_header(outputs, units))
     for r in results:
         for p in r.points:
             row = ([r.fixed.get(vary_name)] if vary_name else []) + [

@@ -9,7 +9,7 @@ import json
 import math
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from typing import IO, Any
 
 from ..core.trajectory import Trajectory
@@ -22,10 +22,18 @@ def _num(v: float) -> float | str | None:
     return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
 
 
+def with_unit(name: str, units: Mapping[str, str]) -> str:
+    """A column or axis label: the name, and its unit in brackets if the model gives one
+    (``delta2 [rad]``)."""
+    unit = units.get(name)
+    return name + (f" [{unit}]" if unit else "")
+
+
 def trajectory_dict(traj: Trajectory, model_name: str) -> dict[str, Any]:
     """The JSON document of a run.
 
-    Keys: ``model``, ``parameters``, ``status``, ``message``, ``zeno_time`` (where
+    Keys: ``model``, ``parameters``, ``units`` (of the parameters, states, inputs and
+    outputs that declare one), ``status``, ``message``, ``zeno_time`` (where
     transitions accumulate, for status ``zeno``; else null), ``transitions``
     (``t``, ``from``, ``to``, ``name``, ``guard``, ``direction``,
     ``guard_value``, ``condition``, ``condition_value``, ``immediate``,
@@ -52,6 +60,7 @@ def trajectory_dict(traj: Trajectory, model_name: str) -> dict[str, Any]:
     return {
         "model": model_name,
         "parameters": traj.parameters,
+        "units": dict(traj.units),
         "status": traj.status,
         "message": traj.message,
         "zeno_time": None if traj.zeno_time is None else _num(traj.zeno_time),
@@ -84,9 +93,12 @@ def write_json(doc: dict[str, Any], fh: IO[str]) -> None:
 
 
 def write_csv(traj: Trajectory, fh: IO[str] | io.StringIO) -> None:
-    """Samples as CSV: ``t, mode, states..., outputs...``."""
+    """Samples as CSV: ``t, mode, states..., outputs...`` (a header cell carries the unit:
+    ``t [s]``, ``delta2 [rad]``)."""
     w = csv.writer(fh)
-    w.writerow(["t", "mode", *traj.state_names, *traj.output_names])
+    units = {"t": "s", **traj.units}
+    w.writerow([with_unit(c, units) for c in ("t", "mode", *traj.state_names,
+                                              *traj.output_names)])
     for i in range(len(traj.t)):
         w.writerow([repr(float(traj.t[i])), traj.mode_names[traj.mode[i]],
                     *(repr(float(v)) for v in traj.x[i]),

@@ -10,7 +10,7 @@ import matplotlib as mpl
 import numpy as np
 from matplotlib.figure import Figure
 
-from .export import atomic_open
+from .export import atomic_open, with_unit
 
 if TYPE_CHECKING:  # results are drawn, never computed here
     from ..analysis.boundaries import BoundaryResult
@@ -78,13 +78,14 @@ def plot_sweep(results: Sequence[SweepResult], outputs: Sequence[str], path: str
                     for edge in (lo, hi):
                         axes[r][c].axvline(edge, color=colors[k % len(colors)], lw=0.6,
                                            ls=":")
-        ax.set_ylabel(f"{out} max / min")
+        units = results[0].units
+        ax.set_ylabel(f"{with_unit(out, units)}: max / min")
         ax.grid(alpha=0.3)
         if rms:
-            axes[r][1].set_ylabel(f"{out} rms")
+            axes[r][1].set_ylabel(f"{with_unit(out, units)}: rms")
             axes[r][1].grid(alpha=0.3)
     for c in range(cols):
-        axes[-1][c].set_xlabel(results[0].parameter)
+        axes[-1][c].set_xlabel(with_unit(results[0].parameter, results[0].units))
     title = f"{results[0].model}: steady-state response"
     if regimes:
         title += " (shaded: stick–slip by linear theory)"
@@ -108,7 +109,7 @@ def plot_boundaries(results: Sequence[BoundaryResult], path: str, *,
             ax.barh(k, hi - lo, left=lo, height=0.5, color="tab:green", alpha=0.35)
     ax.set_yticks(range(len(results)))
     ax.set_yticklabels([_label(r.fixed, vary) or r.model for r in results])
-    ax.set_xlabel(results[0].parameter)
+    ax.set_xlabel(with_unit(results[0].parameter, results[0].units))
     ax.set_title(f"{results[0].model}: stick–slip (red) and pure {results[0].mode} (green), "
                  "linear theory", fontsize=10)
     ax.set_xlim(*results[0].range)
@@ -147,10 +148,10 @@ def plot_branches(result: ContinuationResult, outputs: Sequence[str], path: str)
             ax.plot([sp.value], [y_sp], marker, mfc="white", mec="tab:red", ms=7, mew=1.4)
             ax.annotate(label, (sp.value, y_sp), textcoords="offset points", xytext=(5, 5),
                         fontsize=8, color="tab:red")
-        ax.set_ylabel(f"max {_with_unit(out, units)}")
+        ax.set_ylabel(f"max {with_unit(out, units)}")
         ax.tick_params(direction="in", top=True, right=True)
         ax.grid(alpha=0.25)
-    axes[-1].set_xlabel(_with_unit(par, units))
+    axes[-1].set_xlabel(with_unit(par, units))
     axes[0].set_title(f"{result.model}: periodic orbits (solid stable, dashed unstable)",
                       fontsize=10)
     fig.tight_layout()
@@ -166,8 +167,8 @@ def plot_curves(result: TrackResult, path: str) -> None:
         label = f"{c.type}" + (f" ({c.detail})" if c.detail else "")
         ax.plot([p.value for p in c.points], c.q, styles[k % len(styles)], color="black",
                 marker=".", ms=3, lw=1.1, label=label)
-    ax.set_xlabel(_with_unit(result.parameter, result.units))
-    ax.set_ylabel(_with_unit(result.parameter2, result.units))
+    ax.set_xlabel(with_unit(result.parameter, result.units))
+    ax.set_ylabel(with_unit(result.parameter2, result.units))
     ax.tick_params(direction="in", top=True, right=True)
     ax.grid(alpha=0.25)
     if result.curves:
@@ -211,18 +212,12 @@ def plot_regimes(result: RegimeMap, path: str, curves: Sequence[TrackResult] = (
                                  label=f"{tr.type} curves") for j, tr in enumerate(curves)]
     ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0),
               frameon=False)
-    ax.set_xlabel(_with_unit(result.parameter, result.units))
-    ax.set_ylabel(_with_unit(result.parameter2, result.units))
+    ax.set_xlabel(with_unit(result.parameter, result.units))
+    ax.set_ylabel(with_unit(result.parameter2, result.units))
     ax.tick_params(direction="in", top=True, right=True)
     ax.set_title(f"{result.model}: steady-state regimes", fontsize=10)
     fig.tight_layout()
     _save(fig, path)
-
-
-def _with_unit(name: str, units: dict[str, str]) -> str:
-    """An axis label: the name, and its unit in brackets if the model gives one."""
-    unit = units.get(name)
-    return name + (f" [{unit}]" if unit else "")
 
 
 def _save(fig: Figure, path: str) -> None:

@@ -356,6 +356,7 @@ class CompiledModel:
             jac.append(tuple(md.jac) if md.rhs is not None else ())
         units = {k: v.unit for group in (s.parameters, s.states, s.inputs)
                  for k, v in group.items() if v.unit}
+        units.update(s.output_units)
         as_int = lambda v: np.array(v, dtype=np.int64)  # noqa: E731
         return Structure(
             name=s.name, source=s.file, state_names=self.state_names,
@@ -540,15 +541,18 @@ class CompiledModel:
         if s.description:
             lines.append("  " + " ".join(s.description.split())[:200])
         vals = self.defaults
+        units = self.structure.units
         lines.append(f"  states ({len(s.states)}): " + ", ".join(
-            st.name + (" [cyclic]" if st.cyclic else "") for st in s.states.values()))
+            st.name + (f" [{st.unit}]" if st.unit else "") + (" (cyclic)" if st.cyclic else "")
+            for st in s.states.values()))
         lines.append(f"  parameters ({len(s.parameters)}): " + ", ".join(
             f"{k}={vals[k]:g}" + (f" {p.unit}" if p.unit else "") for k, p in
             s.parameters.items()))
         if s.inputs:
             lines.append("  inputs: " + ", ".join(f"{k} = {i.value.raw}" for k, i in
                                                   s.inputs.items()))
-        lines.append(f"  outputs ({len(self.output_names)}): " + ", ".join(self.output_names))
+        lines.append(f"  outputs ({len(self.output_names)}): " + ", ".join(
+            o + (f" [{units[o]}]" if units.get(o) else "") for o in self.output_names))
         n_tr = sum(len(m.transitions) for m in s.modes.values())
         lines.append(f"  modes ({len(s.modes)}), transitions ({n_tr}), initial mode "
                      f"'{s.initial_mode.raw}':")

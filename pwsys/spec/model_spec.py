@@ -111,6 +111,8 @@ class ModelSpec:
     initial_state: dict[str, Src]
     doc: Document
     solver: dict[str, Any] = field(default_factory=dict)
+    output_units: dict[str, str] = field(default_factory=dict)  # where declared
+    output_descriptions: dict[str, str] = field(default_factory=dict)
 
 
 @cache
@@ -156,6 +158,20 @@ def build_spec(doc: Document) -> ModelSpec:
     def mapping(path: tuple[Any, ...], value: dict[str, Any] | None) -> dict[str, Src]:
         return {k: src(path + (k,), v) for k, v in (value or {}).items()}
 
+    outputs: dict[str, Src] = {}
+    output_units: dict[str, str] = {}
+    output_descriptions: dict[str, str] = {}
+    for name, val in (d.get("outputs") or {}).items():
+        p = ("outputs", name)
+        if isinstance(val, dict):  # {value, unit, description}
+            outputs[name] = src(p + ("value",), val["value"])
+            if val.get("unit"):
+                output_units[name] = val["unit"]
+            if val.get("description"):
+                output_descriptions[name] = val["description"]
+        else:
+            outputs[name] = src(p, val)
+
     modes = {}
     for mname, m in d["modes"].items():
         mp = ("modes", mname)
@@ -193,8 +209,9 @@ def build_spec(doc: Document) -> ModelSpec:
         parameters=params, states=states, inputs=inputs,
         definitions=mapping(("definitions",), d.get("definitions")),
         flow=mapping(("flow",), d.get("flow")),
-        outputs=mapping(("outputs",), d.get("outputs")),
-        modes=modes, initial_mode=src(("initial", "mode"), init["mode"]),
+        outputs=outputs, output_units=output_units,
+        output_descriptions=output_descriptions, modes=modes,
+        initial_mode=src(("initial", "mode"), init["mode"]),
         initial_time=t0,
         initial_state=mapping(("initial", "state"), init.get("state")),
         doc=doc, solver=dict(d.get("solver") or {}))
