@@ -84,3 +84,19 @@ def test_a_bad_output_entry_is_refused_with_its_line(entry: str, words: str) -> 
         pwsys.loads(text, file="m.yaml")
     message = str(info.value)
     assert "m.yaml:" in message and words in message, message
+
+
+def test_recordings_carry_the_units(tmp_path: Path) -> None:
+    from rerun.chunk import RrdReader
+
+    from pwsys.outputs.rerun_sink import RerunRecorder
+
+    path = tmp_path / "u.rrd"
+    with RerunRecorder(path) as rec:
+        pwsys.simulate(load_model("driveline"), 0.05, observer=rec)
+    static = {c.entity_path: c.to_record_batch() for c in RrdReader(path).stream().to_chunks()
+              if c.is_static}
+    assert static["/states/delta2"].column("SeriesLines:names").to_pylist() == [
+        ["delta2 [rad]"]]  # the plot's legend
+    units = static["/__properties/model"].column("units").to_pylist()[0]
+    assert "Tf=N m" in units and "f=Hz" in units

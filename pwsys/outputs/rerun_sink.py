@@ -52,6 +52,7 @@ from ..core import NumericModel, Observer, Trajectory, Transition, simulate
 from ..core.numeric import ModelLike, numeric_model
 from ..core.options import WEB_VIEWER_PORT
 from ..errors import PwsysError
+from .export import with_unit
 
 if TYPE_CHECKING:  # result types only: recordings draw results, they never compute them
     from ..analysis.orbit import PeriodicOrbit
@@ -544,13 +545,15 @@ class RerunRecorder(Observer):
                       for g, ns in zip(_GROUPS, (model.state_names, model.output_names,
                                                  model.input_names), strict=True)}
         rec, p = self.stream, self.prefix
+        units = model.structure.units
         if p not in self._started_prefixes:  # static data once per entity tree
             self._started_prefixes.add(p)
             for g, ns in zip(_GROUPS, (model.state_names, model.output_names,
                                        model.input_names), strict=True):
                 for i in self._cols[g]:
                     path = _join(p, g, ns[i])
-                    rec.log(path, rr.SeriesLines(names=[ns[i]]), static=True)
+                    rec.log(path, rr.SeriesLines(names=[with_unit(ns[i], units)]),
+                            static=True)
                     # Markers where the curve meets a transition: the events on every plot.
                     rec.log(path + "/events", rr.SeriesPoints(
                         names=[f"{ns[i]} at transitions"], markers=["circle"],
@@ -560,7 +563,8 @@ class RerunRecorder(Observer):
                 values=list(model.mode_names), colors=_colors(len(model.mode_names))), static=True)
             info = _any(model=model.name, **{k: pa.array(list(v), pa.string()) for k, v in (
                 ("states", model.state_names), ("outputs", model.output_names),
-                ("inputs", model.input_names), ("modes", model.mode_names))})
+                ("inputs", model.input_names), ("modes", model.mode_names),
+                ("units", [f"{k}={v}" for k, v in units.items()]))})
             values = model.parameter_values()
             params = _any(**{k: float(v) for k, v in values.items()})
             if p:
@@ -966,7 +970,8 @@ def record_sweep(results: Sequence[SweepResult],
                     rec.send_columns(_join(cpath, "response", n, st), indexes=index,
                                      columns=rr.Scalars.columns(scalars=res.metric(n, st)))
                     rec.log(_join(cpath, "response", n, st),
-                            rr.SeriesLines(names=[f"{n} {st}{tag}"]), static=True)
+                            rr.SeriesLines(names=[f"{with_unit(n, res.units)} {st}{tag}"]),
+                            static=True)
             tpp = np.array([p.transitions_per_period for p in res.points], dtype=float)
             rec.send_columns(_join(cpath, "response", "transitions_per_period"), indexes=index,
                              columns=rr.Scalars.columns(scalars=tpp))
