@@ -324,12 +324,14 @@ def test_continue_outputs(capsys, tmp_path: Path) -> None:
 
 
 def test_regimes_outputs(capsys, tmp_path: Path) -> None:
-    js, png = tmp_path / "r.json", tmp_path / "r.png"
+    js, png, cs = tmp_path / "r.json", tmp_path / "r.png", tmp_path / "r.csv"
     rc, out, err = run(capsys, "regimes", DRIVELINE, "--param", "f", "--range", "1", "16",
                        "--num", "6", "--param2", "Tsf", "--range2", "300", "400", "--num2",
-                       "3", "--json", str(js), "--plot", str(png))
+                       "3", "--json", str(js), "--plot", str(png), "--csv", str(cs))
     assert rc == 0, err
     doc = json.loads(js.read_text())
+    rows = list(csv.reader(cs.open()))
+    assert rows[0][:3] == ["f [Hz]", "Tsf [N m]", "regime"] and len(rows) == 19
     assert len(doc["grid"]) == 3 and len(doc["grid"][0]) == 6
     labels = {r["label"] for r in doc["regimes"]}
     assert "stick only" in labels

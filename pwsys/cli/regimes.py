@@ -11,7 +11,7 @@ from ..analysis.continuation import SPECIAL_TYPES
 from ..analysis.regimes import regimes
 from ..analysis.tracking import track
 from ..core.options import N_MAX, TOL
-from ..outputs.export import write_json
+from ..outputs.export import with_unit, write_json
 from ..outputs.progress import CountBar
 from ..spec import load
 from .common import (
@@ -93,7 +93,8 @@ def run(args: argparse.Namespace) -> int:
 
         with open_output(args.csv) as fh:
             w = csv.writer(fh)
-            w.writerow([args.param, args.param2, "regime", "label", "stable",
+            w.writerow([with_unit(args.param, result.units),
+                        with_unit(args.param2, result.units), "regime", "label", "stable",
                         "transitions_per_period"])
             for i, q in enumerate(result.values2):
                 for j, v in enumerate(result.values):
