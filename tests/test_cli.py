@@ -147,12 +147,13 @@ def test_simulate_json_transitions(json_run):
     times = [tr["t"] for tr in trs]
     assert times == sorted(times) and 0 <= times[0] and times[-1] <= 2
     for tr in trs:
-        assert {"t", "from", "to", "state"} <= set(tr), tr
-        assert tr["from"] in MODES and tr["to"] in MODES and tr["from"] != tr["to"]
-        assert set(tr["state"]) == set(STATES)
+        # the names of pwsys.Transition's fields, as in recordings
+        assert {"t", "source", "target", "state_before", "state_after"} <= set(tr), tr
+        assert tr["source"] in MODES and tr["target"] in MODES and tr["source"] != tr["target"]
+        assert set(tr["state_after"]) == set(STATES) == set(tr["state_before"])
     for a, b in zip(trs, trs[1:], strict=False):
-        assert a["to"] == b["from"], "transitions must chain"
-    assert trs[0]["from"] == "stick"  # the initial mode
+        assert a["target"] == b["source"], "transitions must chain"
+    assert trs[0]["source"] == "stick"  # the initial mode
 
 
 def test_simulate_json_samples(json_run):

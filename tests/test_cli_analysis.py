@@ -83,7 +83,7 @@ def test_sweep_vary_family_with_workers(capsys, tmp_path: Path) -> None:
     assert rc == 0, err
     doc = json.loads(js.read_text())
     assert doc["vary"] == "I2" and [c["fixed"]["I2"] for c in doc["curves"]] == [
-        "0.002", "0.02", "0.04"]
+        0.002, 0.02, 0.04]  # numbers, not strings
     assert len(doc["boundaries"]) == 3
 
 

@@ -261,9 +261,10 @@ def test_the_zeno_time_is_a_json_field(capsys, tmp_path: Path) -> None:
 def test_a_square_is_never_negative() -> None:
     """``C*(w1 - w3)**2`` (expanded: cross terms, rounding) had minima of -1.1e-13 at
     orbits through zero slip speed; a form positive semidefinite in every mode is >= 0."""
-    text = (MODELS / "driveline.yaml").read_text().replace(
-        "  power_loss: C*(w1 - w3)**2 + Tf*delta1_dot",
-        "  power_loss: C*(w1 - w3)**2 + Tf*delta1_dot\n  damping_loss: C*(w1 - w3)**2")
+    anchor = "  power_loss: {value: C*(w1 - w3)**2 + Tf*delta1_dot, unit: W}"
+    text = (MODELS / "driveline.yaml").read_text()
+    assert anchor in text
+    text = text.replace(anchor, anchor + "\n  damping_loss: C*(w1 - w3)**2")
     model = pwsys.loads(text, "d.yaml")
     result = pwsys.sweep(model, "f", np.linspace(1, 40, 40))
     assert all(p.converged for p in result.points)

@@ -96,15 +96,15 @@ def test_transitions_equal_the_trajectory(run_20s) -> None:
     np.testing.assert_array_equal(t_exact, traj.event_times)  # exact floats, bit for bit
     t_ns = ns(path, "/events", order="event")
     assert np.max(np.abs(t_ns - traj.event_times * 1e9)) <= 1.0
-    assert [v[0] for v in column(path, "/events", "from", order="event")] == \
+    assert [v[0] for v in column(path, "/events", "source", order="event")] == \
         [tr.source for tr in trs]
-    assert [v[0] for v in column(path, "/events", "to", order="event")] == \
+    assert [v[0] for v in column(path, "/events", "target", order="event")] == \
         [tr.target for tr in trs]
     assert sorted(_ints(pa.chunked_array([b.column("event") for b in chunks(path, "/events")]))
                   ) == list(range(1, len(trs) + 1))
     guards = column(path, "/events", "guard", order="event")
     conds = column(path, "/events", "condition_value", order="event")
-    before = column(path, "/events", "before.delta2", order="event")
+    before = column(path, "/events", "state_before.delta2", order="event")
     for tr, g, c, b in zip(trs, guards, conds, before, strict=True):
         assert g == [tr.guard] and c == [tr.condition_value] and b == [tr.state_before[2]]
     texts = column(path, "/transitions", "TextLog:text", order="event")
@@ -194,7 +194,7 @@ def test_record_orbit(tmp_path: Path) -> None:
     t, delta2 = scalars(path, "/states/delta2")
     assert len(t) == 501
     np.testing.assert_array_equal(delta2, traj["delta2"])
-    assert [v[0] for v in column(path, "/events", "to", order="event")] == \
+    assert [v[0] for v in column(path, "/events", "target", order="event")] == \
         [tr.target for tr in orbit.transitions]
     np.testing.assert_allclose(np.ravel(column(path, "/events", "t", order="event")),
                                [tr.t for tr in orbit.transitions], rtol=0, atol=1e-9)

@@ -195,7 +195,8 @@ def test_energy_and_power_statistics_are_exact() -> None:
 
 def _driveline_with(name: str, expression: str) -> pwsys.CompiledModel:
     text = (MODELS / "driveline.yaml").read_text(encoding="utf-8")
-    text = text.replace("  Gamma: Gamma\n", f"  Gamma: Gamma\n  {name}: {expression}\n", 1)
+    anchor = "  Gamma: {value: Gamma, unit: N m}\n"
+    text = text.replace(anchor, f"{anchor}  {name}: {expression}\n", 1)
     assert f"{name}: {expression}" in text
     return pwsys.loads(text, f"driveline_{name}.yaml")
 

@@ -150,7 +150,8 @@ def test_sweep_points_run_their_orbit_again(sweep_6_17) -> None:
 def test_sweep_document_round_trip(sweep_6_17) -> None:
     doc = sweep_6_17.as_dict()
     back = [pwsys.SweepPoint.from_dict(d) for d in doc["points"]]
-    assert [b.as_dict() for b in back] == doc["points"]
+    assert [b.as_dict(sweep_6_17.state_names) for b in back] == doc["points"]
+    assert set(doc["points"][0]["x0"]) == set(sweep_6_17.state_names)  # a map, as in steady
 
 
 def test_sweep_with_fixed_parameters_and_errors() -> None:

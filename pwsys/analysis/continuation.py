@@ -26,7 +26,7 @@ point is a corrected orbit):
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -89,9 +89,9 @@ class Branch:
     points: list[SweepPoint] = field(default_factory=list)
     message: str = ""  # how each end of the branch was reached
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self, state_names: Sequence[str] | None = None) -> dict[str, Any]:
         return {"id": self.id, "periods": self.periods, "message": self.message,
-                "points": [p.as_dict() for p in self.points]}
+                "points": [p.as_dict(state_names) for p in self.points]}
 
 
 @dataclass
@@ -104,11 +104,13 @@ class ContinuationResult:
     branches: list[Branch] = field(default_factory=list)
     special_points: list[SpecialPoint] = field(default_factory=list)
     units: dict[str, str] = field(default_factory=dict)  # of parameters, states, inputs
+    state_names: tuple[str, ...] = ()  # the keys of the points' x0 in as_dict
 
     def as_dict(self) -> dict[str, Any]:
         """The JSON document of ``pwsys continue``."""
+        names = self.state_names or None
         return {"model": self.model, "parameter": self.parameter, "fixed": self.fixed,
-                "units": self.units, "branches": [b.as_dict() for b in self.branches],
+                "units": self.units, "branches": [b.as_dict(names) for b in self.branches],
                 "special_points": [s.as_dict() for s in self.special_points]}
 
     def __repr__(self) -> str:  # (every orbit of every branch would be tens of kB)
@@ -298,7 +300,7 @@ def continuation(model: ModelLike, parameter: str, lo: float, hi: float, *,
     tracer = _Tracer(prob, scale, lo, hi, max_points, step, max_step, progress)
     first = tracer.correct_at(x0, m0, lam0)
     result = ContinuationResult(model=st.name, parameter=parameter, fixed=fixed,
-                                units=dict(st.units))
+                                units=dict(st.units), state_names=st.state_names)
     e_lam = np.zeros(len(x0) + 1)
     e_lam[-1] = 1.0
     ways = ((+1.0, e_lam),) if lam0 <= lo else ((-1.0, -e_lam),) if lam0 >= hi else \

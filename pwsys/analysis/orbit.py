@@ -154,7 +154,7 @@ class PeriodicOrbit:
             "transition_counts": counts,
             "mode_fraction": self.mode_fraction,
             "outputs": {k: v.as_dict() for k, v in self.outputs.items()},
-            "transitions": [{"t": tr.t, "from": tr.source, "to": tr.target,
+            "transitions": [{"t": tr.t, "source": tr.source, "target": tr.target,
                              "guard": tr.guard} for tr in trs],
         }
 

@@ -103,11 +103,19 @@ class SweepPoint:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> SweepPoint:
-        """Inverse of :meth:`as_dict` (checkpoints, JSON)."""
-        return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d})
+        """Inverse of :meth:`as_dict` (checkpoints, JSON; ``x0`` a list or a map)."""
+        fields = {k: d[k] for k in cls.__dataclass_fields__ if k in d}
+        if isinstance(fields.get("x0"), Mapping):
+            fields["x0"] = [float(v) for v in fields["x0"].values()]
+        return cls(**fields)
 
-    def as_dict(self) -> dict[str, Any]:
-        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+    def as_dict(self, state_names: Sequence[str] | None = None) -> dict[str, Any]:
+        """The point as plain data; with ``state_names``, ``x0`` as a map name -> value
+        (as in the JSON of ``steady``), else a list in the model's state order."""
+        out = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        if state_names is not None and self.x0 is not None:
+            out["x0"] = dict(zip(state_names, self.x0, strict=True))
+        return out
 
 
 @dataclass
@@ -119,6 +127,7 @@ class SweepResult:
     fixed: dict[str, float | str]
     points: list[SweepPoint] = field(default_factory=list)
     units: dict[str, str] = field(default_factory=dict)  # of parameters, states, ...
+    state_names: tuple[str, ...] = ()  # the keys of the points' x0 in as_dict
 
     @property
     def values(self) -> np.ndarray:
@@ -130,7 +139,8 @@ class SweepResult:
 
     def as_dict(self) -> dict[str, Any]:
         return {"model": self.model, "parameter": self.parameter, "fixed": self.fixed,
-                "units": self.units, "points": [p.as_dict() for p in self.points]}
+                "units": self.units,
+                "points": [p.as_dict(self.state_names or None) for p in self.points]}
 
     def __repr__(self) -> str:  # (the points one by one are ~2 kB each)
         pts = self.points
@@ -335,7 +345,8 @@ def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
             finish(k, run_chunk(*task(k), progress=tick))
     else:
         _run_parallel(task, parts, vals, todo, workers, executor, finish)
-    out = SweepResult(numeric.name, parameter, fixed, units=dict(numeric.structure.units))
+    out = SweepResult(numeric.name, parameter, fixed, units=dict(numeric.structure.units),
+                      state_names=numeric.structure.state_names)
     for k in range(len(parts)):
         out.points.extend(results[k])
     return out

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import os
 import sys
 from collections.abc import Mapping
@@ -26,12 +27,22 @@ class Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
-def param(text: str) -> tuple[str, str]:
-    """``NAME=VALUE`` of ``-p``."""
+def param(text: str) -> tuple[str, float | str]:
+    """``NAME=VALUE`` of ``-p``: a number, or an expression of other parameters."""
     name, sep, value = text.partition("=")
     if not sep or not name.strip() or not value.strip():
         raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got '{text}'")
-    return name.strip(), value.strip()
+    return name.strip(), _number_or_text(value.strip())
+
+
+def _number_or_text(value: str) -> float | str:
+    """A finite number as a float (so that results record it as a number), anything else
+    as written (an expression such as ``0.1*I1``, or a bad value the model reports)."""
+    try:
+        number = float(value)
+    except ValueError:
+        return value
+    return number if math.isfinite(number) else value
 
 
 def positive(text: str) -> float:
@@ -45,10 +56,10 @@ def positive(text: str) -> float:
     return v
 
 
-def vary(text: str) -> tuple[str, list[str]]:
-    """``NAME=V1,V2,...`` of ``--vary``."""
+def vary(text: str) -> tuple[str, list[float | str]]:
+    """``NAME=V1,V2,...`` of ``--vary`` (numbers, or expressions)."""
     name, sep, rest = text.partition("=")
-    values = [v.strip() for v in rest.split(",") if v.strip()]
+    values = [_number_or_text(v.strip()) for v in rest.split(",") if v.strip()]
     if not sep or not name.strip() or not values:
         raise argparse.ArgumentTypeError(f"expected NAME=V1,V2,..., got '{text}'")
     return name.strip(), values
@@ -108,7 +119,7 @@ def add_starts(p: argparse.ArgumentParser) -> None:
                         "not)")
 
 
-def family(args: argparse.Namespace) -> list[dict[str, str]]:
+def family(args: argparse.Namespace) -> list[dict[str, float | str]]:
     """The parameter overrides of each curve: ``-p`` values, times ``--vary``'s."""
     base = dict(args.param_values)
     if not args.vary:

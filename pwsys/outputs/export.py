@@ -35,21 +35,22 @@ def trajectory_dict(traj: Trajectory, model_name: str) -> dict[str, Any]:
     Keys: ``model``, ``parameters``, ``units`` (of the parameters, states, inputs and
     outputs that declare one), ``status``, ``message``, ``zeno_time`` (where
     transitions accumulate, for status ``zeno``; else null), ``transitions``
-    (``t``, ``from``, ``to``, ``name``, ``guard``, ``direction``,
+    (``t``, ``source``, ``target``, ``name``, ``guard``, ``direction``,
     ``guard_value``, ``condition``, ``condition_value``, ``immediate``,
-    ``state`` — the state after the transition — and ``state_before``) and
+    ``state_before`` and ``state_after``: the names of
+    :class:`~pwsys.core.trajectory.Transition`) and
     ``samples`` (``t``, ``mode`` and one array per state and output).
     """
     names = traj.state_names
     transitions = []
     for tr in traj.transitions:
         transitions.append({
-            "t": tr.t, "from": tr.source, "to": tr.target, "name": tr.name,
+            "t": tr.t, "source": tr.source, "target": tr.target, "name": tr.name,
             "guard": tr.guard, "direction": tr.direction, "guard_value": tr.guard_value,
             "condition": tr.condition, "condition_value": tr.condition_value,
             "immediate": tr.immediate,
-            "state": {n: _num(v) for n, v in zip(names, tr.state_after, strict=True)},
             "state_before": {n: _num(v) for n, v in zip(names, tr.state_before, strict=True)},
+            "state_after": {n: _num(v) for n, v in zip(names, tr.state_after, strict=True)},
         })
     samples: dict[str, Any] = {"t": traj.t.tolist(),
                                "mode": [traj.mode_names[i] for i in traj.mode]}

@@ -15,10 +15,10 @@ on these timelines and entities (``P`` is the optional ``entity_prefix``):
                                   guard and its value, condition and its value, the state
                                   before and after
 ``P/events``                      ``AnyValues``, one row per transition: the exact float
-                                  time ``t``, ``from``, ``to``, ``name``, ``guard``,
-                                  ``direction``, ``guard_value``, ``condition``,
-                                  ``condition_value``, ``immediate``, ``before.<state>``,
-                                  ``after.<state>``
+                                  time ``t``, ``source``, ``target``, ``name``,
+                                  ``guard``, ``direction``, ``guard_value``, ``condition``,
+                                  ``condition_value``, ``immediate``,
+                                  ``state_before.<state>``, ``state_after.<state>``
 ``P/log``                         ``TextLog``: start and end of the run (status, message)
 ================================  =========================================================
 
@@ -689,7 +689,7 @@ class RerunRecorder(Observer):
                                      vals[:, i])))
         data: dict[str, Any] = {
             "t": times,
-            "from": [tr.source for tr in trs], "to": [tr.target for tr in trs],
+            "source": [tr.source for tr in trs], "target": [tr.target for tr in trs],
             "name": [tr.name for tr in trs], "guard": [tr.guard for tr in trs],
             "direction": [tr.direction for tr in trs],
             "guard_value": np.array([tr.guard_value for tr in trs]),
@@ -699,8 +699,8 @@ class RerunRecorder(Observer):
             "immediate": np.array([tr.immediate for tr in trs]),
         }
         for i, n in enumerate(names):
-            data[f"before.{n}"] = before[:, i]
-            data[f"after.{n}"] = after[:, i]
+            data[f"state_before.{n}"] = before[:, i]
+            data[f"state_after.{n}"] = after[:, i]
         rec.send_columns(_join(p, "events"), indexes=index, columns=_any_columns(**data))
 
     def _at_events(self, trs: Sequence[Transition], times: np.ndarray, before: np.ndarray
