@@ -219,3 +219,18 @@ def test_results_print_as_a_summary() -> None:
     assert "intervals=[[" in repr(bounds) and "margin" not in repr(bounds)
     branch = pwsys.continuation(model, "f", 6.0, 6.4, max_points=5)
     assert repr(branch).startswith("ContinuationResult(") and len(repr(branch)) < 300
+
+
+def test_a_point_of_the_json_runs_again(sweep_6_17) -> None:
+    """A sweep point as written to JSON (x0 a map) re-simulates its orbit exactly."""
+    import json
+
+    doc = json.loads(json.dumps(sweep_6_17.as_dict()))
+    p = doc["points"][3]
+    run = pwsys.simulate(driveline(), p["t0"] + p["period"], params={"f": p["value"]},
+                         t0=p["t0"], x0=p["x0"], mode=p["mode0"], t_out=[p["t0"] + p["period"]])
+    for name, value in p["x0"].items():
+        if name != "delta1":  # cyclic
+            assert abs(run[name][-1] - value) <= 1e-8 * (1 + abs(value)), name
+    with pytest.raises(ValueError, match="missing delta2"):
+        pwsys.simulate(driveline(), 1.0, x0={"delta1": 0, "delta1_dot": 0, "delta2_dot": 0})

@@ -135,7 +135,8 @@ def _with_event_samples(model: NumericModel, rec, t: np.ndarray, Z: np.ndarray,
 
 def simulate(model: ModelLike, t_end: float, *,
              params: Mapping[str, float | str] | None = None, dt_out: float | None = None,
-             t_out: np.ndarray | None = None, x0: np.ndarray | None = None,
+             t_out: np.ndarray | None = None,
+             x0: np.ndarray | Mapping[str, float] | None = None,
              mode: str | int | None = None, t0: float | None = None,
              options: SimOptions | None = None, observer: Observer | None = None,
              sensitivity: bool = False, event_samples: bool = False) -> Trajectory:
@@ -155,7 +156,8 @@ def simulate(model: ModelLike, t_end: float, *,
     t_out : array, optional
         Explicit sample times instead of ``dt_out`` (sorted, within ``[t0, t_end]``).
     x0, mode, t0 : optional
-        Initial state, mode (name or index) and time; default the model's.
+        Initial state (in the model's state order, or a map name -> value as in the
+        JSON documents), mode (name or index) and time; default the model's.
     options : SimOptions, optional
         Event bounds and tolerances.
     observer : Observer, optional
@@ -179,6 +181,14 @@ def simulate(model: ModelLike, t_end: float, *,
     st = model.structure
     options = options or SimOptions()
     t0 = st.t0 if t0 is None else float(t0)
+    if isinstance(x0, Mapping):  # name -> value, as states are in the JSON documents
+        missing = sorted(set(st.state_names) - set(x0))
+        extra = sorted(set(x0) - set(st.state_names))
+        if missing or extra:
+            raise ValueError(f"x0 names {', '.join(st.state_names)}"
+                             + (f"; missing {', '.join(missing)}" if missing else "")
+                             + (f"; unknown {', '.join(extra)}" if extra else ""))
+        x0 = [x0[name] for name in st.state_names]
     x0 = model.x0[0].copy() if x0 is None else np.asarray(x0, dtype=float)
     if x0.shape != (st.n,):
         raise ValueError(f"x0 must have {st.n} entries ({', '.join(st.state_names)})")
