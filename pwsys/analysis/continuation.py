@@ -113,6 +113,22 @@ class ContinuationResult:
                 "units": self.units, "branches": [b.as_dict(names) for b in self.branches],
                 "special_points": [s.as_dict() for s in self.special_points]}
 
+    def to_pandas(self) -> Any:
+        """One row per branch point (a ``pandas.DataFrame``, needs pandas): the branch,
+        the parameter, period and stability, then ``<name>_max`` ... ``<name>_rms``;
+        the special points are in :attr:`special_points`."""
+        from ..core.frames import frame, stat_columns
+
+        rows = [(b, p) for b in self.branches for p in b.points]
+        pts = [p for _, p in rows]
+        names = list(dict.fromkeys(k for p in pts for k in p.outputs))
+        cols: dict[str, Any] = {
+            "branch": [b.id for b, _ in rows], self.parameter: [p.value for p in pts],
+            "periods": [p.periods for p in pts], "stable": [p.stable for p in pts],
+            "transitions_per_period": [p.transitions_per_period for p in pts],
+            **stat_columns(pts, names)}
+        return frame(cols, model=self.model, units=self.units)
+
     def __repr__(self) -> str:  # (every orbit of every branch would be tens of kB)
         kinds: dict[str, int] = {}
         for s in self.special_points:

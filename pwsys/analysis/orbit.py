@@ -121,6 +121,16 @@ class PeriodicOrbit:
         per = {k: v / n for k, v in counts.items()}
         return per if mode is None else per.get(mode, 0.0)
 
+    def to_pandas(self) -> Any:
+        """The orbit's statistics as a ``pandas.DataFrame``: one row per state and output,
+        columns max, min, mean, rms (units in ``attrs["units"]``; needs pandas)."""
+        from ..core.frames import STATS, frame
+
+        names = list(self.outputs)
+        cols: dict[str, Any] = {"signal": names}
+        cols.update({s: [getattr(self.outputs[n], s) for n in names] for s in STATS})
+        return frame(cols, model=self.model, units=self.units, index="signal")
+
     def as_dict(self) -> dict[str, Any]:
         """The JSON document of ``pwsys steady``."""
         counts: dict[str, int] = {}

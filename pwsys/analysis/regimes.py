@@ -56,6 +56,22 @@ class RegimeMap:
     transitions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     units: dict[str, str] = field(default_factory=dict)
 
+    def to_pandas(self) -> Any:
+        """The map in long form (a ``pandas.DataFrame``, needs pandas): one row per grid
+        point with both parameters, the regime's id and label, stability and
+        transitions per period."""
+        from ..core.frames import frame
+
+        ij = [(i, j) for i in range(len(self.values2)) for j in range(len(self.values))]
+        labels = {r.id: r.label for r in self.regimes}
+        cols = {self.parameter: [self.values[j] for _, j in ij],
+                self.parameter2: [self.values2[i] for i, _ in ij],
+                "regime": [int(self.grid[i, j]) for i, j in ij],
+                "label": [labels[int(self.grid[i, j])] for i, j in ij],
+                "stable": [bool(self.stable[i, j]) for i, j in ij],
+                "transitions_per_period": [float(self.transitions[i, j]) for i, j in ij]}
+        return frame(cols, model=self.model, units=self.units)
+
     def as_dict(self) -> dict[str, Any]:
         return {"model": self.model, "parameter": self.parameter,
                 "parameter2": self.parameter2, "fixed": self.fixed, "values": self.values,

@@ -142,6 +142,24 @@ class SweepResult:
                 "units": self.units,
                 "points": [p.as_dict(self.state_names or None) for p in self.points]}
 
+    def to_pandas(self) -> Any:
+        """One row per point (a ``pandas.DataFrame``, needs pandas): the swept value,
+        whether and how an orbit was found, its period and stability, then ``<name>_max``
+        ... ``<name>_rms`` of every state and output; units in ``attrs["units"]``."""
+        from ..core.frames import frame, stat_columns
+
+        pts = self.points
+        names = list(dict.fromkeys(k for p in pts for k in p.outputs))
+        cols: dict[str, Any] = {
+            self.parameter: [p.value for p in pts],
+            "converged": [p.converged for p in pts], "method": [p.method for p in pts],
+            "periods": [p.periods for p in pts], "stable": [p.stable for p in pts],
+            "other_start": [p.other_start for p in pts],
+            "transitions_per_period": [p.transitions_per_period for p in pts],
+            "t0": [p.t0 for p in pts], "period": [p.period for p in pts],
+            **stat_columns(pts, names)}
+        return frame(cols, model=self.model, units=self.units)
+
     def __repr__(self) -> str:  # (the points one by one are ~2 kB each)
         pts = self.points
         span = f"{pts[0].value:g} to {pts[-1].value:g}" if pts else "no values"

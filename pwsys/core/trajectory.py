@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -134,3 +135,13 @@ class Trajectory:
 
     def mode_name_at_samples(self) -> list[str]:
         return [self.mode_names[i] for i in self.mode]
+
+    def to_pandas(self) -> Any:
+        """The samples as a ``pandas.DataFrame`` indexed by ``t``: the mode, then every
+        state and output (units in ``attrs["units"]``; needs pandas)."""
+        from .frames import frame
+
+        cols: dict[str, Any] = {"t": self.t, "mode": self.mode_name_at_samples()}
+        cols.update({n: self.x[:, i] for i, n in enumerate(self.state_names)})
+        cols.update({n: self.y[:, i] for i, n in enumerate(self.output_names)})
+        return frame(cols, units=self.units, index="t")
