@@ -100,3 +100,21 @@ def test_recordings_carry_the_units(tmp_path: Path) -> None:
         ["delta2 [rad]"]]  # the plot's legend
     units = static["/__properties/model"].column("units").to_pylist()[0]
     assert "Tf=N m" in units and "f=Hz" in units
+
+
+def test_plots_in_the_paper_style_leave_matplotlib_alone(tmp_path: Path) -> None:
+    """The command line's figures: 200 dpi, axes labelled with units, drawn without
+    touching matplotlib's global settings (a user's own figures keep theirs)."""
+    import matplotlib as mpl
+    from matplotlib.image import imread
+
+    from pwsys.outputs.plots import plot_boundaries, plot_sweep
+
+    before = dict(mpl.rcParams)
+    model = load_model("clearance")
+    sweep = pwsys.sweep(model, "omega", [0.5, 0.6, 0.7])
+    plot_sweep([sweep], ["x"], str(tmp_path / "s.png"))
+    plot_boundaries([pwsys.boundaries(model, "omega", 0.3, 2.0, num=40)],
+                    str(tmp_path / "b.png"))
+    assert dict(mpl.rcParams) == before
+    assert imread(tmp_path / "s.png").shape[1] == round(5.2 * 2 * 200)  # 200 dpi

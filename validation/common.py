@@ -20,6 +20,8 @@ from scipy.linalg import expm
 
 import pwsys
 from pwsys import BoundaryResult, CompiledModel, NumericModel, PeriodicOrbit, Segment, Trajectory
+from pwsys.outputs import style
+from pwsys.outputs.style import LINES, MARKERS  # noqa: F401 - the cases take them from here
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "models"
@@ -248,18 +250,9 @@ def exact_work(hm: NumericModel, run: Trajectory) -> float:
 
 
 # --------------------------------------------------------------- figure style
-# Black-and-white line styles of the paper's figures: solid, dashed, dotted,
-# dash-dot, then grey; markers for discrete points (o discontinuous model, x
+# The package's one figure style (the command line's plots use it too): the paper's
+# black-and-white line styles; markers for discrete points (o discontinuous model, x
 # pure-stick solution).
-LINES: list[dict[str, Any]] = [
-    {"color": "k", "ls": "-", "lw": 1.1},
-    {"color": "k", "ls": "--", "lw": 1.1},
-    {"color": "k", "ls": ":", "lw": 1.4},
-    {"color": "k", "ls": "-.", "lw": 1.1},
-    {"color": "0.5", "ls": "-", "lw": 1.6},
-    {"color": "0.5", "ls": "--", "lw": 1.4},
-]
-MARKERS: list[str] = ["o", "x", "D", "s", "^", "v"]
 
 
 def figure(rows: int, cols: int, width: float = 10.0, height: float | None = None
@@ -282,17 +275,11 @@ def figure(rows: int, cols: int, width: float = 10.0, height: float | None = Non
     fig, axes
         The figure and a 2-d array of axes.
     """
-    style = {"font.size": 8.5, "axes.titlesize": 9, "legend.fontsize": 7.5, "axes.grid": False}
-    matplotlib.rcParams.update(style)  # the suite runs each case inside an rc_context
-    h = height if height is not None else 2.9 * rows
-    fig = Figure(figsize=(width, h))
-    axes = fig.subplots(rows, cols, squeeze=False)
-    for ax in axes.flat:
-        ax.tick_params(direction="in", top=True, right=True)
-    return fig, axes
+    matplotlib.rcParams.update(style.RC)  # the suite runs each case inside an rc_context
+    return style.figure(rows, cols, width, height)
 
 
-def shade(ax: Axes, intervals: Sequence[Sequence[float]], color: str = "0.85",
+def shade(ax: Axes, intervals: Sequence[Sequence[float]], color: str = style.SHADE,
           label: str | None = None) -> None:
     """Shade stick-slip intervals (linear theory) on a frequency axis."""
     for k, (lo, hi) in enumerate(intervals):
@@ -304,4 +291,4 @@ def save(fig: Figure, path: Path, title: str | None = None) -> None:
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110, format="png")
+    fig.savefig(path, dpi=style.DPI, format="png")

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import matplotlib as mpl
 import numpy as np
 from matplotlib.figure import Figure
 
 from .export import atomic_open, with_unit
+from .style import DPI, SHADE, figure, line, styled
 
 if TYPE_CHECKING:  # results are drawn, never computed here
     from ..analysis.boundaries import BoundaryResult
@@ -19,102 +20,111 @@ if TYPE_CHECKING:  # results are drawn, never computed here
     from ..analysis.sweep import SweepResult
     from ..analysis.tracking import TrackResult
 
-_STYLES = ["o", "--", "x", "-.", "-", ":", "s", "^"]
 
 
 def _label(fixed: dict, key: str | None) -> str:
     if key is None:
         return ""
-    return f"{key} = {fixed.get(key)}"
+    value = fixed.get(key)
+    return f"{key} = {value:g}" if isinstance(value, float) else f"{key} = {value}"
 
 
 def plot_sweep(results: Sequence[SweepResult], outputs: Sequence[str], path: str, *,
                vary: str | None = None, regimes: Sequence[BoundaryResult] = (),
                rms: bool = True) -> None:
-    """Max and min (and rms) of ``outputs`` against the swept parameter.
+    """Max and min (and rms) of ``outputs`` against the swept parameter (Fig 13 style).
 
-    One curve per result (a ``--vary`` family); the linear-theory stick–slip
-    regimes of ``regimes`` are shaded; points that did not converge are marked.
+    One line style per result (a ``--vary`` family); unstable orbits as hollow circles;
+    points without a periodic orbit have no data, only a tick on the axis; the
+    linear-theory regimes where the locked mode is left are shaded for a single curve
+    and drawn as edges, in the curve's line style, for a family.
     """
-    rows = len(outputs)
-    cols = 2 if rms else 1
-    # A Figure of its own (no pyplot): no backend is chosen and no global state touched.
-    fig = Figure(figsize=(6.5 * cols, 3.6 * rows))
-    axes = fig.subplots(rows, cols, squeeze=False)
-    colors = mpl.rcParams["axes.prop_cycle"].by_key()["color"]
-    for r, out in enumerate(outputs):
-        ax = axes[r][0]
-        for k, res in enumerate(results):
-            v = res.values
-            style = _STYLES[k % len(_STYLES)]
-            color = colors[k % len(colors)]
-            marker = style if style in "ox s^" else None
-            ls = "none" if marker else style
-            lab = _label(res.fixed, vary) or None
-            bad = np.array([not p.converged for p in res.points])
-            weak = np.array([p.converged and p.stable is False for p in res.points])
-            y_max, y_min, y_rms = (res.metric(out, s) for s in ("max", "min", "rms"))
-            for y in (y_max, y_min, y_rms):
-                y[bad] = np.nan  # no orbit: no data
-            ax.plot(v, y_max, linestyle=ls, marker=marker, color=color, markersize=4,
-                    label=lab)
-            ax.plot(v, y_min, linestyle=ls, marker=marker, color=color, markersize=4)
-            hollow = [(ax, y_max), (ax, y_min)] + ([(axes[r][1], y_rms)] if rms else [])
-            for j, (where, y) in enumerate(hollow if weak.any() else []):
-                where.plot(v[weak], y[weak], "o", mfc="white", mec=color, markersize=5,
-                           label="unstable orbit" if k == 0 and j == 0 else None)
-            if bad.any():
-                ax.plot(v[bad], np.zeros(bad.sum()), "x", color="tab:red", markersize=6,
-                        transform=ax.get_xaxis_transform(), clip_on=False,
-                        label="no periodic orbit" if k == 0 else None)
-            if rms:
-                axes[r][1].plot(v, y_rms, linestyle=ls, marker=marker, color=color,
-                                markersize=4, label=lab)
-        for k, reg in enumerate(regimes):
-            for lo, hi in reg.intervals:
-                for c in range(cols):
-                    axes[r][c].axvspan(lo, hi, color=colors[k % len(colors)], alpha=0.08,
-                                       lw=0)
-                    for edge in (lo, hi):
-                        axes[r][c].axvline(edge, color=colors[k % len(colors)], lw=0.6,
-                                           ls=":")
+    with styled():
+        rows, cols = len(outputs), 2 if rms else 1
+        fig, axes = figure(rows, cols, width=5.2 * cols, height=2.8 * rows + 0.4)
         units = results[0].units
-        ax.set_ylabel(f"{with_unit(out, units)}: max / min")
-        ax.grid(alpha=0.3)
-        if rms:
-            axes[r][1].set_ylabel(f"{with_unit(out, units)}: rms")
-            axes[r][1].grid(alpha=0.3)
-    for c in range(cols):
-        axes[-1][c].set_xlabel(with_unit(results[0].parameter, results[0].units))
-    title = f"{results[0].model}: steady-state response"
-    if regimes:
-        title += " (shaded: stick–slip by linear theory)"
-    fig.suptitle(title)
-    if len(results) > 1 or any(not p.converged or p.stable is False
-                               for res in results for p in res.points):
-        axes[0][0].legend(fontsize=8)
-    fig.tight_layout()
-    _save(fig, path)
+        for r, out in enumerate(outputs):
+            panels = [axes[r][c] for c in range(cols)]
+            for k, res in enumerate(results):
+                _sweep_curves(panels, res, out, k, _label(res.fixed, vary) or None, rms)
+            for k, reg in enumerate(regimes):
+                for ax in panels:
+                    _regime(ax, reg, k, len(regimes))
+            axes[r][0].set_ylabel(f"{with_unit(out, units)}: max and min")
+            if rms:
+                axes[r][1].set_ylabel(f"{with_unit(out, units)}: rms")
+        for c in range(cols):
+            axes[-1][c].set_xlabel(with_unit(results[0].parameter, units))
+        title = f"{results[0].model}: steady-state response"
+        if len(regimes) == 1:
+            title += f" (shaded: the linear response leaves {regimes[0].mode})"
+        elif regimes:
+            title += (f" (thin lines, in each curve's style: where the linear response "
+                      f"leaves {regimes[0].mode})")
+        fig.suptitle(title)
+        if len(results) > 1 or any(not p.converged or p.stable is False
+                                   for res in results for p in res.points):
+            axes[0][0].legend()
+        fig.tight_layout()
+        _save(fig, path)
+
+
+def _sweep_curves(panels: list, res: SweepResult, out: str, k: int, label: str | None,
+                  rms: bool) -> None:
+    v = res.values
+    style = line(k)
+    bad = np.array([not p.converged for p in res.points])
+    weak = np.array([p.converged and p.stable is False for p in res.points])
+    series = [res.metric(out, "max"), res.metric(out, "min")]
+    if rms:
+        series.append(res.metric(out, "rms"))
+    for y in series:
+        y[bad] = np.nan  # no orbit: no data
+    places = [panels[0], panels[0]] + ([panels[1]] if rms else [])
+    for j, (ax, y) in enumerate(zip(places, series, strict=True)):
+        ax.plot(v, y, **style, label=label if j == 0 else None)
+        if weak.any():
+            ax.plot(v[weak], y[weak], "o", mfc="white", mec=style["color"],
+                    label="unstable orbit" if k == 0 and j == 0 else None)
+    if bad.any():
+        for ax in panels:
+            ax.plot(v[bad], np.zeros(bad.sum()), "|", color="0.4", markersize=8,
+                    transform=ax.get_xaxis_transform(), clip_on=False,
+                    label="no periodic orbit" if k == 0 and ax is panels[0] else None)
+
+
+def _regime(ax: Any, reg: BoundaryResult, k: int, count: int) -> None:
+    """A linear-theory regime on an axis: shaded alone, edges in a family."""
+    for lo, hi in reg.intervals:
+        if count == 1:
+            ax.axvspan(lo, hi, color=SHADE, lw=0, zorder=0)
+        else:
+            for edge in (lo, hi):
+                ax.axvline(edge, **{**line(k), "lw": 0.7}, zorder=0)
 
 
 def plot_boundaries(results: Sequence[BoundaryResult], path: str, *,
                     vary: str | None = None) -> None:
-    """Stick–slip regimes against the parameter, one row per family member (Fig 5)."""
-    fig = Figure(figsize=(7, 0.6 + 0.55 * len(results)))
-    ax = fig.subplots()
-    for k, res in enumerate(results):
-        for lo, hi in res.intervals:
-            ax.barh(k, hi - lo, left=lo, height=0.5, color="tab:red", alpha=0.6)
-        for lo, hi in res.locked_intervals:
-            ax.barh(k, hi - lo, left=lo, height=0.5, color="tab:green", alpha=0.35)
-    ax.set_yticks(range(len(results)))
-    ax.set_yticklabels([_label(r.fixed, vary) or r.model for r in results])
-    ax.set_xlabel(with_unit(results[0].parameter, results[0].units))
-    ax.set_title(f"{results[0].model}: stick–slip (red) and pure {results[0].mode} (green), "
-                 "linear theory", fontsize=10)
-    ax.set_xlim(*results[0].range)
-    fig.tight_layout()
-    _save(fig, path)
+    """Where the linear response leaves the locked mode (grey) against the parameter,
+    one row per family member (Fig 5 style)."""
+    with styled():
+        fig, axes = figure(1, 1, width=6.5, height=0.9 + 0.45 * len(results))
+        ax = axes[0][0]
+        for k, res in enumerate(results):
+            for lo, hi in res.intervals:
+                ax.barh(k, hi - lo, left=lo, height=0.5, color="0.35")
+            for lo, hi in res.locked_intervals:
+                ax.barh(k, hi - lo, left=lo, height=0.5, color="white", edgecolor="0.35",
+                        lw=0.6)
+        ax.set_yticks(range(len(results)))
+        ax.set_yticklabels([_label(r.fixed, vary) or r.model for r in results])
+        ax.set_xlabel(with_unit(results[0].parameter, results[0].units))
+        mode = results[0].mode
+        ax.set_title(f"{results[0].model}, linear theory: grey where the response leaves "
+                     f"{mode}, white where it stays in {mode}")
+        ax.set_xlim(*results[0].range)
+        fig.tight_layout()
+        _save(fig, path)
 
 
 _MARKS = {"fold": ("o", "fold"), "period_doubling": ("s", "period doubling"),
@@ -223,4 +233,4 @@ def plot_regimes(result: RegimeMap, path: str, curves: Sequence[TrackResult] = (
 def _save(fig: Figure, path: str) -> None:
     fmt = os.path.splitext(path)[1].lstrip(".").lower() or "png"
     with atomic_open(path, "wb") as fh:
-        fig.savefig(fh, dpi=120, format=fmt)
+        fig.savefig(fh, dpi=DPI, format=fmt)
