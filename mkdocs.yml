@@ -1,0 +1,33 @@
+site_name: pwsys
+site_description: Piecewise-linear hybrid systems with exact transitions, steady states and frequency sweeps from YAML models
+docs_dir: docs
+strict: true
+nav:
+  - Getting started: index.md
+  - Writing a model: model-format.md
+  - Steady states and sweeps: analysis.md
+  - Continuation and regime maps: continuation.md
+  - Recordings: recordings.md
+  - Robustness (bad-input gallery): robustness.md
+  - Validation against the paper: validation.md
+  - Performance: performance.md
+  - How it works: architecture.md
+  - Reference:
+      - Command line: reference/cli.md
+      - Model file schema: reference/model-schema.md
+      - Python API: reference/api.md
+hooks:
+  - docs/hooks.py
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            members_order: source
+            filters: ["!^_"]
+exclude_docs: |
+  hooks.py

@@ -1,0 +1,33 @@
+"""The documentation site builds without a warning (``mkdocs build --strict``): every
+page and link resolves, the API reference renders every public docstring, and the
+command-line and schema references are generated from the code."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from helpers import ROOT
+
+pytest.importorskip("mkdocs")
+pytest.importorskip("mkdocstrings")
+
+pytestmark = [pytest.mark.slow, pytest.mark.subprocess]
+
+
+def test_the_docs_build_strictly(tmp_path: Path) -> None:
+    site = tmp_path / "site"
+    res = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-f",
+                          str(ROOT / "mkdocs.yml"), "-d", str(site)],
+                         capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    assert "WARNING" not in res.stderr, res.stderr[-3000:]
+    cli = (site / "reference" / "cli" / "index.html").read_text()
+    for command in ("simulate", "steady", "sweep", "continue", "regimes", "models"):
+        assert f"pwsys {command}" in cli, command
+    api = (site / "reference" / "api" / "index.html").read_text()
+    assert "steady_state" in api and "to_pandas" in api
+    schema = (site / "reference" / "model-schema" / "index.html").read_text()
+    assert "model_outputs" in schema
