@@ -29,6 +29,7 @@ import argparse
 import platform
 import re
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Sequence
@@ -41,6 +42,8 @@ import matplotlib
 from .registry import CASES, Case, Check
 
 __all__ = ["CaseResult", "available_cases", "main", "readme_snippet", "run"]
+
+HEARTBEAT = 10.0  # seconds between the progress lines of a long case
 
 
 @dataclass
@@ -91,6 +94,15 @@ def _run_case(case: Case, out: Path) -> CaseResult:
         fig.unlink()  # a stale figure must not pass for a new one
     result = CaseResult(case)
     start = time.perf_counter()
+    done = threading.Event()
+
+    def heartbeat() -> None:  # a long case says it is still at work
+        while not done.wait(HEARTBEAT):
+            print(f"    ... {case.name}: {time.perf_counter() - start:.0f} s", file=sys.stderr,
+                  flush=True)
+
+    beat = threading.Thread(target=heartbeat, daemon=True)
+    beat.start()
     try:
         with matplotlib.rc_context():  # a case's figure style does not leak into the caller
             checks = list(case.func(fig))
@@ -102,6 +114,9 @@ def _run_case(case: Case, out: Path) -> CaseResult:
         result.checks = [Check("case completed without an exception", "no exception",
                                f"{type(exc).__name__}: {exc}".replace("\n", " ")[:200],
                                False)]
+    finally:
+        done.set()
+        beat.join()
     if not fig.exists():
         result.checks.append(Check("figure written", "PNG file exists", "missing", False))
     result.seconds = time.perf_counter() - start
