@@ -25,6 +25,7 @@ from pathlib import Path
 
 import pytest
 
+import pwsys
 from pwsys import cli
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -136,6 +137,7 @@ def test_simulate_json_document(json_run):
     assert "Traceback" not in res.err
     assert res.out == "", "with --json FILE nothing belongs on stdout"
     assert {"model", "parameters", "transitions", "samples"} <= set(doc)
+    assert doc["pwsys"] == {"version": pwsys.__version__, "format": 2}  # what wrote it
     assert doc["model"] == "driveline"
     assert doc["parameters"]["f"] == 7
 

@@ -87,9 +87,17 @@ def jsonable(value: Any) -> Any:
     return value
 
 
+FORMAT = 2  # of the JSON documents: 2 = transitions as source/target/state_before/after
+
+
 def write_json(doc: dict[str, Any], fh: IO[str]) -> None:
-    """Write a JSON document (no NaN literals: NaN is null, infinities are strings)."""
-    json.dump(jsonable(doc), fh, allow_nan=False)
+    """Write a JSON document (no NaN literals: NaN is null, infinities are strings), with
+    ``"pwsys": {"version": ..., "format": FORMAT}`` first: what wrote it, in which
+    format."""
+    from .. import __version__
+
+    stamped = {"pwsys": {"version": __version__, "format": FORMAT}, **doc}
+    json.dump(jsonable(stamped), fh, allow_nan=False)
     fh.write("\n")
 
 
