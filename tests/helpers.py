@@ -19,3 +19,17 @@ def load_model(name: str) -> pwsys.CompiledModel:
     """``models/<name>.yaml``, or a path relative to the checkout, loaded once."""
     path = MODELS / f"{name}.yaml" if "/" not in name else ROOT / name
     return pwsys.load(path)
+
+
+def run_cli(capsys, *argv: object) -> tuple[int, str, str]:
+    """``pwsys ARGV...`` in this process: exit code, stdout and stderr (argparse's exits
+    included)."""
+    from pwsys import cli
+
+    capsys.readouterr()
+    try:
+        rc = cli.main([str(a) for a in argv])
+    except SystemExit as exc:
+        rc = exc.code if isinstance(exc.code, int) else 1
+    out, err = capsys.readouterr()
+    return rc, out, err

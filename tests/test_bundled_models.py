@@ -7,20 +7,9 @@ import json
 from pathlib import Path
 
 import pytest
-from helpers import MODELS
+from helpers import MODELS, run_cli
 
 import pwsys
-from pwsys import cli
-
-
-def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
-    capsys.readouterr()
-    try:
-        rc = cli.main([str(a) for a in argv])
-    except SystemExit as exc:
-        rc = exc.code if isinstance(exc.code, int) else 1
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 def test_every_model_file_is_bundled_and_described() -> None:

@@ -21,11 +21,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import reference as ref
-from helpers import MODELS, TESTS, load_model
+from helpers import MODELS, TESTS, load_model, run_cli
 from test_zeno import BALL
 
 import pwsys
-from pwsys import cli
 
 OSCILLATOR = TESTS / "models" / "coulomb_oscillator.yaml"
 UNDAMPED = {"c": 0.0, "F": 2.5, "P0": 5.0, "k": 100.0, "m": 1.0}  # F/P = 0.5
@@ -36,14 +35,6 @@ def beta_f(beta: float) -> float:
     return beta * 10.0 / (2.0 * math.pi)
 
 
-def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
-    capsys.readouterr()
-    try:
-        rc = cli.main(list(argv))
-    except SystemExit as exc:
-        rc = exc.code if isinstance(exc.code, int) else 1
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 # ------------------------------------------------------------------- resonance

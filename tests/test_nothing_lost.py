@@ -21,23 +21,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import MODELS, TESTS
+from helpers import MODELS, TESTS, run_cli
 
 import pwsys
-from pwsys import cli
 from pwsys.analysis.checkpoint import Checkpoint, sweep_header
 
 DRIVELINE = MODELS / "driveline.yaml"
 
 
-def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
-    capsys.readouterr()
-    try:
-        rc = cli.main([str(a) for a in argv])
-    except SystemExit as exc:
-        rc = exc.code if isinstance(exc.code, int) else 1
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 def one_line_refusal(rc: int, out: str, err: str, *expect: str) -> None:

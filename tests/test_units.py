@@ -8,10 +8,9 @@ import json
 from pathlib import Path
 
 import pytest
-from helpers import load_model
+from helpers import load_model, run_cli
 
 import pwsys
-from pwsys import cli
 
 OSCILLATOR = """
 model: units_demo
@@ -35,11 +34,6 @@ initial: {mode: only}
 """
 
 
-def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
-    capsys.readouterr()
-    rc = cli.main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return rc, out, err
 
 
 def test_output_units_join_the_declared_ones() -> None:
