@@ -120,8 +120,8 @@ def plot_boundaries(results: Sequence[BoundaryResult], path: str, *,
         ax.set_yticklabels([_label(r.fixed, vary) or r.model for r in results])
         ax.set_xlabel(with_unit(results[0].parameter, results[0].units))
         mode = results[0].mode
-        ax.set_title(f"{results[0].model}, linear theory: grey where the response leaves "
-                     f"{mode}, white where it stays in {mode}")
+        ax.set_title(f"{results[0].model} by linear theory: grey where the response "
+                     f"leaves {mode}", loc="left")
         ax.set_xlim(*results[0].range)
         fig.tight_layout()
         _save(fig, path)
