@@ -22,16 +22,25 @@ def test_a_run_as_a_frame() -> None:
     np.testing.assert_array_equal(df["Tf"].to_numpy(), run["Tf"])
     assert list(df["mode"][:1]) == ["stick"] and set(df["mode"]) <= set(run.mode_names)
     assert df.attrs["units"]["delta2"] == "rad" and df.attrs["units"]["Tf"] == "N m"
+    ds = run.to_xarray()
+    assert ds.sizes["t"] == len(run.t) and ds["delta2"].attrs["units"] == "rad"
+    np.testing.assert_array_equal(ds["delta2"].values, run["delta2"])
+    assert ds["t"].attrs["units"] == "s"
 
 
 def test_sweeps_orbits_branches_and_maps_as_frames() -> None:
     model = load_model("driveline")
     sweep = pwsys.sweep(model, "f", [6.0, 7.0, 8.0])
     df = sweep.to_pandas()
-    assert list(df["f"]) == [6.0, 7.0, 8.0] and df["converged"].all()
+    assert df.index.name == "f" and list(df.index) == [6.0, 7.0, 8.0]
+    assert df["converged"].all()
     assert list(df["delta2_max"]) == list(sweep.metric("delta2", "max"))
     assert list(df["period"]) == [p.period for p in sweep.points]
     assert df.attrs["units"]["f"] == "Hz" and df.attrs["model"] == "driveline"
+    ds = sweep.to_xarray()
+    assert list(ds["f"].values) == [6.0, 7.0, 8.0] and ds["f"].attrs["units"] == "Hz"
+    assert ds["delta2_max"].attrs["units"] == "rad" and ds.attrs["model"] == "driveline"
+    np.testing.assert_array_equal(ds["Tf_rms"].values, sweep.metric("Tf", "rms"))
     orbit = pwsys.steady_state(model, params={"f": 7.0})
     table = orbit.to_pandas()
     assert table.loc["delta2", "max"] == orbit.outputs["delta2"].max

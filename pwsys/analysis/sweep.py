@@ -158,7 +158,17 @@ class SweepResult:
             "transitions_per_period": [p.transitions_per_period for p in pts],
             "t0": [p.t0 for p in pts], "period": [p.period for p in pts],
             **stat_columns(pts, names)}
-        return frame(cols, model=self.model, units=self.units)
+        return frame(cols, model=self.model, units=self.units).set_index(self.parameter)
+
+    def to_xarray(self) -> Any:
+        """The sweep as an ``xarray.Dataset`` over the swept parameter, every statistic
+        with its unit, the model and the fixed parameters as attributes (needs xarray and
+        pandas)."""
+        from ..core.frames import dataset
+
+        ds = dataset(self.to_pandas())
+        ds.attrs.update({f"fixed.{k}": v for k, v in self.fixed.items()})
+        return ds
 
     def __repr__(self) -> str:  # (the points one by one are ~2 kB each)
         pts = self.points

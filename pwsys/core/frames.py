@@ -1,8 +1,10 @@
-"""Results as pandas data frames (``to_pandas()`` of every result type).
+"""Results as pandas data frames and xarray datasets (``to_pandas()``, ``to_xarray()``).
 
-pandas is optional (``pip install "pwsys[pandas]"``): it is imported only when a
-frame is asked for. A frame's ``attrs["units"]`` holds the units the model
-declares (and ``attrs["model"]`` its name, for analysis results).
+pandas and xarray are optional (``pip install "pwsys[pandas]"``, ``"pwsys[xarray]"``):
+each is imported only when asked for. A frame's ``attrs["units"]`` holds the units
+the model declares (and ``attrs["model"]`` its name, for analysis results); in a
+dataset every variable carries its own ``units`` attribute, the dataset the model's
+name.
 """
 
 from __future__ import annotations
@@ -32,6 +34,26 @@ def frame(columns: Mapping[str, Any], *, units: Mapping[str, str], model: str | 
         df.attrs["model"] = model
     df.attrs["units"] = dict(units)
     return df
+
+
+def dataset(frame_: Any) -> Any:
+    """The ``xarray.Dataset`` of a frame from :func:`frame`: its index as the dimension,
+    each column a variable with its unit as ``attrs["units"]``."""
+    try:
+        import xarray as xr
+    except ImportError:
+        raise PwsysError("to_xarray() needs xarray: pip install 'pwsys[xarray]' (or xarray)"
+                         ) from None
+    ds = xr.Dataset.from_dataframe(frame_)
+    units = frame_.attrs.get("units", {})
+    for name in list(ds.variables):
+        base = str(name).rsplit("_", 1)[0] if str(name).endswith(
+            tuple(f"_{s}" for s in STATS)) else str(name)
+        unit = units.get(str(name)) or units.get(base)
+        if unit:
+            ds[name].attrs["units"] = unit
+    ds.attrs = {k: v for k, v in frame_.attrs.items() if k != "units"}
+    return ds
 
 
 def stat_columns(points: list[Any], names: list[str]) -> dict[str, list[float]]:

@@ -144,4 +144,11 @@ class Trajectory:
         cols: dict[str, Any] = {"t": self.t, "mode": self.mode_name_at_samples()}
         cols.update({n: self.x[:, i] for i, n in enumerate(self.state_names)})
         cols.update({n: self.y[:, i] for i, n in enumerate(self.output_names)})
-        return frame(cols, units=self.units, index="t")
+        return frame(cols, units={"t": "s", **self.units}, index="t")
+
+    def to_xarray(self) -> Any:
+        """The samples as an ``xarray.Dataset`` over ``t``, every variable with its unit
+        (needs xarray and pandas)."""
+        from .frames import dataset
+
+        return dataset(self.to_pandas())
