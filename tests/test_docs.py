@@ -14,9 +14,10 @@ from helpers import ROOT
 pytest.importorskip("mkdocs")
 pytest.importorskip("mkdocstrings")
 
-pytestmark = [pytest.mark.slow, pytest.mark.subprocess]
+pytestmark = pytest.mark.slow
 
 
+@pytest.mark.subprocess
 def test_the_docs_build_strictly(tmp_path: Path) -> None:
     site = tmp_path / "site"
     res = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-f",
@@ -31,3 +32,26 @@ def test_the_docs_build_strictly(tmp_path: Path) -> None:
     assert "steady_state" in api and "to_pandas" in api
     schema = (site / "reference" / "model-schema" / "index.html").read_text()
     assert "model_outputs" in schema
+
+
+def test_the_getting_started_commands_run_as_written(tmp_path: Path, capsys,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every command of the getting-started page's first block (but the install), as
+    written, in an empty directory (through ``pwsys.cli.main``, the console script's
+    entry point): exit 0 and the files they name."""
+    import re
+    import shlex
+
+    from helpers import run_cli
+
+    page = (ROOT / "docs" / "index.md").read_text(encoding="utf-8")
+    block = re.search(r"```\n(.*?)```", page, re.S).group(1)
+    commands = [line.split("#")[0].strip() for line in block.splitlines()]
+    commands = [c for c in commands if c and not c.startswith("pip ")]
+    assert len(commands) >= 4 and all(c.startswith("pwsys ") for c in commands)
+    monkeypatch.chdir(tmp_path)
+    for command in commands:
+        rc, out, err = run_cli(capsys, *shlex.split(command)[1:])
+        assert rc == 0, (command, err[-2000:])
+    for name in ("run.json", "sweep.png", "sweep.csv"):
+        assert (tmp_path / name).stat().st_size > 0, name
