@@ -61,3 +61,13 @@ def test_without_pandas_the_error_says_what_to_install(monkeypatch: pytest.Monke
     monkeypatch.setitem(sys.modules, "pandas", None)  # as if it were not installed
     with pytest.raises(pwsys.PwsysError, match=r"pip install 'pwsys\[pandas\]'"):
         run.to_pandas()
+
+
+def test_notebooks_show_a_summary_table() -> None:
+    model = load_model("driveline")
+    sweep = pwsys.sweep(model, "f", np.linspace(5.0, 9.0, 12))
+    html = sweep._repr_html_()
+    assert html.count("<tr>") == 1 + 10 and "and 2 more" in html and "SweepResult(" in html
+    branch = pwsys.continuation(model, "f", 1.5, 2.5, max_points=40)
+    html = branch._repr_html_()
+    assert "grazing" in html and "<table>" in html

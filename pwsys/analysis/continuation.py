@@ -129,6 +129,13 @@ class ContinuationResult:
             **stat_columns(pts, names)}
         return frame(cols, model=self.model, units=self.units)
 
+    def _repr_html_(self) -> str:
+        from ..core.frames import html_summary
+
+        rows = [[s.type, s.value, s.branch, s.detail] for s in self.special_points]
+        return html_summary(repr(self), ["special point", self.parameter, "branch", "detail"],
+                            rows)
+
     def __repr__(self) -> str:  # (every orbit of every branch would be tens of kB)
         kinds: dict[str, int] = {}
         for s in self.special_points:

@@ -42,7 +42,8 @@ from .orbit import OrbitGuess, PeriodicOrbit
 from .shooting import PeriodMap, moving_states
 from .steady import check_search, find_orbit, period_map
 
-NOT_COMPUTED = "not computed"  # the method of a point no worker finished
+NOT_COMPUTED = "not computed"
+HTML_ROWS = 10  # points shown by a notebook  # the method of a point no worker finished
 
 
 @dataclass
@@ -169,6 +170,16 @@ class SweepResult:
         ds = dataset(self.to_pandas())
         ds.attrs.update({f"fixed.{k}": v for k, v in self.fixed.items()})
         return ds
+
+    def _repr_html_(self) -> str:
+        from ..core.frames import html_summary
+
+        first = self.points[:HTML_ROWS]
+        rows = [[p.value, p.converged, p.periods, p.stable, p.transitions_per_period]
+                for p in first]
+        return html_summary(repr(self), [self.parameter, "converged", "periods", "stable",
+                                         "transitions per period"], rows,
+                            len(self.points) - len(first))
 
     def __repr__(self) -> str:  # (the points one by one are ~2 kB each)
         pts = self.points

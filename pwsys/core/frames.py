@@ -56,6 +56,22 @@ def dataset(frame_: Any) -> Any:
     return ds
 
 
+def html_summary(title: str, header: list[str], rows: list[list[Any]], more: int = 0) -> str:
+    """A notebook's view of a result (``_repr_html_``): its one-line summary and a small
+    table of its first rows (numbers to 6 significant digits)."""
+    from html import escape
+
+    def cell(v: Any) -> str:
+        return f"{v:.6g}" if isinstance(v, float) else escape(str(v))
+
+    head = "".join(f"<th>{escape(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{cell(v)}</td>" for v in row) + "</tr>"
+                   for row in rows)
+    tail = f"<p>... and {more} more</p>" if more else ""
+    return (f"<p><code>{escape(title)}</code></p><table><thead><tr>{head}</tr></thead>"
+            f"<tbody>{body}</tbody></table>{tail}")
+
+
 def stat_columns(points: list[Any], names: list[str]) -> dict[str, list[float]]:
     """``<name>_<stat>`` columns of the statistics of sweep or branch points (NaN where a
     point has none)."""
