@@ -49,3 +49,29 @@ def test_a_fold_of_the_backlash_oscillator_followed_in_the_forcing_amplitude():
     for sp in curve.points:
         mu = np.array([complex(*m) for m in sp.floquet_multipliers])
         assert np.min(np.abs(mu - 1.0)) <= 1e-6
+
+
+def test_the_period_doubling_of_the_impacting_orbit_followed_in_the_amplitude():
+    """The impact oscillator's period doubling (omega = 0.9606 at A = 0.5, found from the
+    branch through omega = 1) followed in A: at every located point a real multiplier is
+    -1, and the period-1 orbit on either side, 1e-4 away in omega, has that multiplier on
+    either side of -1 (the doubling is where the tracking says)."""
+    model = pwsys.load(MODELS / "impact.yaml")
+    result = pwsys.track(model, "period_doubling", "omega", 0.95, 1.6, "A", [0.5, 0.51, 0.52],
+                         start=1.0)
+    (curve,) = result.curves
+    assert len(curve.points) == 3 and curve.message.startswith("followed")
+    omegas = [sp.value for sp in curve.points]
+    assert omegas[0] == pytest.approx(0.9605568, abs=1e-6) and omegas[0] > omegas[1] > omegas[2]
+    for sp, a in zip(curve.points, curve.q, strict=True):
+        mu = np.array([complex(*m) for m in sp.floquet_multipliers])
+        assert np.min(np.abs(mu + 1.0)) <= 1e-6
+        sides = []
+        for w in (sp.value - 1e-4, sp.value + 1e-4):
+            orbit = pwsys.steady_state(model, params={"omega": w, "A": a}, n_max=1,
+                                       attracting=False, guess=(np.array(sp.x0), sp.mode0))
+            assert orbit.converged and orbit.periods == 1
+            m = orbit.floquet_multipliers
+            real = m[np.abs(m.imag) < 1e-12].real
+            sides.append(real[np.argmin(np.abs(real + 1.0))] + 1.0)
+        assert sides[0] * sides[1] < 0, (sp.value, sides)

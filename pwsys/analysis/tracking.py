@@ -68,8 +68,8 @@ class TrackResult:
 def track(model: ModelLike, kind: str, parameter: str, lo: float, hi: float,
           parameter2: str, values2: Sequence[float], *,
           params: Mapping[str, float | str] | None = None, n_max: int = N_MAX,
-          tol: float = TOL, progress: Callable[[int, int], None] | None = None
-          ) -> TrackResult:
+          tol: float = TOL, start: float | None = None,
+          progress: Callable[[int, int], None] | None = None) -> TrackResult:
     """Follow every special point of type ``kind`` found in ``parameter`` over
     ``[lo, hi]`` at ``parameter2 = values2[0]`` through the other ``values2``.
 
@@ -85,6 +85,10 @@ def track(model: ModelLike, kind: str, parameter: str, lo: float, hi: float,
         The second parameter; ``values2`` its values, in order.
     params : mapping, optional
         Other parameter overrides.
+    start : float, optional
+        Where the first continuation (at ``values2[0]``) starts, as in
+        :func:`~pwsys.analysis.continuation.continuation` (default ``lo``): the branch
+        that holds the special points sought.
     progress : callable, optional
         ``progress(done, total)`` over the values of ``parameter2``.
 
@@ -108,7 +112,7 @@ def track(model: ModelLike, kind: str, parameter: str, lo: float, hi: float,
     if len(qs) < 2 or not np.all(np.isfinite(qs)):
         raise ParameterError(f"'{parameter2}' needs at least two finite values")
     first = continuation(model, parameter, lo, hi, params={**fixed, parameter2: qs[0]},
-                         n_max=n_max, tol=tol)
+                         n_max=n_max, tol=tol, start=start)
     seeds = [s for s in first.special_points if s.type == kind and s.branch == 0]
     out = TrackResult(model=first.model, type=kind, parameter=parameter,
                       parameter2=parameter2, fixed=fixed, units=first.units)

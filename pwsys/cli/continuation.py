@@ -159,8 +159,13 @@ def _track(args: argparse.Namespace, model, lo: float, hi: float, fixed: dict) -
     unknown_parameter(model, args.param2)
     values2 = np.linspace(args.range2[0], args.range2[1], args.num2)
     bar = CountBar(len(values2), "tracking")
+    try:
+        start = None if args.start is None else float(args.start)
+    except ValueError:
+        raise ParameterError("--start with --track is a value of the first parameter"
+                             ) from None
     result = track(model, args.track, args.param, lo, hi, args.param2, values2,
-                   params=fixed, n_max=args.n_max, tol=args.tol,
+                   params=fixed, n_max=args.n_max, tol=args.tol, start=start,
                    progress=lambda d, t: bar.update(d, t))
     out = human(args)
     print(f"{model.name}: {len(result.curves)} {args.track} curve(s) in ({args.param}, "
