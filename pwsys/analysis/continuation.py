@@ -121,12 +121,11 @@ class ContinuationResult:
 
         rows = [(b, p) for b in self.branches for p in b.points]
         pts = [p for _, p in rows]
-        names = list(dict.fromkeys(k for p in pts for k in p.outputs))
         cols: dict[str, Any] = {
             "branch": [b.id for b, _ in rows], self.parameter: [p.value for p in pts],
             "periods": [p.periods for p in pts], "stable": [p.stable for p in pts],
             "transitions_per_period": [p.transitions_per_period for p in pts],
-            **stat_columns(pts, names)}
+            **stat_columns(pts)}
         return frame(cols, model=self.model, units=self.units)
 
     def _repr_html_(self) -> str:

@@ -150,7 +150,6 @@ class SweepResult:
         from ..core.frames import frame, stat_columns
 
         pts = self.points
-        names = list(dict.fromkeys(k for p in pts for k in p.outputs))
         cols: dict[str, Any] = {
             self.parameter: [p.value for p in pts],
             "converged": [p.converged for p in pts], "method": [p.method for p in pts],
@@ -158,8 +157,8 @@ class SweepResult:
             "other_start": [p.other_start for p in pts],
             "transitions_per_period": [p.transitions_per_period for p in pts],
             "t0": [p.t0 for p in pts], "period": [p.period for p in pts],
-            **stat_columns(pts, names)}
-        return frame(cols, model=self.model, units=self.units).set_index(self.parameter)
+            **stat_columns(pts)}
+        return frame(cols, model=self.model, units=self.units, index=self.parameter)
 
     def to_xarray(self) -> Any:
         """The sweep as an ``xarray.Dataset`` over the swept parameter, every statistic

@@ -12,7 +12,7 @@ from typing import IO
 
 from ..core.options import OTHER_STARTS
 from ..errors import ParameterError
-from ..outputs.export import atomic_open
+from ..outputs.export import atomic_open, with_unit
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_STOPPED = 0, 2, 3
 SOLVERS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
@@ -112,8 +112,19 @@ def add_method(p: argparse.ArgumentParser) -> None:
                         "model's solver, else RK45)")
 
 
+def non_negative(text: str) -> int:
+    """An integer >= 0."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"'{text}' must be at least 0")
+    return v
+
+
 def add_starts(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--starts", type=int, default=OTHER_STARTS, metavar="N",
+    p.add_argument("--starts", type=non_negative, default=OTHER_STARTS, metavar="N",
                    help=f"where the motion does not settle, look for a coexisting stable "
                         f"orbit by Newton from N other starts (default {OTHER_STARTS}; 0: "
                         "not)")
@@ -230,8 +241,7 @@ STATS = ("max", "min", "mean", "rms")
 def stat_header(outputs: list[str], units: Mapping[str, str]) -> list[str]:
     """CSV columns of the statistics of ``outputs``: ``<name>_max`` ... ``<name>_rms``, with
     the unit where the model gives one (``delta2_max [rad]``)."""
-    return [f"{o}_{k}" + (f" [{units[o]}]" if units.get(o) else "") for o in outputs
-            for k in STATS]
+    return [with_unit(o, units, f"{o}_{k}") for o in outputs for k in STATS]
 
 
 def stat_cells(point, outputs: list[str]) -> list[str]:

@@ -60,8 +60,6 @@ def run(args: argparse.Namespace) -> int:
         return fail(problem)
     if min(args.num, args.num2, args.workers, args.n_max) < 1:
         return fail("pwsys: --num, --num2, --workers and --n-max must be at least 1")
-    if args.starts < 0:
-        return fail("pwsys: --starts must be at least 0")
     model = load(args.model)
     unknown_parameter(model, args.param)
     unknown_parameter(model, args.param2)

@@ -46,8 +46,6 @@ def run(args: argparse.Namespace) -> int:
         return fail(problem)
     if args.n_max < 1 or args.max_events < 1:
         return fail("pwsys: --n-max and --max-events must be at least 1")
-    if args.starts < 0:
-        return fail("pwsys: --starts must be at least 0")
     model = load(args.model)
     overrides = dict(args.param_values)
     numeric = model.numeric(overrides)

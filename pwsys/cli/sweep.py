@@ -89,8 +89,6 @@ def run(args: argparse.Namespace) -> int:
         return fail(problem)
     if min(args.num, args.workers, args.n_max, args.max_events) < 1:
         return fail("pwsys: --num, --workers, --n-max and --max-events must be at least 1")
-    if args.starts < 0:
-        return fail("pwsys: --starts must be at least 0")
     total = args.num * (len(args.vary[1]) if args.vary else 1)
     if total > MAX_SWEEP_POINTS:
         return fail(f"pwsys: {total:,} steady states asked for (limit {MAX_SWEEP_POINTS:,}); "

@@ -47,9 +47,8 @@ def dataset(frame_: Any) -> Any:
     ds = xr.Dataset.from_dataframe(frame_)
     units = frame_.attrs.get("units", {})
     for name in list(ds.variables):
-        base = str(name).rsplit("_", 1)[0] if str(name).endswith(
-            tuple(f"_{s}" for s in STATS)) else str(name)
-        unit = units.get(str(name)) or units.get(base)
+        signal, _, stat = str(name).rpartition("_")
+        unit = units.get(str(name)) or (units.get(signal) if stat in STATS else None)
         if unit:
             ds[name].attrs["units"] = unit
     ds.attrs = {k: v for k, v in frame_.attrs.items() if k != "units"}
@@ -72,9 +71,10 @@ def html_summary(title: str, header: list[str], rows: list[list[Any]], more: int
             f"<tbody>{body}</tbody></table>{tail}")
 
 
-def stat_columns(points: list[Any], names: list[str]) -> dict[str, list[float]]:
-    """``<name>_<stat>`` columns of the statistics of sweep or branch points (NaN where a
-    point has none)."""
+def stat_columns(points: list[Any]) -> dict[str, list[float]]:
+    """``<name>_<stat>`` columns of the statistics of sweep or branch points, every signal
+    any point has (NaN where a point has none)."""
     nan = float("nan")
+    names = list(dict.fromkeys(k for p in points for k in p.outputs))
     return {f"{n}_{s}": [p.outputs.get(n, {}).get(s, nan) for p in points]
             for n in names for s in STATS}

@@ -22,11 +22,11 @@ def _num(v: float) -> float | str | None:
     return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
 
 
-def with_unit(name: str, units: Mapping[str, str]) -> str:
-    """A column or axis label: the name, and its unit in brackets if the model gives one
-    (``delta2 [rad]``)."""
+def with_unit(name: str, units: Mapping[str, str], label: str | None = None) -> str:
+    """A column or axis label: ``label`` (default the name), and the name's unit in
+    brackets if the model gives one (``delta2 [rad]``, ``delta2_max [rad]``)."""
     unit = units.get(name)
-    return name + (f" [{unit}]" if unit else "")
+    return (label or name) + (f" [{unit}]" if unit else "")
 
 
 def trajectory_dict(traj: Trajectory, model_name: str) -> dict[str, Any]:
