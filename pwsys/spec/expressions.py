@@ -82,6 +82,12 @@ def parse(text: Any, names: Iterable[str], *, boolean: bool = False,
     """
     if isinstance(text, bool):
         raise ExpressionError(f"expected an expression, got the boolean {text!r}")
+    if isinstance(text, sp.Basic):  # generated (composed elements), from parsed parts
+        unknown = sorted(s.name for s in text.free_symbols
+                         if s.name not in set(names) and not (allow_t and s.name == "t"))
+        if unknown:
+            raise ExpressionError(f"unknown name '{unknown[0]}' in '{_short(str(text))}'")
+        return text
     if isinstance(text, (int, float)):
         return _number(text)
     if not isinstance(text, str):

@@ -10,7 +10,7 @@ from __future__ import annotations
 import difflib
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cache
 from importlib import resources
 from typing import Any
@@ -113,6 +113,8 @@ class ModelSpec:
     solver: dict[str, Any] = field(default_factory=dict)
     output_units: dict[str, str] = field(default_factory=dict)  # where declared
     output_descriptions: dict[str, str] = field(default_factory=dict)
+    # Composed models: each element's mode in every mode, in mode order.
+    regions: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
 
 @cache
@@ -142,7 +144,7 @@ def build_spec(doc: Document) -> ModelSpec:
         else:
             params[name] = ParameterSpec(name, src(p, val))
     states = {}
-    for name, val in d["states"].items():
+    for name, val in (d.get("states") or {}).items():
         val = val or {}
         states[name] = StateSpec(name, ln(("states", name)), val.get("unit", ""),
                                  val.get("description", ""), bool(val.get("cyclic", False)))
@@ -173,7 +175,7 @@ def build_spec(doc: Document) -> ModelSpec:
             outputs[name] = src(p, val)
 
     modes = {}
-    for mname, m in d["modes"].items():
+    for mname, m in (d.get("modes") or {}).items():
         mp = ("modes", mname)
         m = m or {}
         transitions = []
@@ -200,21 +202,92 @@ def build_spec(doc: Document) -> ModelSpec:
     if total > MAX_TRANSITIONS:
         raise ModelError(doc.error(("modes",), f"the model has {total} transitions (limit "
                                               f"{MAX_TRANSITIONS})"))
-    init = d["initial"]
+    init = d.get("initial") or {}
     t0 = float(init.get("time", 0.0))
     if not math.isfinite(t0):
         raise ModelError(doc.error(("initial", "time"), f"initial time {t0} is not finite"))
-    return ModelSpec(
+    composed = "elements" in d or "network" in d
+    _check_parts(doc, composed)
+    spec = ModelSpec(
         file=doc.file, name=d["model"], description=d.get("description", ""),
         parameters=params, states=states, inputs=inputs,
         definitions=mapping(("definitions",), d.get("definitions")),
         flow=mapping(("flow",), d.get("flow")),
         outputs=outputs, output_units=output_units,
         output_descriptions=output_descriptions, modes=modes,
-        initial_mode=src(("initial", "mode"), init["mode"]),
+        initial_mode=src(("initial", "mode"), init.get("mode")),
         initial_time=t0,
         initial_state=mapping(("initial", "state"), init.get("state")),
         doc=doc, solver=dict(d.get("solver") or {}))
+    return _composed(spec, doc) if composed else spec
+
+
+def _check_parts(doc: Document, composed: bool) -> None:
+    """The keys a hand-written model needs, or that a composed one must leave out."""
+    d = doc.data
+    if composed:
+        for key in ("modes",) + (("states",) if "network" in d else ()):
+            if key in d:
+                what = "'network'" if key == "states" else "'elements' or 'network'"
+                raise ModelError(doc.error((key,), f"a model with {what} does not write its "
+                                                   f"{key} by hand (they are generated)"))
+        if "initial" in d and "mode" in d["initial"]:
+            raise ModelError(doc.error(("initial", "mode"), "a composed model gives its "
+                                       "elements' initial modes in 'initial/modes' (or none)"))
+        if "network" in d and "elements" in d:
+            raise ModelError(doc.error(("elements",), "a network declares its clutches and "
+                                                      "backlash itself; 'elements' is for "
+                                                      "models written as equations"))
+        return
+    for key in ("states", "modes", "initial"):
+        if key not in d:
+            raise ModelError(doc.error((), f"top level: '{key}' is required (or compose the "
+                                           "modes from 'elements' or a 'network')"))
+    if "mode" not in d["initial"]:
+        raise ModelError(doc.error(("initial",), "initial: 'mode' is required"))
+
+
+def _composed(spec: ModelSpec, doc: Document) -> ModelSpec:
+    from .compose import ElementSpec, compose
+    from .network import network_model
+
+    d = doc.data
+    elements = []
+    if "network" in d:
+        names = list(spec.parameters) + list(spec.inputs) + list(spec.definitions)
+        net = network_model(doc, names)
+        spec = replace(
+            spec, states=net.states, flow={**net.flow, **spec.flow},
+            outputs={**net.outputs, **spec.outputs},
+            output_units={**net.output_units, **spec.output_units},
+            initial_state={**net.initial_state, **spec.initial_state})
+        elements = net.elements
+    for name, val in (d.get("elements") or {}).items():
+        p = ("elements", name)
+        fields = {k: Src(v, doc.line(p + (k,))) for k, v in val.items()
+                  if k not in ("type", "description")}
+        missing = [k for k in _ELEMENT_KEYS[val["type"]][0] if k not in fields]
+        if missing:
+            raise ModelError(doc.error(p, f"element {name}: a {val['type']} needs "
+                                          f"{', '.join(repr(k) for k in missing)}"))
+        extra = [k for k in fields if k not in _ELEMENT_KEYS[val["type"]][0]
+                 + _ELEMENT_KEYS[val["type"]][1]]
+        if extra:
+            raise ModelError(doc.error(p + (extra[0],), f"element {name}: a {val['type']} has "
+                                                        f"no '{extra[0]}'"))
+        elements.append(ElementSpec(name, val["type"], doc.line(p), fields))
+    init = d.get("initial") or {}
+    modes = {k: Src(v, doc.line(("initial", "modes", k)))
+             for k, v in (init.get("modes") or {}).items()}
+    return compose(spec, elements, modes)
+
+
+# Per element type: the keys it needs and the keys it may have.
+_ELEMENT_KEYS = {
+    "clutch": (["slip", "torque"], ["kinetic", "static", "normal", "mu", "cgeo", "peak"]),
+    "backlash": (["angle", "torque", "stiffness", "backlash"], ["damping", "speed"]),
+    "schedule": (["times", "values"], []),
+}
 
 
 def _check_schema(doc: Document) -> None:

@@ -1,0 +1,587 @@
+"""Switching elements composed into one mode graph (parallel regions).
+
+A model may declare ``elements`` instead of writing its modes by hand: friction
+clutches and brakes (free, forward, stuck, backward), backlash (contact on
+either flank, free flight) and schedules (a value that steps at given times).
+Each element is a small mode machine; the model's modes are the combinations
+of the elements' modes reachable from the initial one, generated here, with
+their equations, guards, conditions and resets, into the same
+:class:`~pwsys.spec.model_spec.ModeSpec` a hand-written model has: both compile
+to the same numeric model.
+
+* **Stick torques are derived.** A stuck element holds its slip speed at zero;
+  the torque it carries is the multiplier that keeps it there, solved from the
+  flow jointly for all the elements stuck in a combination (one linear system
+  per combination, symbolic), then written with the stuck slip speeds at zero.
+* **Consistent combinations at events.** When an element's guard fires, the
+  combinations the motion may continue in are the element's next modes, with
+  every other stuck element staying stuck or (one of them) breaking loose, and
+  every clutch whose normal force a schedule switched taking any of its modes.
+  Each is a transition on the event's guard, tried in order (fewest changes
+  first, sticking before slipping), whose condition is its consistency: every
+  stuck torque within its static limit, every newly slipping element
+  accelerating in its slip direction, every engaged element pressed (normal
+  force above zero), every free one not.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections import deque
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import sympy as sp
+
+from ..errors import Diagnostic, ModelError
+from .expressions import ExpressionError, parse, symbol
+from .model_spec import ModelSpec, ModeSpec, Src, StateSpec, TransitionSpec
+
+MAX_COMBINATIONS = 500  # reachable mode combinations (as the schema's limit on modes)
+
+CLUTCH_MODES = ("free", "forward", "stuck", "backward")
+BACKLASH_MODES = ("contact_neg", "free", "contact_pos")
+CLOCK = "clock"  # the time as a state, for the guards of schedules
+
+
+@dataclass(frozen=True)
+class ElementSpec:
+    """A switching element as declared: its kind, line and fields (raw, with lines)."""
+
+    name: str
+    kind: str  # "clutch", "backlash" or "schedule"
+    line: int | None
+    fields: dict[str, Src] = field(default_factory=dict)
+
+    def modes(self) -> tuple[str, ...]:
+        if self.kind == "clutch":
+            return CLUTCH_MODES if "normal" in self.fields else CLUTCH_MODES[1:]
+        if self.kind == "backlash":
+            return BACKLASH_MODES
+        return tuple(f"phase{k}" for k in range(len(self.fields["values"].raw)))
+
+
+def compose(spec: ModelSpec, elements: list[ElementSpec],
+            initial_modes: dict[str, Src]) -> ModelSpec:
+    """The model with the reachable combinations of its elements' modes as its modes.
+
+    Raises
+    ------
+    ModelError
+        On elements that name unknown states, negative friction, stuck elements
+        whose torques are not determined, and more than :data:`MAX_COMBINATIONS`
+        reachable combinations; each with ``FILE:LINE``.
+    """
+    return _Composer(spec, elements, initial_modes).run()
+
+
+class _Composer:
+    def __init__(self, spec: ModelSpec, elements: list[ElementSpec],
+                 initial_modes: dict[str, Src]):
+        self.file = spec.file
+        self.elements = elements
+        self.initial_modes = initial_modes
+        self.errors: list[Diagnostic] = []
+        if any(e.kind == "schedule" for e in elements) and CLOCK not in spec.states:
+            spec = replace(
+                spec, states={**spec.states, CLOCK: StateSpec(
+                    CLOCK, elements[0].line, "s", "the time (for the schedules' guards)")},
+                flow={**spec.flow, CLOCK: Src(1, elements[0].line)},
+                initial_state={**spec.initial_state, CLOCK: Src(spec.initial_time, None)})
+        self.spec = spec
+        self.params = list(spec.parameters)
+        self.states = list(spec.states)
+        self.inputs = list(spec.inputs)
+        self.symbols = {e.name: symbol(self._own_name(e)) for e in elements}
+        self.names = (self.params + self.states + self.inputs + list(spec.definitions)
+                      + [s.name for s in self.symbols.values()])
+        self.xs = {symbol(s) for s in self.states}
+        self.us = {symbol(u) for u in self.inputs}
+        self.defaults = self._default_parameters()
+
+    # -- reading
+    def fail(self, line: int | None, message: str) -> None:
+        self.errors.append(Diagnostic(self.file, line, message))
+
+    def _own_name(self, e: ElementSpec) -> str:
+        return e.name if e.kind == "schedule" else str(e.fields["torque"].raw)
+
+    def parse(self, src: Src, what: str, boolean: bool = False) -> Any:
+        try:
+            return parse(src.raw, self.names, boolean=boolean).xreplace(self.definitions)
+        except ExpressionError as exc:
+            self.fail(src.line, f"{what}: {exc}")
+            return sp.Integer(0)
+
+    def _default_parameters(self) -> dict[sp.Symbol, float]:
+        values: dict[sp.Symbol, Any] = {}
+        pending = dict(self.spec.parameters)
+        for _ in range(len(pending) + 1):
+            for name, p in list(pending.items()):
+                try:
+                    e = parse(p.value.raw, self.params).xreplace(values)
+                except ExpressionError:
+                    pending.pop(name)
+                    continue
+                if not e.free_symbols:
+                    values[symbol(name)] = e
+                    pending.pop(name)
+        return {k: float(v) for k, v in values.items()}
+
+    def tidy(self, e: Any) -> Any:
+        """``e`` as a sum over the states and inputs with simplified coefficients (the
+        form a person writes: ``I2/(I1 + I2)*Te``, not ``Te/(-I1/I2 - 1)``)."""
+        e = sp.expand(e)
+        gens = sorted(e.free_symbols & (self.xs | self.us), key=lambda v: v.name)
+        poly = sp.collect(e, gens, evaluate=False)
+        return sp.Add(*[sp.factor(sp.cancel(c)) * g for g, c in poly.items()])
+
+    def value(self, e: Any) -> float | None:
+        """``e`` (parameters only) for the default parameters, or None."""
+        try:
+            v = float(sp.sympify(e).xreplace(self.defaults))
+        except (TypeError, ValueError):
+            return None
+        return v if math.isfinite(v) else None
+
+    def read(self) -> None:
+        s = self.spec
+        self.definitions: dict[sp.Symbol, Any] = {}
+        raw = {symbol(k): v for k, v in s.definitions.items()}
+        for _ in range(len(raw) + 1):  # expand definitions of definitions
+            done = True
+            for k, src in raw.items():
+                try:
+                    e = parse(src.raw, self.names).xreplace(self.definitions)
+                except ExpressionError as exc:
+                    self.fail(src.line, f"definition {k}: {exc}")
+                    e = sp.Integer(0)
+                if self.definitions.get(k) != e:
+                    self.definitions[k] = e
+                    done = False
+            if done:
+                break
+        self.flow = {}
+        for x in self.states:
+            src = s.flow.get(x)
+            if src is None:
+                self.fail(s.states[x].line, f"no flow for state '{x}' (a model with elements "
+                                            "gives every state's flow in 'flow')")
+                continue
+            self.flow[symbol(x)] = self.parse(src, f"flow of {x}")
+        self.parts: dict[str, dict[str, Any]] = {}
+        taken: dict[str, str] = {}
+        for e in self.elements:
+            own = self._own_name(e)
+            if own in taken:
+                self.fail(e.line, f"element {e.name}: the name '{own}' is also element "
+                                  f"{taken[own]}'s")
+            if own in self.params + self.states + self.inputs + list(s.definitions):
+                self.fail(e.line, f"element {e.name}: '{own}' is already a parameter, state, "
+                                  "input or definition (the element defines it)")
+            taken[own] = e.name
+            self.parts[e.name] = getattr(self, f"_read_{e.kind}")(e)
+
+    def _state(self, e: ElementSpec, key: str) -> sp.Symbol:
+        src = e.fields[key]
+        name = str(src.raw).strip()
+        if name not in self.states:
+            self.fail(src.line, f"element {e.name}: {key} '{name}' is not a state (give the "
+                                f"state that holds its relative {'speed' if key == 'slip' else 'angle'}"
+                                f"; states: {', '.join(self.states)})")
+            return sp.Symbol("_unknown", real=True)
+        return symbol(name)
+
+    def _read_clutch(self, e: ElementSpec) -> dict[str, Any]:
+        f = e.fields
+        part: dict[str, Any] = {"slip": self._state(e, "slip")}
+        normal = self.parse(f["normal"], f"element {e.name}, normal") if "normal" in f else None
+        if "kinetic" in f:
+            kinetic = self.parse(f["kinetic"], f"element {e.name}, kinetic")
+        elif "mu" in f and normal is not None:
+            mu = self.parse(f["mu"], f"element {e.name}, mu")
+            cgeo = self.parse(f["cgeo"], f"element {e.name}, cgeo") if "cgeo" in f else 1
+            kinetic = mu * cgeo * normal
+        else:
+            self.fail(e.line, f"element {e.name}: a clutch needs its kinetic friction torque "
+                              "('kinetic'), or a normal force with a friction coefficient "
+                              "('normal' and 'mu')")
+            kinetic = sp.Integer(0)
+        if "static" in f:
+            static = self.parse(f["static"], f"element {e.name}, static")
+        else:
+            peak = self.parse(f["peak"], f"element {e.name}, peak") if "peak" in f else 1
+            static = peak * kinetic
+        for key, expr in (("kinetic", kinetic), ("static", static)):
+            v = self.value(expr.xreplace(self._schedule_ones())) if not (
+                expr.free_symbols & (self.xs | self.us)) else None
+            if v is not None and v < 0:
+                self.fail(f[key].line if key in f else e.line,
+                          f"element {e.name}: the {key} friction torque is negative "
+                          f"({v:g} for the default parameters); friction torques are limits, "
+                          "at least zero")
+        if "static" in f and "kinetic" in f:
+            vs, vk = self.value(static), self.value(kinetic)
+            if vs is not None and vk is not None and vs < vk:
+                self.fail(f["static"].line, f"element {e.name}: the static friction torque "
+                          f"({vs:g}) is below the kinetic one ({vk:g})")
+        part.update(kinetic=kinetic, static=static, normal=normal)
+        return part
+
+    def _schedule_ones(self) -> dict[sp.Symbol, Any]:
+        return {self.symbols[e.name]: 1 for e in self.elements if e.kind == "schedule"}
+
+    def _read_backlash(self, e: ElementSpec) -> dict[str, Any]:
+        f = e.fields
+        part = {"angle": self._state(e, "angle"),
+                "stiffness": self.parse(f["stiffness"], f"element {e.name}, stiffness"),
+                "half": self.parse(f["backlash"], f"element {e.name}, backlash") / 2,
+                "damping": sp.Integer(0), "speed": sp.Integer(0)}
+        if "damping" in f:
+            part["damping"] = self.parse(f["damping"], f"element {e.name}, damping")
+            if "speed" not in f:
+                self.fail(f["damping"].line, f"element {e.name}: damping needs the state of "
+                                             "the relative speed ('speed')")
+            else:
+                part["speed"] = self._state(e, "speed")
+        v = self.value(part["half"])
+        if v is not None and v < 0:
+            self.fail(f["backlash"].line, f"element {e.name}: the backlash is negative "
+                                          f"({2 * v:g} for the default parameters)")
+        return part
+
+    def _read_schedule(self, e: ElementSpec) -> dict[str, Any]:
+        f = e.fields
+        times, values = f["times"].raw, f["values"].raw
+        if len(values) != len(times) + 1:
+            self.fail(f["values"].line, f"element {e.name}: {len(times)} switching times need "
+                                        f"{len(times) + 1} values (one before each time and "
+                                        f"one after the last), not {len(values)}")
+        if any(b <= a for a, b in zip(times, times[1:], strict=False)):
+            self.fail(f["times"].line, f"element {e.name}: the switching times must increase")
+        vals = [self.parse(Src(v, f["values"].line), f"element {e.name}, value")
+                for v in values]
+        return {"times": [float(t) for t in times], "values": vals}
+
+    # -- combinations
+    def run(self) -> ModelSpec:
+        self.read()
+        if self.errors:
+            raise ModelError(self.errors)
+        start = self.initial_combination()
+        if self.errors:
+            raise ModelError(self.errors)
+        self.cache: dict[tuple[str, ...], dict[str, Any]] = {}
+        order = [start]
+        seen = {start}
+        queue = deque([start])
+        transitions: dict[tuple[str, ...], list[tuple[Any, ...]]] = {}
+        while queue:
+            combo = queue.popleft()
+            transitions[combo] = self.events(combo)
+            for *_, target, _cond, _reset in transitions[combo]:
+                if target not in seen:
+                    if len(seen) >= MAX_COMBINATIONS:
+                        raise ModelError(Diagnostic(
+                            self.file, self.elements[0].line,
+                            f"the elements have more than {MAX_COMBINATIONS} reachable mode "
+                            "combinations; split the model or remove elements"))
+                    seen.add(target)
+                    order.append(target)
+                    queue.append(target)
+            if self.errors:
+                raise ModelError(self.errors)
+        names = {c: self.mode_name(c) for c in order}
+        modes = {}
+        for combo in order:
+            data = self.combination(combo)
+            trs = []
+            for k, (label, guard, direction, target, cond, reset) in enumerate(
+                    transitions[combo]):
+                trs.append(TransitionSpec(
+                    source=names[combo], target=names[target], index=k, line=guard.line,
+                    target_line=guard.line, guard=guard, direction=direction,
+                    condition=cond, reset=reset, priority=k + 1, priority_line=guard.line,
+                    label=label))
+            line = self.elements[0].line
+            modes[names[combo]] = ModeSpec(
+                name=names[combo], line=line, description=", ".join(
+                    f"{e.name} {m}" for e, m in zip(self.elements, combo, strict=True)),
+                definitions={k: Src(v, line) for k, v in data["definitions"].items()},
+                flow={k: Src(v, line) for k, v in data["held"].items()},
+                transitions=trs)
+        regions = tuple((e.name, tuple(c[i] for c in order))
+                        for i, e in enumerate(self.elements))
+        return replace(self.spec, modes=modes, initial_mode=Src(names[start], None),
+                       regions=regions)
+
+    def mode_name(self, combo: tuple[str, ...]) -> str:
+        return combo[0] if len(combo) == 1 else "__".join(combo)
+
+    def initial_combination(self) -> tuple[str, ...]:
+        s = self.spec
+        x0: dict[sp.Symbol, float] = {}
+        for x in self.states:
+            src = s.initial_state.get(x)
+            v = 0.0
+            if src is not None:
+                try:
+                    v = self.value(parse(src.raw, self.params)) or 0.0
+                except ExpressionError:
+                    v = 0.0  # reported by the compiler
+            x0[symbol(x)] = v
+        t0 = float(s.initial_time)
+        combo = []
+        for e in self.elements:
+            given = self.initial_modes.get(e.name)
+            if given is not None:
+                if given.raw not in e.modes():
+                    self.fail(given.line, f"element {e.name} has no mode '{given.raw}' "
+                                          f"(its modes: {', '.join(e.modes())})")
+                combo.append(str(given.raw))
+                continue
+            combo.append(self._initial_mode(e, x0, t0))
+        for name, src in self.initial_modes.items():
+            if name not in self.parts:
+                self.fail(src.line, f"initial mode given for '{name}', which is not an element")
+        return tuple(combo)
+
+    def _at_start(self, e: Any, x0: dict[sp.Symbol, float], t0: float) -> float:
+        """``e`` at the initial state and time, for the default parameters."""
+        e = e.xreplace(x0)
+        for u in self.inputs:
+            src = self.spec.inputs[u].value
+            try:
+                ut = parse(src.raw, self.params, allow_t=True).xreplace({sp.Symbol("t", real=True): t0})
+            except ExpressionError:
+                ut = sp.Integer(0)
+            e = e.xreplace({symbol(u): ut})
+        return self.value(e) or 0.0
+
+    def _initial_mode(self, e: ElementSpec, x0: dict[sp.Symbol, float], t0: float) -> str:
+        part = self.parts[e.name]
+        if e.kind == "schedule":
+            return f"phase{sum(1 for t in part['times'] if t <= t0)}"
+        if e.kind == "backlash":
+            q = x0[part["angle"]]
+            b = self.value(part["half"]) or 0.0
+            return "contact_pos" if q >= b else "contact_neg" if q <= -b else "free"
+        phases = {self.symbols[o.name]: self.parts[o.name]["values"][
+            sum(1 for t in self.parts[o.name]["times"] if t <= t0)]
+            for o in self.elements if o.kind == "schedule"}
+        if part["normal"] is not None and self._at_start(
+                part["normal"].xreplace(phases), x0, t0) <= 0:
+            return "free"
+        slip = x0[part["slip"]]
+        return "forward" if slip > 0 else "backward" if slip < 0 else "stuck"
+
+    def combination(self, combo: tuple[str, ...]) -> dict[str, Any]:
+        """The equations of one combination: element values, held states, flow."""
+        data = self.cache.get(combo)
+        if data is not None:
+            return data
+        sub: dict[sp.Symbol, Any] = {}
+        for e, m in zip(self.elements, combo, strict=True):
+            if e.kind == "schedule":
+                sub[self.symbols[e.name]] = self.parts[e.name]["values"][int(m[5:])]
+        local: dict[str, dict[str, Any]] = {}
+        stuck = []
+        for e, m in zip(self.elements, combo, strict=True):
+            part = self.parts[e.name]
+            if e.kind == "clutch":
+                lp = {k: (v.xreplace(sub) if v is not None else None) for k, v in part.items()
+                      if k != "slip"}
+                lp["slip"] = part["slip"]
+                local[e.name] = lp
+                if m == "stuck":
+                    stuck.append(e)
+                    continue
+                sub[self.symbols[e.name]] = {"free": sp.Integer(0), "forward": lp["kinetic"],
+                                             "backward": -lp["kinetic"]}[m]
+            elif e.kind == "backlash":
+                k, b, c = part["stiffness"], part["half"], part["damping"]
+                q, v = part["angle"], part["speed"]
+                sub[self.symbols[e.name]] = {"free": sp.Integer(0),
+                                             "contact_pos": k * (q - b) + c * v,
+                                             "contact_neg": k * (q + b) + c * v}[m]
+        flow = {x: f.xreplace(sub) for x, f in self.flow.items()}
+        held: dict[str, Any] = {}
+        if stuck:
+            taus = [self.symbols[e.name] for e in stuck]
+            eqs = [flow[local[e.name]["slip"]] for e in stuck]
+            try:
+                A, rhs = sp.linear_eq_to_matrix(eqs, taus)
+            except (sp.PolynomialError, ValueError):
+                A = None
+            if A is None or A.det() == 0:
+                self.fail(stuck[0].line, "the torques of the stuck elements "
+                          f"{', '.join(e.name for e in stuck)} are not determined by the flow "
+                          "(their slip speeds' equations do not contain their torques "
+                          "independently)")
+                solution = [sp.Integer(0)] * len(stuck)
+            else:
+                zero = {local[e.name]["slip"]: 0 for e in stuck}
+                solution = [self.tidy(v.xreplace(zero)) for v in A.LUsolve(rhs)]
+            tsub = dict(zip(taus, solution, strict=True))
+            sub.update(tsub)
+            flow = {x: f.xreplace(tsub) for x, f in flow.items()}
+            for e in stuck:
+                slip = local[e.name]["slip"]
+                held[slip.name] = sp.Integer(0)
+                flow[slip] = sp.Integer(0)
+                for x, f in self.flow.items():  # the relative angle stops too
+                    if f == slip:
+                        held[x.name] = sp.Integer(0)
+                        flow[x] = sp.Integer(0)
+        data = {"definitions": {s.name: v for s, v in sub.items()}, "held": held,
+                "flow": flow, "values": sub, "local": local}
+        self.cache[combo] = data
+        return data
+
+    # -- events
+    def events(self, combo: tuple[str, ...]) -> list[tuple[Any, ...]]:
+        """Every transition out of ``combo``: (label, guard, direction, target, condition,
+        reset), grouped by event, candidates in order."""
+        data = self.combination(combo)
+        out: list[tuple[Any, ...]] = []
+        for i, e in enumerate(self.elements):
+            m = combo[i]
+            for guard, direction, options in self.element_events(e, m, data):
+                if not (guard.free_symbols & (self.xs | self.us)):
+                    continue  # constant in this combination: it never crosses zero
+                gsrc = Src(guard, e.line)
+                for target, cond, reset in self.candidates(combo, i, options):
+                    label = f"{e.name} {m}->{target[i]}" + "".join(
+                        f", {o.name} {combo[j]}->{target[j]}"
+                        for j, o in enumerate(self.elements) if j != i and target[j] != combo[j])
+                    out.append((label, gsrc, direction, target, cond, reset))
+        return out
+
+    def element_events(self, e: ElementSpec, m: str, data: dict[str, Any]
+                       ) -> list[tuple[Any, str, tuple[str, ...]]]:
+        part = self.parts[e.name]
+        if e.kind == "schedule":
+            k = int(m[5:])
+            if k >= len(part["times"]):
+                return []
+            return [(symbol(CLOCK) - part["times"][k], "rising", (f"phase{k + 1}",))]
+        if e.kind == "backlash":
+            q, b = part["angle"], part["half"]
+            return {"contact_pos": [(q - b, "falling", ("free",))],
+                    "contact_neg": [(q + b, "rising", ("free",))],
+                    "free": [(q - b, "rising", ("contact_pos",)),
+                             (q + b, "falling", ("contact_neg",))]}[m]
+        lp = data["local"][e.name]
+        ev: list[tuple[Any, str, tuple[str, ...]]] = []
+        if m == "forward":
+            ev.append((lp["slip"], "falling", ("stuck", "backward")))
+        elif m == "backward":
+            ev.append((lp["slip"], "rising", ("stuck", "forward")))
+        elif m == "stuck":
+            tau = data["values"][self.symbols[e.name]]
+            ev.append((tau - lp["static"], "rising", ("forward",)))
+            ev.append((tau + lp["static"], "falling", ("backward",)))
+        if lp["normal"] is not None:
+            if m == "free":
+                ev.append((lp["normal"], "rising", ("stuck", "forward", "backward")))
+            else:
+                ev.append((lp["normal"], "falling", ("free",)))
+        return ev
+
+    def candidates(self, combo: tuple[str, ...], i: int, options: tuple[str, ...]
+                   ) -> list[tuple[tuple[str, ...], Src | None, dict[str, Src]]]:
+        """The consistent continuations of an event of element ``i``, in order of preference."""
+        el = self.elements
+        line = el[i].line
+        depends: list[int] = []  # clutches whose normal force the schedule element switches
+        if el[i].kind == "schedule":
+            s = self.symbols[el[i].name]
+            depends = [j for j, e in enumerate(el) if e.kind == "clutch" and any(
+                v is not None and s in v.free_symbols for k, v in self.parts[e.name].items()
+                if k != "slip")]
+        stuck = [j for j, e in enumerate(el) if j != i and j not in depends
+                 and e.kind == "clutch" and combo[j] == "stuck"]
+        variants = []
+        for opt in options:
+            for free_choice in itertools.product(*[el[j].modes() for j in depends]):
+                base = list(combo)
+                base[i] = opt
+                for j, mj in zip(depends, free_choice, strict=True):
+                    base[j] = mj
+                variants.append(tuple(base))
+                for j in stuck:  # one other stuck element may break loose
+                    for d in ("forward", "backward"):
+                        v = list(base)
+                        v[j] = d
+                        variants.append(tuple(v))
+        changes = lambda t: sum(a != b for a, b in zip(t, combo, strict=True))  # noqa: E731
+        variants.sort(key=lambda t: (changes(t), [CLUTCH_MODES.index(m) if m in CLUTCH_MODES
+                                                  and m != "stuck" else 0 for m in t]))
+        out = []
+        for target in dict.fromkeys(variants):
+            reset = {}
+            for j, e in enumerate(el):
+                if e.kind == "clutch" and target[j] == "stuck" and combo[j] != "stuck":
+                    reset[self.parts[e.name]["slip"].name] = Src(0, line)
+            for conds in self.consistency(combo, i, target):
+                out.append((target, Src(sp.And(*conds), line) if conds else None, reset))
+        return out
+
+    def consistency(self, combo: tuple[str, ...], i: int, target: tuple[str, ...]
+                    ) -> list[list[Any]]:
+        """The ways ``target`` can be consistent at an event of element ``i`` in ``combo``:
+        alternative lists of comparisons (none if it never is)."""
+        data = self.combination(target)
+        conds: list[Any] = []
+        either: list[list[Any]] = [[]]  # alternatives (an engagement at zero slip)
+        for j, e in enumerate(self.elements):
+            if e.kind != "clutch":
+                continue
+            lp = data["local"][e.name]
+            m, before = target[j], combo[j]
+            if lp["normal"] is not None and (j == i or m != before
+                                              or self.elements[i].kind == "schedule"):
+                conds.append(lp["normal"] <= 0 if m == "free" else lp["normal"] > 0)
+            if m == "stuck":
+                tau = data["values"][self.symbols[e.name]]
+                conds.append(sp.Abs(tau) <= lp["static"])
+                if before == "free":  # engaging: only at zero slip
+                    conds.append(sp.Abs(lp["slip"]) <= 0)
+            elif m in ("forward", "backward") and m != before:
+                sign = 1 if m == "forward" else -1
+                accel = self.tidy(sign * data["flow"][lp["slip"]]) > 0
+                if before == "free":  # engaging: slipping already, or breaking away at once
+                    either = [a + [b] for a in either
+                              for b in (sign * lp["slip"] > 0, sp.And(
+                                  sp.Abs(lp["slip"]) <= 0, accel))]
+                elif not (j == i and before == "stuck"):
+                    # From zero slip it must accelerate that way (the element's own
+                    # breakaway needs no test: its guard crossing is the reason).
+                    conds.append(accel)
+        out = []
+        for extra in either:
+            kept = self.decided(conds + extra)
+            if kept is not None:
+                out.append(kept)
+        return out
+
+    def decided(self, conds: list[Any]) -> list[Any] | None:
+        """``conds`` without those decided by the parameters alone (for their defaults);
+        None if one of them is false."""
+        kept = []
+        for c in conds:
+            parts = c.args if isinstance(c, sp.And) else (c,)
+            for p in parts:
+                if p is sp.true:
+                    continue
+                if p is sp.false:
+                    return None
+                if not (p.free_symbols & (self.xs | self.us)):
+                    v = p.xreplace(self.defaults)
+                    if v is sp.false:
+                        return None
+                    if v is sp.true:
+                        continue
+                kept.append(p)
+        return kept
