@@ -545,16 +545,17 @@ class _Composer:
                 conds.append(lp["normal"] <= 0 if m == "free" else lp["normal"] > 0)
             if m == "stuck":
                 tau = data["values"][self.symbols[e.name]]
-                conds.append(sp.Abs(tau) <= lp["static"])
+                # Written as two comparisons (sympy would pull factors out of an abs).
+                conds += [tau <= lp["static"], -tau <= lp["static"]]
                 if before == "free":  # engaging: only at zero slip
-                    conds.append(sp.Abs(lp["slip"]) <= 0)
+                    conds += [lp["slip"] <= 0, -lp["slip"] <= 0]
             elif m in ("forward", "backward") and m != before:
                 sign = 1 if m == "forward" else -1
                 accel = self.tidy(sign * data["flow"][lp["slip"]]) > 0
                 if before == "free":  # engaging: slipping already, or breaking away at once
                     either = [a + [b] for a in either
                               for b in (sign * lp["slip"] > 0, sp.And(
-                                  sp.Abs(lp["slip"]) <= 0, accel))]
+                                  lp["slip"] <= 0, -lp["slip"] <= 0, accel))]
                 elif not (j == i and before == "stuck"):
                     # From zero slip it must accelerate that way (the element's own
                     # breakaway needs no test: its guard crossing is the reason).

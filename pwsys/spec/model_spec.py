@@ -234,10 +234,12 @@ def _check_parts(doc: Document, composed: bool) -> None:
         if "initial" in d and "mode" in d["initial"]:
             raise ModelError(doc.error(("initial", "mode"), "a composed model gives its "
                                        "elements' initial modes in 'initial/modes' (or none)"))
-        if "network" in d and "elements" in d:
-            raise ModelError(doc.error(("elements",), "a network declares its clutches and "
-                                                      "backlash itself; 'elements' is for "
-                                                      "models written as equations"))
+        if "network" in d:
+            for name, val in (d.get("elements") or {}).items():
+                if val.get("type") != "schedule":
+                    raise ModelError(doc.error(("elements", name), (
+                        f"element {name}: a network declares its clutches and backlash "
+                        "itself; beside a network, 'elements' holds schedules only")))
         return
     for key in ("states", "modes", "initial"):
         if key not in d:
@@ -254,7 +256,8 @@ def _composed(spec: ModelSpec, doc: Document) -> ModelSpec:
     d = doc.data
     elements = []
     if "network" in d:
-        names = list(spec.parameters) + list(spec.inputs) + list(spec.definitions)
+        names = list(spec.parameters) + list(spec.inputs) + list(spec.definitions) + list(
+            d.get("elements") or {})
         net = network_model(doc, names)
         spec = replace(
             spec, states=net.states, flow={**net.flow, **spec.flow},
