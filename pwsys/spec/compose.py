@@ -551,7 +551,7 @@ class _Composer:
                     conds += [lp["slip"] <= 0, -lp["slip"] <= 0]
             elif m in ("forward", "backward") and m != before:
                 sign = 1 if m == "forward" else -1
-                accel = self.tidy(sign * data["flow"][lp["slip"]]) > 0
+                accel = sp.expand(sign * data["flow"][lp["slip"]]) > 0
                 if before == "free":  # engaging: slipping already, or breaking away at once
                     either = [a + [b] for a in either
                               for b in (sign * lp["slip"] > 0, sp.And(
