@@ -268,3 +268,18 @@ def test_a_start_on_a_flank_follows_the_entry_rule(x0: float, mode: str, first: 
         assert te[1] == pytest.approx(0.0078, abs=1e-4)
     else:
         assert (run.transitions[0].source, run.transitions[0].target) == ("contact_neg", "free")
+
+
+def test_a_breakaway_at_equal_static_and_kinetic_friction_stays_slipping() -> None:
+    """Found on random parameters: at breakaway (Gamma = Tsf, so the slip's rate is
+    zero), the event time's uncertainty (1e-14 s) moved the slip acceleration beyond
+    its rounding, and pwsys fell straight back to stick and stayed there with
+    Gamma > Tsf. The rate is now taken as zero within what it changes over that
+    uncertainty, and the next derivative (Gamma rising) keeps the slip going."""
+    params = {"I1": 0.125, "I2": 0.0625, "I3": 1.0, "C": 1.0, "K": 200.0, "Tsf": 50.0,
+              "Tp": 268.0, "f": 7.0}
+    # The initial state (Gamma = Tm > Tsf) lies in positive slip: start the reference
+    # there, as pwsys does at t0.
+    x0 = load_model("driveline").numeric(params).x0[0]
+    run = run_driveline(params, 3.0, x0=x0, mode="slip_pos")
+    assert not any(tr.immediate for tr in run.transitions)

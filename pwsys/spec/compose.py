@@ -175,10 +175,10 @@ class _Composer:
         for e in self.elements:
             own = self._own_name(e)
             if own in taken:
-                self.fail(e.line, f"element {e.name}: the name '{own}' is also element "
+                self.fail(e.line, f"{e.kind} {e.name}: the name '{own}' is also element "
                                   f"{taken[own]}'s")
             if own in self.params + self.states + self.inputs + list(s.definitions):
-                self.fail(e.line, f"element {e.name}: '{own}' is already a parameter, state, "
+                self.fail(e.line, f"{e.kind} {e.name}: '{own}' is already a parameter, state, "
                                   "input or definition (the element defines it)")
             taken[own] = e.name
             self.parts[e.name] = getattr(self, f"_read_{e.kind}")(e)
@@ -187,44 +187,45 @@ class _Composer:
         src = e.fields[key]
         name = str(src.raw).strip()
         if name not in self.states:
-            self.fail(src.line, f"element {e.name}: {key} '{name}' is not a state (give the "
-                                f"state that holds its relative {'speed' if key == 'slip' else 'angle'}"
-                                f"; states: {', '.join(self.states)})")
+            what = "speed" if key in ("slip", "speed") else "angle"
+            self.fail(src.line, f"{e.kind} {e.name}: {key} '{name}' is not a state (give the "
+                                f"state that holds its relative {what}; states: "
+                                f"{', '.join(self.states)})")
             return sp.Symbol("_unknown", real=True)
         return symbol(name)
 
     def _read_clutch(self, e: ElementSpec) -> dict[str, Any]:
         f = e.fields
         part: dict[str, Any] = {"slip": self._state(e, "slip")}
-        normal = self.parse(f["normal"], f"element {e.name}, normal") if "normal" in f else None
+        normal = self.parse(f["normal"], f"{e.kind} {e.name}, normal") if "normal" in f else None
         if "kinetic" in f:
-            kinetic = self.parse(f["kinetic"], f"element {e.name}, kinetic")
+            kinetic = self.parse(f["kinetic"], f"{e.kind} {e.name}, kinetic")
         elif "mu" in f and normal is not None:
-            mu = self.parse(f["mu"], f"element {e.name}, mu")
-            cgeo = self.parse(f["cgeo"], f"element {e.name}, cgeo") if "cgeo" in f else 1
+            mu = self.parse(f["mu"], f"{e.kind} {e.name}, mu")
+            cgeo = self.parse(f["cgeo"], f"{e.kind} {e.name}, cgeo") if "cgeo" in f else 1
             kinetic = mu * cgeo * normal
         else:
-            self.fail(e.line, f"element {e.name}: a clutch needs its kinetic friction torque "
+            self.fail(e.line, f"{e.kind} {e.name}: a clutch needs its kinetic friction torque "
                               "('kinetic'), or a normal force with a friction coefficient "
                               "('normal' and 'mu')")
             kinetic = sp.Integer(0)
         if "static" in f:
-            static = self.parse(f["static"], f"element {e.name}, static")
+            static = self.parse(f["static"], f"{e.kind} {e.name}, static")
         else:
-            peak = self.parse(f["peak"], f"element {e.name}, peak") if "peak" in f else 1
+            peak = self.parse(f["peak"], f"{e.kind} {e.name}, peak") if "peak" in f else 1
             static = peak * kinetic
-        for key, expr in (("kinetic", kinetic), ("static", static)):
+        for key, expr in (("kinetic", kinetic), ("static", static))[: 2 if "static" in f else 1]:
             v = self.value(expr.xreplace(self._schedule_ones())) if not (
                 expr.free_symbols & (self.xs | self.us)) else None
             if v is not None and v < 0:
                 self.fail(f[key].line if key in f else e.line,
-                          f"element {e.name}: the {key} friction torque is negative "
+                          f"{e.kind} {e.name}: the {key} friction torque is negative "
                           f"({v:g} for the default parameters); friction torques are limits, "
                           "at least zero")
         if "static" in f and "kinetic" in f:
             vs, vk = self.value(static), self.value(kinetic)
             if vs is not None and vk is not None and vs < vk:
-                self.fail(f["static"].line, f"element {e.name}: the static friction torque "
+                self.fail(f["static"].line, f"{e.kind} {e.name}: the static friction torque "
                           f"({vs:g}) is below the kinetic one ({vk:g})")
         part.update(kinetic=kinetic, static=static, normal=normal)
         return part
@@ -235,19 +236,19 @@ class _Composer:
     def _read_backlash(self, e: ElementSpec) -> dict[str, Any]:
         f = e.fields
         part = {"angle": self._state(e, "angle"),
-                "stiffness": self.parse(f["stiffness"], f"element {e.name}, stiffness"),
-                "half": self.parse(f["backlash"], f"element {e.name}, backlash") / 2,
+                "stiffness": self.parse(f["stiffness"], f"{e.kind} {e.name}, stiffness"),
+                "half": self.parse(f["backlash"], f"{e.kind} {e.name}, backlash") / 2,
                 "damping": sp.Integer(0), "speed": sp.Integer(0)}
         if "damping" in f:
-            part["damping"] = self.parse(f["damping"], f"element {e.name}, damping")
+            part["damping"] = self.parse(f["damping"], f"{e.kind} {e.name}, damping")
             if "speed" not in f:
-                self.fail(f["damping"].line, f"element {e.name}: damping needs the state of "
+                self.fail(f["damping"].line, f"{e.kind} {e.name}: damping needs the state of "
                                              "the relative speed ('speed')")
             else:
                 part["speed"] = self._state(e, "speed")
         v = self.value(part["half"])
         if v is not None and v < 0:
-            self.fail(f["backlash"].line, f"element {e.name}: the backlash is negative "
+            self.fail(f["backlash"].line, f"{e.kind} {e.name}: the backlash is negative "
                                           f"({2 * v:g} for the default parameters)")
         return part
 
@@ -255,12 +256,12 @@ class _Composer:
         f = e.fields
         times, values = f["times"].raw, f["values"].raw
         if len(values) != len(times) + 1:
-            self.fail(f["values"].line, f"element {e.name}: {len(times)} switching times need "
+            self.fail(f["values"].line, f"{e.kind} {e.name}: {len(times)} switching times need "
                                         f"{len(times) + 1} values (one before each time and "
                                         f"one after the last), not {len(values)}")
         if any(b <= a for a, b in zip(times, times[1:], strict=False)):
-            self.fail(f["times"].line, f"element {e.name}: the switching times must increase")
-        vals = [self.parse(Src(v, f["values"].line), f"element {e.name}, value")
+            self.fail(f["times"].line, f"{e.kind} {e.name}: the switching times must increase")
+        vals = [self.parse(Src(v, f["values"].line), f"{e.kind} {e.name}, value")
                 for v in values]
         return {"times": [float(t) for t in times], "values": vals}
 
@@ -337,7 +338,7 @@ class _Composer:
             given = self.initial_modes.get(e.name)
             if given is not None:
                 if given.raw not in e.modes():
-                    self.fail(given.line, f"element {e.name} has no mode '{given.raw}' "
+                    self.fail(given.line, f"{e.kind} {e.name} has no mode '{given.raw}' "
                                           f"(its modes: {', '.join(e.modes())})")
                 combo.append(str(given.raw))
                 continue
@@ -353,7 +354,8 @@ class _Composer:
         for u in self.inputs:
             src = self.spec.inputs[u].value
             try:
-                ut = parse(src.raw, self.params, allow_t=True).xreplace({sp.Symbol("t", real=True): t0})
+                ut = parse(src.raw, self.params, allow_t=True).xreplace(
+                    {sp.Symbol("t", real=True): t0})
             except ExpressionError:
                 ut = sp.Integer(0)
             e = e.xreplace({symbol(u): ut})

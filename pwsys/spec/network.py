@@ -34,6 +34,8 @@ from .model_spec import Src, StateSpec
 
 GROUND = "ground"
 KINDS = ("clutches", "backlash", "springs", "dampers")  # the order edges join the tree
+_SINGULAR = {"clutches": "clutch", "backlash": "backlash", "springs": "spring",
+             "dampers": "damper"}
 
 
 @dataclass
@@ -112,7 +114,7 @@ class _Writer:
                 for end in (a, b):
                     if end != GROUND and end not in self.inertias:
                         self.fail((kind, name, "between"),
-                                  f"{kind[:-1] if kind != 'backlash' else kind} {name}: "
+                                  f"{_SINGULAR[kind]} {name}: "
                                   f"'{end}' is not an inertia (inertias: "
                                   f"{', '.join(self.inertias)}; or '{GROUND}')")
                 if a == b:

@@ -229,16 +229,21 @@ def entry_signs(M, L, ng, z, t, signs, at_zero):
                 s += abs(M[r, j]) * va[j]
             tmp[r] = s
         copy_into(va, tmp)
+    # Each derivative is clear of zero beyond its rounding and beyond what it changes
+    # over the time uncertainty of the event that brought the state here (a guard
+    # whose rate vanishes at another guard's crossing, e.g. a breakaway with equal
+    # static and kinetic friction, is then decided by its next derivative).
+    dt = 1e-13 * max(1.0, abs(t))
     for i in range(ng):
         signs[i] = 0.0
         at_zero[i] = False
-        tol0 = 64 * EPS * sc[0, i] + abs(d[1, i]) * 1e-13 * max(1.0, abs(t))
-        if abs(d[0, i]) > tol0:
+        if abs(d[0, i]) > 64 * EPS * sc[0, i] + abs(d[1, i]) * dt:
             signs[i] = sign(d[0, i])
             continue
         at_zero[i] = True
         for k in range(1, N + 1):
-            if abs(d[k, i]) > 64 * EPS * sc[k, i]:
+            slack = abs(d[k + 1, i]) * dt if k < N else 0.0
+            if abs(d[k, i]) > 64 * EPS * sc[k, i] + slack:
                 signs[i] = sign(d[k, i])
                 break
 

@@ -1,0 +1,161 @@
+"""Composed models (elements as parallel regions, torsional networks) against what
+was written by hand from the paper: the derived stick torque is the paper's
+Gamma (eq 29), the transitions are Table 2's, and runs, steady states and sweeps
+agree with the hand-written model's to rounding; the backlash element against
+the hand-written clearance model; invariants of every clutch of a composed
+chain on a dense time grid (stuck: zero slip, torque within the static limit;
+slipping: the kinetic torque against the slip; free: no torque)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import sympy as sp
+from helpers import TESTS
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import pwsys
+
+ELEMENTS = TESTS / "good_models" / "driveline_elements.yaml"
+NETWORK = TESTS / "good_models" / "driveline_network.yaml"
+NAMES = {"stick": "stuck", "slip_pos": "forward", "slip_neg": "backward"}
+
+
+def _sym(name: str) -> sp.Symbol:
+    return sp.Symbol(name, real=True)
+
+
+def _eq29(d2: str, d2dot: str) -> sp.Expr:
+    I1, I2, C, K, Te = (_sym(n) for n in ("I1", "I2", "C", "K", "Te"))
+    return I2 / (I1 + I2) * Te - I2 / (I1 + I2) * C * _sym(d2dot) + I1 / (I1 + I2) * K * _sym(d2)
+
+
+@pytest.mark.parametrize(("path", "torque", "d2", "d2dot"), [
+    (ELEMENTS, "Tf", "delta2", "delta2_dot"),
+    (NETWORK, "tcc_tau", "K_phi_rel", "K_w_rel")])
+def test_the_derived_stick_torque_is_the_papers_gamma(path, torque, d2, d2dot) -> None:
+    model = pwsys.load(path)
+    derived = model.spec.modes["stuck"].definitions[torque].raw
+    assert sp.simplify(derived - _eq29(d2, d2dot)) == 0
+    # Table 2: stick -> slip where |Gamma| reaches Tsf, with the sign deciding the way.
+    trs = model.spec.modes["stuck"].transitions
+    assert [(t.target, t.direction) for t in trs] == [("forward", "rising"),
+                                                      ("backward", "falling")]
+    Tsf = _sym("Tsf")
+    assert sp.simplify(trs[0].guard.raw - (_eq29(d2, d2dot) - Tsf)) == 0
+
+
+def _times(run: pwsys.Trajectory) -> tuple[np.ndarray, list[str]]:
+    return (np.array([t.t for t in run.transitions]),
+            [NAMES.get(t.target, t.target) for t in run.transitions])
+
+
+@pytest.mark.parametrize("path", [ELEMENTS, NETWORK])
+def test_a_composed_driveline_runs_as_the_hand_written_one(path) -> None:
+    hand, composed = pwsys.load("driveline"), pwsys.load(path)
+    d2 = "delta2" if path == ELEMENTS else "K_phi_rel"
+    t_out = np.linspace(0, 20, 4001)
+    a = pwsys.simulate(hand, 20.0, params={"f": 7}, t_out=t_out)
+    b = pwsys.simulate(composed, 20.0, params={"f": 7}, t_out=t_out)
+    (ta, na), (tb, nb) = _times(a), _times(b)
+    assert len(ta) == 838 and na == nb
+    assert np.max(np.abs(ta - tb)) <= 1e-12
+    assert np.max(np.abs(a.x[:, a.state_names.index("delta2")]
+                         - b.x[:, b.state_names.index(d2)])) <= 1e-12
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(I1=st.floats(0.05, 1.0), I2=st.floats(0.005, 0.1), I3=st.floats(1.0, 10.0),
+       C=st.floats(0.0, 5.0), K=st.floats(200.0, 3000.0), Tsf=st.floats(50.0, 500.0),
+       Tp=st.floats(50.0, 400.0), f=st.floats(2.0, 20.0))
+def test_the_network_driveline_matches_the_paper_on_random_parameters(**p) -> None:
+    hand, composed = pwsys.load("driveline"), pwsys.load(NETWORK)
+    a = pwsys.simulate(hand, 3.0, params=p)
+    b = pwsys.simulate(composed, 3.0, params=p)
+    (ta, na), (tb, nb) = _times(a), _times(b)
+    assert na == nb
+    if len(ta):
+        assert np.max(np.abs(ta - tb)) <= 1e-9
+
+
+def test_steady_states_and_sweeps_of_the_network_are_the_papers() -> None:
+    hand, composed = pwsys.load("driveline"), pwsys.load(NETWORK)
+    a = pwsys.sweep(hand, "f", [3.0, 7.0, 12.0])
+    b = pwsys.sweep(composed, "f", [3.0, 7.0, 12.0])
+    mods = lambda pt: np.sort([abs(complex(*m)) for m in pt.floquet_multipliers])  # noqa: E731
+    for pa, pb in zip(a.points, b.points, strict=True):
+        assert pa.stable and pb.stable
+        assert pa.transitions_per_period == pb.transitions_per_period >= 2
+        # The network's extra state (the rigid-body speed) is cyclic: the same multipliers.
+        assert np.allclose(mods(pa), mods(pb), atol=1e-9)
+        sa, sb = pa.outputs["delta2"], pb.outputs["K_phi_rel"]
+        assert abs(sa["max"] - sb["max"]) <= 1e-10 and abs(sa["min"] - sb["min"]) <= 1e-10
+        assert abs(pa.outputs["Tf"]["rms"] - pb.outputs["tcc_tau"]["rms"]) <= 1e-9
+
+
+CLEARANCE_ELEMENTS = """
+model: clearance_elements
+parameters:
+  m: {value: 1.0, positive: true}
+  c: {value: 0.05, min: 0}
+  k: {value: 1.0, positive: true}
+  b: {value: 1.0, positive: true}
+  F0: 0.1
+  F1: 0.2
+  omega: {value: 0.6, positive: true}
+states: {x: {unit: m}, v: {unit: m/s}}
+inputs: {F: F0 + F1*cos(omega*t)}
+flow: {x: v, v: (F - c*v - Fk)/m}
+outputs: {Fk: Fk}
+initial: {state: {x: b + F0/k, v: 0}}
+elements:
+  mesh: {type: backlash, angle: x, torque: Fk, stiffness: k, backlash: 2*b}
+"""
+
+
+@pytest.mark.parametrize("omega", [0.6, 0.9, 1.5])
+def test_the_backlash_element_is_the_hand_written_clearance(omega: float) -> None:
+    hand = pwsys.load("clearance")
+    composed = pwsys.loads(CLEARANCE_ELEMENTS, "clearance_elements.yaml")
+    a = pwsys.simulate(hand, 300.0, params={"omega": omega})
+    b = pwsys.simulate(composed, 300.0, params={"omega": omega})
+    ta, tb = np.array([t.t for t in a.transitions]), np.array([t.t for t in b.transitions])
+    assert len(ta) > 20 and [t.target for t in a.transitions] == [
+        t.target for t in b.transitions]
+    assert np.max(np.abs(ta - tb)) <= 1e-10
+
+
+def test_every_clutch_of_coupled_clutches_obeys_its_law_between_events() -> None:
+    """Dense check of the friction law on the composed CoupledClutches run: an
+    invariant computed from the outputs alone, not from the composer."""
+    model = pwsys.load("coupled_clutches")
+    assert model.spec.regions[0][0] == "clutch1" and len(model.mode_names) >= 27
+    t = np.linspace(0, 1.5, 15001)
+    run = pwsys.simulate(model, 1.5, t_out=t)
+    p = {"fn_max": 20.0, "mu": 0.5, "peak": 1.1}
+    normal = {"clutch1": p["fn_max"] * np.cos(2 * np.pi * 0.2 * t),
+              "clutch2": p["fn_max"] * (t > 0.4), "clutch3": p["fn_max"] * (t > 0.9)}
+    names = list(run.state_names) + list(run.output_names)
+    sig = np.column_stack([run.x, run.y])
+    col = lambda n: sig[:, names.index(n)]  # noqa: E731
+    modes = [model.mode_names[int(m)].split("__") for m in run.mode]
+    checked = set()
+    for k, c in enumerate(("clutch1", "clutch2", "clutch3")):
+        slip, tau = col(f"{c}_w_rel"), col(f"{c}_tau")
+        kinetic = p["mu"] * normal[c]
+        for i, m in enumerate(modes):
+            if np.min(np.abs(t[i] - np.array([0.4, 0.9]))) < 1e-12:
+                continue  # at a step itself the sample may show either side
+            mode = m[k]
+            if mode == "stuck":
+                assert slip[i] == 0.0 and abs(tau[i]) <= p["peak"] * kinetic[i] + 1e-9
+            elif mode == "forward":
+                assert slip[i] >= -1e-12 and abs(tau[i] - kinetic[i]) <= 1e-9
+            elif mode == "backward":
+                assert slip[i] <= 1e-12 and abs(tau[i] + kinetic[i]) <= 1e-9
+            else:
+                assert tau[i] == 0.0 and normal[c][i] <= 1e-9
+            checked.add((c, mode))
+    assert {("clutch1", "stuck"), ("clutch1", "forward"), ("clutch1", "free"),
+            ("clutch2", "stuck"), ("clutch3", "forward")} <= checked
