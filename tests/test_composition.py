@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 import pwsys
 
 ELEMENTS = TESTS / "good_models" / "driveline_elements.yaml"
-NETWORK = TESTS / "good_models" / "driveline_network.yaml"
+NETWORK = "driveline_network"
 NAMES = {"stick": "stuck", "slip_pos": "forward", "slip_neg": "backward"}
 
 

@@ -79,6 +79,8 @@ class Structure:
     nonlinear_terms: tuple[tuple[tuple[int, Program], ...], ...]
     nonlinear_jac: tuple[tuple[tuple[int, int, Program], ...], ...]
     solver: Mapping[str, Any] = field(default_factory=dict)  # solve_ivp options
+    # Composed models: (element, its mode in each of the model's modes), per element.
+    regions: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
     @property
     def n(self) -> int:

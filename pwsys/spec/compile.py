@@ -372,7 +372,8 @@ class CompiledModel:
             rule_name=tuple(names), cond_ptr=as_int(cptr),
             cond_strict=np.array(strict, dtype=bool), condition_text=tuple(texts),
             want=want, signal_kind=kind, general=tuple(general),
-            nonlinear_terms=tuple(terms), nonlinear_jac=tuple(jac), solver=dict(s.solver))
+            nonlinear_terms=tuple(terms), nonlinear_jac=tuple(jac), solver=dict(s.solver),
+            regions=s.regions)
 
     def pack(self, overrides: Sequence[Mapping[str, float | str]]
              ) -> tuple[NumericModel, list[str | None]]:

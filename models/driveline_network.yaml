@@ -1,11 +1,22 @@
-# The Duan & Singh driveline of models/driveline.yaml as a torsional network:
-# inertias, the clutch, the spring K and the fluid-path damper C, connected by
-# name; pwsys writes the equations, the stick torque and the transition logic.
+# The Duan & Singh driveline as a torsional network: the same system as
+# models/driveline.yaml, in a dozen lines of connections instead of equations.
+#
+# Source: Duan & Singh, J. Sound Vib. 289 (2006) 657-688, eqs (1)-(3) (the
+# network) and Table 1 (parameters): I1 driven by Te, the torque-converter
+# clutch (Coulomb friction, mu_s = mu_k) between I1 and I2, the stiffness K
+# between I2 and I3, the fluid path C between I1 and I3, the drag TD on I3.
+# pwsys writes the equations (tree coordinates: tcc_phi_rel, tcc_w_rel across
+# the clutch, K_phi_rel, K_w_rel across the spring, and the speed J3_w of the
+# last inertia, the rigid-body motion, cyclic), derives the stick torque
+# (tcc_tau while stuck equals Gamma, eq 29, symbolically) and the transitions
+# of Table 2. Its runs equal models/driveline.yaml's to 1e-12 s in event time
+# (tests/test_composition.py); tcc_tau is Tf, K_phi_rel is delta2.
 
 model: driveline_network
 description: >
-  Duan & Singh (2006) 3dof torsional driveline with a torque-converter clutch:
-  stick, positive slip and negative slip of a Coulomb friction path (Table 1, Table 2).
+  Duan & Singh (2006) driveline written as a torsional network (inertias, clutch,
+  spring, damper, torques); equations, stick torque and transitions generated.
+source: Duan & Singh (2006), eqs (1)-(3), Table 1
 
 parameters:
   I1:  {value: 0.20, unit: kg m^2, positive: true, description: flywheel + front cover + impeller inertia}
