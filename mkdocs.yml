@@ -5,6 +5,7 @@ strict: true
 nav:
   - Getting started: index.md
   - Writing a model: model-format.md
+  - Composed models and networks: composition.md
   - Steady states and sweeps: analysis.md
   - Continuation and regime maps: continuation.md
   - Recordings: recordings.md

@@ -3,7 +3,8 @@ N - 1 clutches, N = 2 ... 8, written as a torsional network.
 
 ``python -m validation.benchmarks.composition [--n-max N]`` prints, per N, the
 reachable mode combinations (of 3^(N-1)), the time to compose and compile the model
-(symbolic, once per model text), and the median time to simulate 1 s exactly.
+(symbolic, once per model text), to pack its numbers (every combination's matrices,
+once per parameter set) and the median time to simulate 1 s exactly.
 
 The chain: inertias of 1 kg m^2, the first spinning at 2 rad/s and driven by
 10 sin(2 pi 5 t) N m, every clutch with a kinetic torque of 5 N m and a static
@@ -46,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     pwsys.simulate(pwsys.load("coupled_clutches"), 0.1)  # the kernel compiled first
     print(f"{'N':>3} {'clutches':>8} {'combinations':>13} {'of 3^(N-1)':>10} "
-          f"{'compile s':>10} {'simulate 1 s, ms':>17} {'transitions':>11}")
+          f"{'compile s':>10} {'pack ms':>8} {'simulate 1 s, ms':>17} {'transitions':>11}")
     for n in range(2, args.n_max + 1):
         text = chain(n)
         t = time.perf_counter()
@@ -56,13 +57,16 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{n:>3} {n - 1:>8}  refused: {str(exc).splitlines()[0]}")
             continue
         compile_s = time.perf_counter() - t
+        t = time.perf_counter()
+        numbers = model.numeric()
+        pack_s = time.perf_counter() - t
         times, run = [], None
         for _ in range(args.repeat):
             t = time.perf_counter()
-            run = pwsys.simulate(model, 1.0)
+            run = pwsys.simulate(numbers, 1.0)
             times.append(time.perf_counter() - t)
         print(f"{n:>3} {n - 1:>8} {len(model.mode_names):>13} {3 ** (n - 1):>10} "
-              f"{compile_s:>10.2f} {1e3 * statistics.median(times):>17.2f} "
+              f"{compile_s:>10.2f} {1e3 * pack_s:>8.1f} {1e3 * statistics.median(times):>17.2f} "
               f"{len(run.transitions):>11}", flush=True)
     return 0
 
