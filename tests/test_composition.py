@@ -159,3 +159,66 @@ def test_every_clutch_of_coupled_clutches_obeys_its_law_between_events() -> None
             checked.add((c, mode))
     assert {("clutch1", "stuck"), ("clutch1", "forward"), ("clutch1", "free"),
             ("clutch2", "stuck"), ("clutch3", "forward")} <= checked
+
+
+def _network(draw_edges: list[tuple[str, int, int]], n: int, grounded: bool) -> str:
+    inertias = ", ".join(f"J{i}: {{inertia: {0.5 + 0.3 * i}, speed: {3.0 - i}}}"
+                         for i in range(1, n + 1))
+    groups: dict[str, list[str]] = {"springs": [], "dampers": [], "clutches": [],
+                                    "backlash": []}
+    for k, (kind, a, b) in enumerate(draw_edges):
+        ends = f"[J{a}, {'ground' if b == 0 else f'J{b}'}]"
+        field = {"springs": "stiffness: 40", "dampers": "damping: 0.7",
+                 "clutches": "kinetic: 2.0, static: 2.4",
+                 "backlash": "stiffness: 60, damping: 0.3, backlash: 0.1"}[kind]
+        groups[kind].append(f"    e{k}: {{between: {ends}, {field}}}")
+    body = "\n".join(f"  {kind}:\n" + "\n".join(lines) for kind, lines in groups.items()
+                     if lines)
+    ground = "\n    g: {between: [J1, ground], stiffness: 25}" if grounded else ""
+    if grounded:
+        body = body.replace("  springs:\n", "  springs:" + ground + "\n") if groups[
+            "springs"] else body + "\n  springs:" + ground
+    return f"""model: random_network
+inputs: {{drive: 3*sin(2*pi*1.3*t), load: 0.5 + 0.8*cos(2*pi*0.7*t)}}
+network:
+  inertias: {{{inertias}}}
+  torques: {{J1: drive, J{n}: -load}}
+{body}
+"""
+
+
+@st.composite
+def networks(draw) -> str:
+    n = draw(st.integers(2, 4))
+    kinds = st.sampled_from(["springs", "dampers", "clutches", "backlash"])
+    edges = []
+    for i in range(2, n + 1):  # a random tree, then a spare spring or damper
+        edges.append((draw(kinds), draw(st.integers(1, i - 1)), i))
+    if draw(st.booleans()):
+        edges.append((draw(st.sampled_from(["springs", "dampers"])), 1, n))
+    return _network(edges, n, draw(st.booleans()))
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(text=networks())
+def test_random_networks_balance_their_energy(text: str) -> None:
+    """The equations pwsys writes for a random network conserve energy: the change of
+    the kinetic and spring energy equals the work of the torques less what the
+    dampers, clutches and backlash took (trapezoid on a dense grid between events),
+    whatever the derived stick torques and the mode changes."""
+    try:
+        model = pwsys.loads(text, "random_network.yaml")
+    except pwsys.ModelError as exc:  # a loop of clutches is refused, and only that
+        assert "closes a loop" in str(exc)
+        return
+    t = np.linspace(0.0, 4.0, 40001)
+    run = pwsys.simulate(model, 4.0, t_out=t, event_samples=True)
+    assert run.status == "completed", run.message
+    names = list(run.output_names)
+    y = run.y
+    e, pin, ploss = (y[:, names.index(k)] for k in ("energy", "power_in", "power_loss"))
+    tt = run.t
+    work = np.concatenate([[0.0], np.cumsum(np.diff(tt) * (pin - ploss)[1:] / 2
+                                           + np.diff(tt) * (pin - ploss)[:-1] / 2)])
+    scale = np.max(np.abs(e)) + np.max(np.abs(work)) + 1.0
+    assert np.max(np.abs(e - e[0] - work)) <= 1e-5 * scale

@@ -285,7 +285,7 @@ class _Composer:
                 if target not in seen:
                     if len(seen) >= MAX_COMBINATIONS:
                         raise ModelError(Diagnostic(
-                            self.file, self.elements[0].line,
+                            self.file, self.elements[0].line if self.elements else None,
                             f"the elements have more than {MAX_COMBINATIONS} reachable mode "
                             "combinations; split the model or remove elements"))
                     seen.add(target)
@@ -305,10 +305,11 @@ class _Composer:
                     target_line=guard.line, guard=guard, direction=direction,
                     condition=cond, reset=reset, priority=k + 1, priority_line=guard.line,
                     label=label))
-            line = self.elements[0].line
+            line = self.elements[0].line if self.elements else None
             modes[names[combo]] = ModeSpec(
                 name=names[combo], line=line, description=", ".join(
                     f"{e.name} {m}" for e, m in zip(self.elements, combo, strict=True)),
+                terminal=not trs,  # nothing can change (e.g. a network without elements)
                 definitions={k: Src(v, line) for k, v in data["definitions"].items()},
                 flow={k: Src(v, line) for k, v in data["held"].items()},
                 transitions=trs)
@@ -318,6 +319,8 @@ class _Composer:
                        regions=regions)
 
     def mode_name(self, combo: tuple[str, ...]) -> str:
+        if not combo:
+            return "linear"  # a network without switching elements
         return combo[0] if len(combo) == 1 else "__".join(combo)
 
     def initial_combination(self) -> tuple[str, ...]:

@@ -170,14 +170,24 @@ class _Writer:
         for node, raw in (self.nw.get("torques") or {}).items():
             torque[node] += self.expr(("torques", node), raw)
         taus = {}
+        # Energy bookkeeping: d(energy)/dt = power_in - power_loss, where a clutch or a
+        # backlash takes tau * (w_a - w_b) (its friction, or its contact spring's work).
+        energy = sum((J * speed[n] ** 2 / 2 for n, J in self.inertias.items()), sp.Integer(0))
+        power_in = sum((torque[n] * speed[n] for n in self.inertias), sp.Integer(0))
+        power_loss = sp.Integer(0)
         for e in edges:
             path = (e.kind, e.name)
             if e.kind == "springs":
-                tau = self.expr(path + ("stiffness",), e.fields["stiffness"]) * rel_angle(e)
+                k = self.expr(path + ("stiffness",), e.fields["stiffness"])
+                tau = k * rel_angle(e)
+                energy += k * rel_angle(e) ** 2 / 2
             elif e.kind == "dampers":
-                tau = self.expr(path + ("damping",), e.fields["damping"]) * rel_speed(e)
+                c = self.expr(path + ("damping",), e.fields["damping"])
+                tau = c * rel_speed(e)
+                power_loss += c * rel_speed(e) ** 2
             else:
                 tau = taus[e.name] = symbol(f"{e.name}_tau")
+                power_loss += tau * rel_speed(e)
             # A connection passes tau from a to b: it acts as -tau on a, +tau on b.
             torque[e.a] -= tau
             torque[e.b] += tau
@@ -213,6 +223,11 @@ class _Writer:
             if n != root:
                 outputs[f"{n}_w"] = Src(speed[n], self.doc.line(("network", "inertias", n)))
                 units[f"{n}_w"] = "rad/s"
+        line = self.doc.line(("network",))
+        for name, e, unit in (("energy", energy, "J"), ("power_in", power_in, "W"),
+                              ("power_loss", power_loss, "W")):
+            outputs[name] = Src(sp.expand(e), line)
+            units[name] = unit
         elements = []
         for e in edges:
             if e.kind == "clutches":
