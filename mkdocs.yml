@@ -8,7 +8,8 @@ nav:
   - Steady states and sweeps: analysis.md
   - Continuation and regime maps: continuation.md
   - Recordings: recordings.md
-  - Robustness (bad-input gallery): robustness.md
+  - Robustness: robustness.md
+  - Bad-input gallery: bad-input.md
   - Validation against the paper: validation.md
   - Performance: performance.md
   - How it works: architecture.md
@@ -18,6 +19,9 @@ nav:
       - Python API: reference/api.md
 hooks:
   - docs/hooks.py
+markdown_extensions:
+  - admonition        # the notes of generated pages
+  - md_in_html        # Markdown (tables) inside <details markdown="1">
 plugins:
   - search
   - mkdocstrings:
@@ -31,3 +35,4 @@ plugins:
             filters: ["!^_"]
 exclude_docs: |
   hooks.py
+  results/

@@ -1,24 +1,27 @@
 """The documentation site builds without a warning (``mkdocs build --strict``): every
 page and link resolves, the API reference renders every public docstring, and the
-command-line and schema references are generated from the code."""
+command-line and schema references, the bad-input gallery and the pages of stored
+results are generated at build time. The getting-started commands run as written."""
 
 from __future__ import annotations
 
+import re
+import shlex
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-from helpers import ROOT
-
-pytest.importorskip("mkdocs")
-pytest.importorskip("mkdocstrings")
+from helpers import ROOT, run_cli
 
 pytestmark = pytest.mark.slow
+DOCS = ROOT / "docs"
 
 
 @pytest.mark.subprocess
 def test_the_docs_build_strictly(tmp_path: Path) -> None:
+    pytest.importorskip("mkdocs")
+    pytest.importorskip("mkdocstrings")
     site = tmp_path / "site"
     res = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-f",
                           str(ROOT / "mkdocs.yml"), "-d", str(site)],
@@ -32,6 +35,15 @@ def test_the_docs_build_strictly(tmp_path: Path) -> None:
     assert "steady_state" in api and "to_pandas" in api
     schema = (site / "reference" / "model-schema" / "index.html").read_text()
     assert "model_outputs" in schema
+    gallery = (site / "bad-input" / "index.html").read_text()
+    corpus = sorted((ROOT / "tests" / "bad_models").glob("*.yaml"))
+    assert all(f"pwsys check tests/bad_models/{p.name}" in gallery for p in corpus)
+    assert "misspelled_key.yaml:48: unknown key 'drection'" in gallery
+    for page, marker in (("validation", "pwsys validate"), ("performance", "pwsys bench")):
+        html = (site / page / "index.html").read_text()
+        assert "pwsys:" not in html, page  # every marker replaced
+        assert "written 20" in html or "No stored" in html, page
+        assert marker in html
 
 
 def test_the_getting_started_commands_run_as_written(tmp_path: Path, capsys,
@@ -39,11 +51,6 @@ def test_the_getting_started_commands_run_as_written(tmp_path: Path, capsys,
     """Every command of the getting-started page's first block (but the install), as
     written, in an empty directory (through ``pwsys.cli.main``, the console script's
     entry point): exit 0 and the files they name."""
-    import re
-    import shlex
-
-    from helpers import run_cli
-
     page = (ROOT / "docs" / "index.md").read_text(encoding="utf-8")
     block = re.search(r"```\n(.*?)```", page, re.S).group(1)
     commands = [line.split("#")[0].strip() for line in block.splitlines()]
@@ -55,3 +62,4 @@ def test_the_getting_started_commands_run_as_written(tmp_path: Path, capsys,
         assert rc == 0, (command, err[-2000:])
     for name in ("run.json", "sweep.png", "sweep.csv"):
         assert (tmp_path / name).stat().st_size > 0, name
+
