@@ -4,7 +4,8 @@ docs_dir: docs
 strict: true
 nav:
   - Getting started: index.md
-  - Writing a model: model-format.md
+  - Writing a model: authoring.md
+  - The model format: model-format.md
   - Steady states and sweeps: analysis.md
   - Continuation and regime maps: continuation.md
   - Recordings: recordings.md
