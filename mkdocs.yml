@@ -14,6 +14,10 @@ nav:
   - Validation against the paper: validation.md
   - Performance: performance.md
   - How it works: architecture.md
+  - Examples:
+      - Frequency sweep: examples/frequency-sweep.md
+      - Steady state and Floquet multipliers: examples/floquet.md
+      - A model built in Python: examples/python-model.md
   - Reference:
       - Command line: reference/cli.md
       - Model file schema: reference/model-schema.md

@@ -2,8 +2,8 @@
 page and link resolves, the API reference renders every public docstring, and the
 command-line and schema references, the bad-input gallery and the pages of stored
 results are generated at build time. What the pages show is what runs: the
-getting-started commands and every model and command of the authoring guide (its
-output compared with the page's, its results with closed forms)."""
+getting-started commands, every model and command of the authoring guide (its output
+compared with the page's, its results with closed forms) and every example script."""
 
 from __future__ import annotations
 
@@ -241,3 +241,27 @@ def test_the_authoring_guide_models_against_closed_forms(tmp_path: Path, capsys)
     assert len(bounces) == 28 and np.max(np.abs(np.array(bounces) - series)) < 1e-10
     assert run["transitions"][-1]["name"] == "land"
 
+
+# ----------------------------------------------------------------- the examples
+EXAMPLES = sorted((DOCS / "examples").glob("*.md"))
+
+
+@pytest.mark.parametrize("page", EXAMPLES, ids=[p.stem for p in EXAMPLES])
+def test_an_example_prints_what_its_page_shows(page: Path, tmp_path: Path, capsys,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """The script a page includes runs (as ``python SCRIPT``, in an empty directory, in
+    this process) and prints what the page shows after "It prints"; the sweep writes its
+    figure."""
+    import runpy
+
+    text = page.read_text(encoding="utf-8")
+    script = re.search(r"<!-- pwsys:include (docs/examples/\w+\.py) -->", text).group(1)
+    expected = re.search(r"It prints.*?\n```text\n(.*?)```", text, re.S).group(1)
+    monkeypatch.chdir(tmp_path)
+    capsys.readouterr()
+    runpy.run_path(str(ROOT / script), run_name="__main__")
+    printed = capsys.readouterr().out
+    assert same_output(shown(printed), shown(expected)), printed
+    for figure in re.findall(r"!\[[^]]*\]\((\w+\.png)\)", text):
+        assert (tmp_path / figure).stat().st_size > 10_000, figure
+        assert (page.parent / figure).is_file(), figure
