@@ -4,21 +4,30 @@ docs_dir: docs
 strict: true
 nav:
   - Getting started: index.md
-  - Writing a model: model-format.md
+  - Writing a model: authoring.md
+  - The model format: model-format.md
   - Composed models and networks: composition.md
   - Steady states and sweeps: analysis.md
   - Continuation and regime maps: continuation.md
   - Recordings: recordings.md
-  - Robustness (bad-input gallery): robustness.md
+  - Robustness: robustness.md
+  - Bad-input gallery: bad-input.md
   - Validation against the paper: validation.md
   - Performance: performance.md
   - How it works: architecture.md
+  - Examples:
+      - Frequency sweep: examples/frequency-sweep.md
+      - Steady state and Floquet multipliers: examples/floquet.md
+      - A model built in Python: examples/python-model.md
   - Reference:
       - Command line: reference/cli.md
       - Model file schema: reference/model-schema.md
       - Python API: reference/api.md
 hooks:
   - docs/hooks.py
+markdown_extensions:
+  - admonition        # the notes of generated pages
+  - md_in_html        # Markdown (tables) inside <details markdown="1">
 plugins:
   - search
   - mkdocstrings:
@@ -32,3 +41,4 @@ plugins:
             filters: ["!^_"]
 exclude_docs: |
   hooks.py
+  results/
