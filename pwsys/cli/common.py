@@ -109,7 +109,7 @@ def add_rerun(p: argparse.ArgumentParser) -> None:
 def add_method(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", choices=SOLVERS,
                    help="solve_ivp method of a non-linear (smoothed) model (default: the "
-                        "model's solver, else RK45)")
+                        "model's solver, else LSODA)")
 
 
 def non_negative(text: str) -> int:
