@@ -26,6 +26,7 @@ to the same numeric model.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections import deque
@@ -537,40 +538,54 @@ class _Composer:
                     ) -> list[list[Any]]:
         """The ways ``target`` can be consistent at an event of element ``i`` in ``combo``:
         alternative lists of comparisons (none if it never is)."""
-        data = self.combination(target)
-        conds: list[Any] = []
+        conds: list[tuple[Any, ...] | None] = []  # pieces, all needed
         either: list[list[Any]] = [[]]  # alternatives (an engagement at zero slip)
         for j, e in enumerate(self.elements):
             if e.kind != "clutch":
                 continue
-            lp = data["local"][e.name]
             m, before = target[j], combo[j]
-            if lp["normal"] is not None and (j == i or m != before
-                                              or self.elements[i].kind == "schedule"):
-                conds.append(lp["normal"] <= 0 if m == "free" else lp["normal"] > 0)
+            if self.parts[e.name]["normal"] is not None and (
+                    j == i or m != before or self.elements[i].kind == "schedule"):
+                conds.append(self.piece(target, j, "free" if m == "free" else "pressed"))
             if m == "stuck":
-                tau = data["values"][self.symbols[e.name]]
-                # Written as two comparisons (sympy would pull factors out of an abs).
-                conds += [tau <= lp["static"], -tau <= lp["static"]]
+                conds.append(self.piece(target, j, "within"))
                 if before == "free":  # engaging: only at zero slip
-                    conds += [lp["slip"] <= 0, -lp["slip"] <= 0]
+                    conds.append(self.piece(target, j, "at_rest"))
             elif m in ("forward", "backward") and m != before:
-                sign = 1 if m == "forward" else -1
-                accel = sp.expand(sign * data["flow"][lp["slip"]]) > 0
                 if before == "free":  # engaging: slipping already, or breaking away at once
-                    either = [a + [b] for a in either
-                              for b in (sign * lp["slip"] > 0, sp.And(
-                                  lp["slip"] <= 0, -lp["slip"] <= 0, accel))]
+                    either = [a + b for a in either for b in (
+                        [self.piece(target, j, "slipping")],
+                        [self.piece(target, j, "at_rest"), self.piece(target, j, "accel")])]
                 elif not (j == i and before == "stuck"):
                     # From zero slip it must accelerate that way (the element's own
                     # breakaway needs no test: its guard crossing is the reason).
-                    conds.append(accel)
-        out = []
-        for extra in either:
-            kept = self.decided(conds + extra)
-            if kept is not None:
-                out.append(kept)
-        return out
+                    conds.append(self.piece(target, j, "accel"))
+        return [c for c in either_or(conds, either) if c is not None]
+
+    @functools.lru_cache(maxsize=None)  # noqa: B019 - one composer, dropped after compose()
+    def piece(self, target: tuple[str, ...], j: int, what: str) -> tuple[Any, ...] | None:
+        """One part of a consistency condition of element ``j`` in ``target``, with the
+        parts the parameters decide left out; None if it is false."""
+        data = self.combination(target)
+        e = self.elements[j]
+        lp = data["local"][e.name]
+        sign = 1 if target[j] == "forward" else -1
+        if what == "free":
+            rel = [lp["normal"] <= 0]
+        elif what == "pressed":
+            rel = [lp["normal"] > 0]
+        elif what == "within":
+            tau = data["values"][self.symbols[e.name]]
+            # Two comparisons (sympy would pull factors out of an abs).
+            rel = [tau <= lp["static"], -tau <= lp["static"]]
+        elif what == "at_rest":
+            rel = [lp["slip"] <= 0, -lp["slip"] <= 0]
+        elif what == "slipping":
+            rel = [sign * lp["slip"] > 0]
+        else:  # "accel"
+            rel = [sp.expand(sign * data["flow"][lp["slip"]]) > 0]
+        kept = self.decided(rel)
+        return None if kept is None else tuple(kept)
 
     def decided(self, conds: list[Any]) -> list[Any] | None:
         """``conds`` without those decided by the parameters alone (for their defaults);
@@ -591,3 +606,13 @@ class _Composer:
                         continue
                 kept.append(p)
         return kept
+
+
+def either_or(conds: list[Any], alternatives: list[list[Any]]) -> list[list[Any] | None]:
+    """``conds`` and each alternative, as lists (None where a part is false)."""
+    out: list[list[Any] | None] = []
+    for extra in alternatives:
+        parts = conds + extra
+        out.append(None if any(p is None for p in parts) else [
+            c for p in parts for c in p])
+    return out
