@@ -222,3 +222,26 @@ def test_random_networks_balance_their_energy(text: str) -> None:
                                            + np.diff(tt) * (pin - ploss)[:-1] / 2)])
     scale = np.max(np.abs(e)) + np.max(np.abs(work)) + 1.0
     assert np.max(np.abs(e - e[0] - work)) <= 1e-5 * scale
+
+
+def test_a_composed_run_gives_each_elements_mode_track(capsys, tmp_path) -> None:
+    from helpers import run_cli
+
+    run = pwsys.simulate(pwsys.load("coupled_clutches"), 1.5, t_out=np.linspace(0, 1.5, 15001))
+    tracks = run.element_modes()
+    assert list(tracks) == ["clutch1", "clutch2", "clutch3", "step2", "step3"]
+    # Each element's track changes exactly where its transitions say.
+    for el, track in tracks.items():
+        changes = [tr.t for tr in run.transitions if tr.name.startswith(el + " ")
+                   or f", {el} " in tr.name]
+        flips = [run.t[i] for i in range(1, len(track)) if track[i] != track[i - 1]]
+        assert len(flips) == len(changes), el
+        assert all(0 <= a - b <= 1.0001e-4 for a, b in zip(flips, changes, strict=True))
+    rc, out, err = run_cli(capsys, "simulate", "coupled_clutches", "--t-end", "1.5",
+                           "--json", "-")
+    assert rc == 0, err
+    import json
+
+    doc = json.loads(out)
+    assert doc["samples"]["element_modes"]["clutch1"][-1] == "free"
+    assert pwsys.simulate(pwsys.load("driveline"), 0.1).element_modes() == {}

@@ -231,7 +231,7 @@ def simulate(model: ModelLike, t_end: float, *,
         final_mode=rec.final_mode, parameters=model.parameter_values(),
         segments=rec.segments,
         jacobian=None if rec.jacobian is None else rec.jacobian[:n, :n].copy(),
-        units=dict(st.units), zeno_time=rec.zeno_time)
+        units=dict(st.units), zeno_time=rec.zeno_time, regions=dict(st.regions))
     if observer is not None:
         observer.on_end(traj)
     return traj

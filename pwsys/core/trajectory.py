@@ -93,6 +93,9 @@ class Trajectory:
         Unit of every state and output that declares one.
     zeno_time : float or None
         Where transitions accumulate, for status ``"zeno"``.
+    regions : dict
+        Composed models: each element's mode in each of the model's modes (element ->
+        names, in mode order); :meth:`element_modes` gives them at the samples.
     """
 
     state_names: tuple[str, ...]
@@ -113,6 +116,7 @@ class Trajectory:
     jacobian: np.ndarray | None = None
     units: dict[str, str] = field(default_factory=dict)
     zeno_time: float | None = None
+    regions: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     @property
     def completed(self) -> bool:
@@ -135,6 +139,11 @@ class Trajectory:
 
     def mode_name_at_samples(self) -> list[str]:
         return [self.mode_names[i] for i in self.mode]
+
+    def element_modes(self) -> dict[str, list[str]]:
+        """Composed models: each element's mode at every sample (element -> names);
+        empty for a model whose modes are written by hand."""
+        return {el: [modes[i] for i in self.mode] for el, modes in self.regions.items()}
 
     def to_pandas(self) -> Any:
         """The samples as a ``pandas.DataFrame`` indexed by ``t``: the mode, then every

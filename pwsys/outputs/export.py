@@ -58,6 +58,8 @@ def trajectory_dict(traj: Trajectory, model_name: str) -> dict[str, Any]:
         samples[n] = [_num(v) for v in traj.x[:, k]]
     for k, n in enumerate(traj.output_names):
         samples[n] = [_num(v) for v in traj.y[:, k]]
+    if traj.regions:  # a composed model: the mode track of each element
+        samples["element_modes"] = traj.element_modes()
     return {
         "model": model_name,
         "parameters": traj.parameters,

@@ -26,7 +26,6 @@ to the same numeric model.
 
 from __future__ import annotations
 
-import functools
 import itertools
 import math
 from collections import deque
@@ -100,6 +99,7 @@ class _Composer:
         self.xs = {symbol(s) for s in self.states}
         self.us = {symbol(u) for u in self.inputs}
         self.defaults = self._default_parameters()
+        self.pieces: dict[tuple[Any, ...], tuple[Any, ...] | None] = {}
 
     # -- reading
     def fail(self, line: int | None, message: str) -> None:
@@ -562,10 +562,15 @@ class _Composer:
                     conds.append(self.piece(target, j, "accel"))
         return [c for c in either_or(conds, either) if c is not None]
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019 - one composer, dropped after compose()
     def piece(self, target: tuple[str, ...], j: int, what: str) -> tuple[Any, ...] | None:
         """One part of a consistency condition of element ``j`` in ``target``, with the
-        parts the parameters decide left out; None if it is false."""
+        parts the parameters decide left out; None if it is false (kept per composer)."""
+        key = (target, j, what)
+        if key not in self.pieces:
+            self.pieces[key] = self._piece(target, j, what)
+        return self.pieces[key]
+
+    def _piece(self, target: tuple[str, ...], j: int, what: str) -> tuple[Any, ...] | None:
         data = self.combination(target)
         e = self.elements[j]
         lp = data["local"][e.name]
