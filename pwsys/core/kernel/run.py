@@ -31,7 +31,7 @@ from numba import njit
 
 from .flow import prepare_mode, propagate_mat
 from .linalg import EPS, copy_into, copy_matrix, dot, generator_state, matmul, matvec, sign
-from .search import FOUND, NONE, entry_signs, search, workspace
+from .search import FOUND, NONE, entry_signs, root_slack, search, workspace
 
 # Statuses of a call.
 COMPLETED, PAUSED, MAX_EVENTS, STUCK, ZENO, DIVERGED, ESCAPED = 0, 1, 2, 3, 4, 5, 6
@@ -100,18 +100,29 @@ def cond_ok(CP, CR, CS, r, z):
 
 
 @njit(cache=True)
-def rounding_rate(M, g, z):
+def rounding_rate(M, g, z, t):
     """The rate ``g M z`` of the guard row ``g`` along the flow at ``z`` if it is zero to
-    the rounding of its terms (then also whether it is), else ``(0, False)``."""
+    the rounding of its terms or within what it changes over the event time's
+    uncertainty at ``t`` (as :func:`~.search.entry_signs` has it; then also whether it
+    is), else ``(0, False)``."""
+    N = M.shape[0]
+    mz = np.empty(N)
     rate, scale = 0.0, 0.0
-    for i in range(M.shape[0]):
+    for i in range(N):
         s, a = 0.0, 0.0
         for j in range(M.shape[1]):
             s += M[i, j] * z[j]
             a += abs(M[i, j] * z[j])
+        mz[i] = s
         rate += g[i] * s
         scale += abs(g[i]) * a
-    if abs(rate) <= 64 * EPS * scale:
+    accel = 0.0
+    for i in range(N):
+        s = 0.0
+        for j in range(N):
+            s += M[i, j] * mz[j]
+        accel += g[i] * s
+    if abs(rate) <= 64 * EPS * scale + abs(accel) * root_slack(t):
         return rate, True
     return 0.0, False
 
@@ -147,7 +158,7 @@ def enter(pm, rs, signs, at_zero):
                 # without a transition (an impact with restitution 0 and no mode for the
                 # resting contact). Not after a grazing stop straight back (CROSSED 2).
                 if ist[CROSSED] == 1 and moving == signs[i] and \
-                        rounding_rate(pm[P_M][m], G[m, i], z)[1]:
+                        rounding_rate(pm[P_M][m], G[m, i], z, fst[TIME])[1]:
                     ist[ESCAPE] = i + 1
         ist[CROSSED] = 0
 
@@ -417,7 +428,7 @@ def run(pm, rs, restart, t0, x0, m0, t_end, sensitivity, max_events, max_iterati
         if not imm:
             for i in range(ng):
                 offsets[i] = dot(L[m, i], z) if at_zero[i] else 0.0
-                slopes[i] = rounding_rate(M[m], L[m, i], z)[0] if at_zero[i] else 0.0
+                slopes[i] = rounding_rate(M[m], L[m, i], z, fst[TIME])[0] if at_zero[i] else 0.0
             count, t_stop, found = search(M[m], PHI[m], T[m], L[m], ng, H[m], fst[TIME], z,
                                           t_end, signs, WANT[m], offsets, slopes, step_budget,
                                           f_guard, f_t, f_dir, f_z, z_stop, ws)

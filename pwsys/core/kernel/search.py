@@ -201,6 +201,12 @@ def first_crossing(L, ng, i, z, M, h, s_start, want_up, want_down, offset, slope
 
 
 @njit(cache=True)
+def root_slack(t):
+    """The uncertainty of an event time near ``t``: twice Brent's tolerance."""
+    return 2 * (XTOL + 4 * EPS * abs(t))
+
+
+@njit(cache=True)
 def entry_signs(M, L, ng, z, t, signs, at_zero):
     """Effective sign of each guard on entry at ``z`` and which are at zero (to rounding).
 
@@ -234,6 +240,7 @@ def entry_signs(M, L, ng, z, t, signs, at_zero):
     # whose rate vanishes at another guard's crossing, e.g. a breakaway with equal
     # static and kinetic friction, is then decided by its next derivative).
     dt = 1e-13 * max(1.0, abs(t))
+    dt_root = root_slack(t)
     for i in range(ng):
         signs[i] = 0.0
         at_zero[i] = False
@@ -242,7 +249,7 @@ def entry_signs(M, L, ng, z, t, signs, at_zero):
             continue
         at_zero[i] = True
         for k in range(1, N + 1):
-            slack = abs(d[k + 1, i]) * dt if k < N else 0.0
+            slack = abs(d[k + 1, i]) * dt_root if k < N else 0.0
             if abs(d[k, i]) > 64 * EPS * sc[k, i] + slack:
                 signs[i] = sign(d[k, i])
                 break
