@@ -60,10 +60,9 @@ def test_a_composed_driveline_runs_as_the_hand_written_one(path) -> None:
     b = pwsys.simulate(composed, 20.0, params={"f": 7}, t_out=t_out)
     (ta, na), (tb, nb) = _times(a), _times(b)
     assert len(ta) == 838 and na == nb
-    assert np.max(np.abs(ta - tb)) <= 1e-12  # measured: 1.2e-13 s
-    # delta2 (up to 0.3 rad) on the 4001 samples: measured 2.3e-12 rad.
+    assert np.max(np.abs(ta - tb)) <= 1e-12
     assert np.max(np.abs(a.x[:, a.state_names.index("delta2")]
-                         - b.x[:, b.state_names.index(d2)])) <= 5e-12
+                         - b.x[:, b.state_names.index(d2)])) <= 1e-12
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -45,6 +45,7 @@ T = symbol("t")
 # Stands for an expression that already failed: anything built on it is skipped
 # silently, so one mistake gives one message.
 POISON = sp.Symbol("_invalid_", real=True)
+BRIEF_MODES = 12  # a composed model with more modes is summarised mode by mode, briefly
 
 Entries = list[tuple[int, int, Callable[[Any], Any]]]
 
@@ -555,19 +556,35 @@ class CompiledModel:
         lines.append(f"  outputs ({len(self.output_names)}): " + ", ".join(
             o + (f" [{units[o]}]" if units.get(o) else "") for o in self.output_names))
         n_tr = sum(len(m.transitions) for m in s.modes.values())
+        if s.regions:
+            lines.append("  elements: " + ", ".join(
+                f"{el} ({', '.join(dict.fromkeys(modes))})" for el, modes in s.regions))
+        brief = len(s.regions) > 0 and len(s.modes) > BRIEF_MODES
         lines.append(f"  modes ({len(s.modes)}), transitions ({n_tr}), initial mode "
-                     f"'{s.initial_mode.raw}':")
+                     f"'{s.initial_mode.raw}'" + (" (composed; each mode with the number of "
+                                                  "its transitions):" if brief else ":"))
+        if brief:
+            lines.extend(f"    {m.name} ({len(m.transitions)})" for m in s.modes.values())
+            return "\n".join(lines)
         for m in s.modes.values():
             tag = " [terminal]" if m.terminal else ""
             lines.append(f"    {m.name}{tag}")
             for tr in m.transitions:
-                extra = f" if {tr.condition.raw}" if tr.condition else ""
+                extra = f" if {text_of(tr.condition.raw)}" if tr.condition else ""
                 reset = (" reset " + ", ".join(f"{k}={v.raw}" for k, v in tr.reset.items())
                          if tr.reset else "")
                 prio = f" priority {tr.priority}" if tr.priority is not None else ""
                 lines.append(f"      -> {tr.target}: {tr.guard.raw} {tr.direction}"
                              f"{extra}{reset}{prio}")
         return "\n".join(lines)
+
+
+def text_of(raw: Any) -> str:
+    """An expression or condition as a model file writes it (a generated condition of
+    a composed model is a sympy conjunction: its parts joined by ``and``)."""
+    if isinstance(raw, sp.And):
+        return " and ".join(str(a) for a in raw.args)
+    return str(raw)
 
 
 def _parameter_order(exprs: dict[str, Any]) -> list[str] | None:
@@ -1028,7 +1045,7 @@ class _Compiler:
                                                 f"not depend on the state or time: it is "
                                                 f"{verdict}")
                 return None
-            cond_text = str(tr.condition.raw)
+            cond_text = text_of(tr.condition.raw)
             cond_form = self.affine_condition(c, zsyms, input_subst)
             if cond_form is None:
                 self.err.add(tr.condition.line, f"{what}: condition '{tr.condition.raw}' is not "

@@ -31,7 +31,7 @@ from numba import njit
 
 from .flow import prepare_mode, propagate_mat
 from .linalg import EPS, copy_into, copy_matrix, dot, generator_state, matmul, matvec, sign
-from .search import FOUND, NONE, entry_signs, root_slack, search, workspace
+from .search import FOUND, NONE, entry_signs, search, workspace
 
 # Statuses of a call.
 COMPLETED, PAUSED, MAX_EVENTS, STUCK, ZENO, DIVERGED, ESCAPED = 0, 1, 2, 3, 4, 5, 6
@@ -100,44 +100,35 @@ def cond_ok(CP, CR, CS, r, z):
 
 
 @njit(cache=True)
-def rounding_rate(M, g, z, t):
+def rounding_rate(M, g, z):
     """The rate ``g M z`` of the guard row ``g`` along the flow at ``z`` if it is zero to
-    the rounding of its terms or within what it changes over the event time's
-    uncertainty at ``t`` (as :func:`~.search.entry_signs` has it; then also whether it
-    is), else ``(0, False)``."""
-    N = M.shape[0]
-    mz = np.empty(N)
+    the rounding of its terms (then also whether it is), else ``(0, False)``."""
     rate, scale = 0.0, 0.0
-    for i in range(N):
+    for i in range(M.shape[0]):
         s, a = 0.0, 0.0
         for j in range(M.shape[1]):
             s += M[i, j] * z[j]
             a += abs(M[i, j] * z[j])
-        mz[i] = s
         rate += g[i] * s
         scale += abs(g[i]) * a
-    accel = 0.0
-    for i in range(N):
-        s = 0.0
-        for j in range(N):
-            s += M[i, j] * mz[j]
-        accel += g[i] * s
-    if abs(rate) <= 64 * EPS * scale + abs(accel) * root_slack(t):
+    if abs(rate) <= 64 * EPS * scale:
         return rate, True
     return 0.0, False
 
 
 @njit(cache=True)
-def enter(pm, rs, signs, at_zero):
-    """Phase 1: the guards' effective signs on entry to the current mode."""
+def enter(pm, rs, signs, at_zero, raw):
+    """Phase 1: the guards' effective signs on entry to the current mode (``raw``: the
+    side each is on at once, from where the search tracks it)."""
     z, ist, fst, vst, ov, ov_sign = rs[0], rs[4], rs[5], rs[6], rs[7], rs[8]
     m = ist[MODE]
     ng = pm[P_NG][m]
     G = pm[P_G]
-    entry_signs(pm[P_M][m], pm[P_L][m], ng, z, fst[TIME], signs, at_zero)
+    entry_signs(pm[P_M][m], pm[P_L][m], ng, z, fst[TIME], signs, at_zero, raw)
     for i in range(ng):
         if ov[i]:  # a crossing no rule accepted: its new side
             signs[i] = ov_sign[i]
+            raw[i] = ov_sign[i]
             at_zero[i] = False
         ov[i] = False
     if ist[CROSSED]:
@@ -152,13 +143,14 @@ def enter(pm, rs, signs, at_zero):
             if abs(d) >= (1 - 1e-12) * nr * ng_ and d != 0.0:
                 moving = signs[i]  # where the flow takes the guard from zero
                 signs[i] = fst[CROSSED_DIR] * sign(d)
+                raw[i] = signs[i]
                 at_zero[i] = False
                 # Brought to rest on the surface just crossed (its rate zero after the
                 # reset) and pushed on through it by the flow: the state leaves the mode
                 # without a transition (an impact with restitution 0 and no mode for the
                 # resting contact). Not after a grazing stop straight back (CROSSED 2).
                 if ist[CROSSED] == 1 and moving == signs[i] and \
-                        rounding_rate(pm[P_M][m], G[m, i], z, fst[TIME])[1]:
+                        rounding_rate(pm[P_M][m], G[m, i], z)[1]:
                     ist[ESCAPE] = i + 1
         ist[CROSSED] = 0
 
@@ -402,6 +394,7 @@ def run(pm, rs, restart, t0, x0, m0, t_end, sensitivity, max_events, max_iterati
     counts[0] = 0
     counts[1] = 0
     signs = np.zeros(GM)
+    raw = np.zeros(GM)
     at_zero = np.zeros(GM, dtype=np.bool_)
     offsets = np.zeros(3 * GM)
     slopes = np.zeros(GM)
@@ -418,7 +411,7 @@ def run(pm, rs, restart, t0, x0, m0, t_end, sensitivity, max_events, max_iterati
         m = ist[MODE]
         ng = NG[m]
         prepare_mode(pm, m)
-        enter(pm, rs, signs, at_zero)
+        enter(pm, rs, signs, at_zero, raw)
         if ist[ESCAPE]:
             return ESCAPED
         fired = immediate(pm, rs, signs, at_zero) if ist[ENTERING] else -1
@@ -428,9 +421,9 @@ def run(pm, rs, restart, t0, x0, m0, t_end, sensitivity, max_events, max_iterati
         if not imm:
             for i in range(ng):
                 offsets[i] = dot(L[m, i], z) if at_zero[i] else 0.0
-                slopes[i] = rounding_rate(M[m], L[m, i], z, fst[TIME])[0] if at_zero[i] else 0.0
+                slopes[i] = rounding_rate(M[m], L[m, i], z)[0] if at_zero[i] else 0.0
             count, t_stop, found = search(M[m], PHI[m], T[m], L[m], ng, H[m], fst[TIME], z,
-                                          t_end, signs, WANT[m], offsets, slopes, step_budget,
+                                          t_end, raw, WANT[m], offsets, slopes, step_budget,
                                           f_guard, f_t, f_dir, f_z, z_stop, ws)
             record_segment(pm, rs, t_stop, sensitivity, rec, counts)
             if found != FOUND:

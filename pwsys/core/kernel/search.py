@@ -201,17 +201,17 @@ def first_crossing(L, ng, i, z, M, h, s_start, want_up, want_down, offset, slope
 
 
 @njit(cache=True)
-def root_slack(t):
-    """The uncertainty of an event time near ``t``: twice Brent's tolerance."""
-    return 2 * (XTOL + 4 * EPS * abs(t))
-
-
-@njit(cache=True)
-def entry_signs(M, L, ng, z, t, signs, at_zero):
+def entry_signs(M, L, ng, z, t, signs, at_zero, raw):
     """Effective sign of each guard on entry at ``z`` and which are at zero (to rounding).
 
-    A guard at zero takes the sign of its first time derivative ``G M^k z``
-    clear of its rounding scale ``|G| |M|^k |z|`` (0: identically zero).
+    A guard at zero takes the sign of its first time derivative ``G M^k z`` clear of
+    its rounding scale ``|G| |M|^k |z|`` (0: identically zero) and of what it changes
+    over the uncertainty of the event time that brought the state here: a rate that
+    vanishes at another guard's crossing (a breakaway at equal static and kinetic
+    friction) is decided by the next derivative, where the motion goes. ``raw`` gets
+    the sign clear of rounding alone: the side the guard is on for the first ~1e-14 s,
+    from where the search tracks it (a dip of that length is no crossing: the search
+    sees it return towards ``signs``, a direction the mode's rules do not take).
     """
     N = z.shape[0]
     d = np.empty((N + 1, ng))
@@ -235,24 +235,32 @@ def entry_signs(M, L, ng, z, t, signs, at_zero):
                 s += abs(M[r, j]) * va[j]
             tmp[r] = s
         copy_into(va, tmp)
-    # Each derivative is clear of zero beyond its rounding and beyond what it changes
-    # over the time uncertainty of the event that brought the state here (a guard
-    # whose rate vanishes at another guard's crossing, e.g. a breakaway with equal
-    # static and kinetic friction, is then decided by its next derivative).
-    dt = 1e-13 * max(1.0, abs(t))
-    dt_root = root_slack(t)
+    dt = root_slack(t)
     for i in range(ng):
         signs[i] = 0.0
+        raw[i] = 0.0
         at_zero[i] = False
-        if abs(d[0, i]) > 64 * EPS * sc[0, i] + abs(d[1, i]) * dt:
+        tol0 = 64 * EPS * sc[0, i] + abs(d[1, i]) * 1e-13 * max(1.0, abs(t))
+        if abs(d[0, i]) > tol0:
             signs[i] = sign(d[0, i])
+            raw[i] = signs[i]
             continue
         at_zero[i] = True
         for k in range(1, N + 1):
-            slack = abs(d[k + 1, i]) * dt_root if k < N else 0.0
+            if abs(d[k, i]) > 64 * EPS * sc[k, i]:
+                raw[i] = sign(d[k, i])
+                break
+        for k in range(1, N + 1):
+            slack = abs(d[k + 1, i]) * dt if k < N else 0.0
             if abs(d[k, i]) > 64 * EPS * sc[k, i] + slack:
                 signs[i] = sign(d[k, i])
                 break
+
+
+@njit(cache=True)
+def root_slack(t):
+    """The uncertainty of an event time near ``t``: twice Brent's tolerance."""
+    return 2 * (XTOL + 4 * EPS * abs(t))
 
 
 @njit(cache=True)
