@@ -583,8 +583,14 @@ def text_of(raw: Any) -> str:
     """An expression or condition as a model file writes it (a generated condition of
     a composed model is a sympy conjunction: its parts joined by ``and``)."""
     if isinstance(raw, sp.And):
-        return " and ".join(str(a) for a in raw.args)
+        return " and ".join(_printed(a) for a in raw.args)
     return str(raw)
+
+
+@functools.lru_cache(maxsize=CACHED)
+def _printed(e: Any) -> str:
+    # The parts of a composed model's conditions recur in many transitions.
+    return str(e)
 
 
 def _parameter_order(exprs: dict[str, Any]) -> list[str] | None:
