@@ -145,24 +145,77 @@ def test_mode_track_matches(run_20s) -> None:
         len(traj.mode_names)
 
 
+def blueprint_views(path: Path) -> tuple[dict[str, dict], dict[str, dict]]:
+    """The recording's one blueprint: its views and containers by entity path, each a
+    dict of the stored components (``display_name``, ``query``, ``view_range``, ...)."""
+    reader = RrdReader(path)
+    (bp,) = reader.blueprints()
+    parts: dict[str, dict] = {}
+    for c in reader.stream(store=bp).to_chunks():
+        b = c.to_record_batch()
+        for name in b.schema.names:
+            if ":" in name:
+                field = name.split(":", 1)[1]
+                value = b.column(name).to_pylist()[0]
+                if field not in ("query", "contents"):  # lists by nature
+                    value = value[0] if isinstance(value, list) and len(value) == 1 else value
+                owner = "/".join(c.entity_path.split("/")[:3])
+                parts.setdefault(owner, {})[field] = value
+    views = {k: v for k, v in parts.items() if k.startswith("/view/")}
+    containers = {k: v for k, v in parts.items() if k.startswith("/container/")}
+    return views, containers
+
+
 def test_file_metadata_blueprint_and_no_wall_clock(run_20s) -> None:
-    path, _ = run_20s
+    path, traj = run_20s
     reader = RrdReader(path)
     assert [r.application_id for r in reader.recordings()] == ["pwsys_test"]
     params = chunks(path, "/__properties/parameters", static=True)[0]
     assert params.column("f").to_pylist() == [[7.0]]
     summary = reader.store().summary()
     assert "log_time" not in summary and "log_tick" not in summary  # deterministic content
-    (bp,) = reader.blueprints()
-    views = {}
-    for c in reader.stream(store=bp).to_chunks():
-        b = c.to_record_batch()
-        if "ViewBlueprint:class_identifier" in b.schema.names:
-            views[b.column("ViewBlueprint:space_origin").to_pylist()[0][0]] = \
-                b.column("ViewBlueprint:class_identifier").to_pylist()[0][0]
-    assert views["/states/delta2"] == "TimeSeries" and views["/outputs/Tf"] == "TimeSeries"
-    assert views["/mode"] == "StateTimeline" and views["/events"] == "Dataframe"
-    assert "TextLog" in views.values()
+    views, containers = blueprint_views(path)
+    by_name = {v["display_name"]: v for v in views.values()}
+    assert len(by_name) == len(views)  # no two panels of one title
+    # The overview, top to bottom: the stick test, the slip speed, delta2, the mode track,
+    # the transition log and the exact events.
+    overview = next(c for c in containers.values() if c.get("display_name") == "overview")
+    order = [views["/" + x]["display_name"] for x in overview["contents"]
+             if x.startswith("view/")]
+    assert order == ["Tf and Gamma against ±Tsf [N m]", "delta1_dot [rad/s]", "delta2 [rad]",
+                     "mode"]
+    stick = by_name["Tf and Gamma against ±Tsf [N m]"]
+    assert stick["class_identifier"] == "TimeSeries"
+    assert stick["query"] == ["/outputs/Tf", "/outputs/Gamma", "/levels/Gamma"]
+    assert by_name["delta2 [rad]"]["query"] == ["/states/delta2/**"]  # with its markers
+    assert by_name["mode"]["class_identifier"] == "StateTimeline"
+    assert by_name["transitions"]["class_identifier"] == "TextLog"
+    assert by_name["events (exact)"]["class_identifier"] == "Dataframe"
+    # Every axis of the overview spans the run and a strip for the legends (RightTop).
+    end = int(round(traj.final_time * 1.2e9))
+    for name in order:
+        assert by_name[name]["view_range"] == {"start": 0, "end": end}, name
+        assert by_name[name]["titlebar"] is False, name
+    for name in order[:3]:
+        assert by_name[name]["visible"] is True and by_name[name]["corner"] == 2, name
+    # Everything else, in the second tab, with unique titles and no legend over the data.
+    rest = {"delta1 [rad]", "delta2_dot [rad/s]", "Te (output) [N m]", "energy [J]",
+            "power_in [W]", "power_loss [W]", "Te (input) [N m]", "TD (constant) [N m]",
+            "Lmom [N m s]"}
+    assert set(by_name) == set(order) | {"transitions", "events (exact)"} | rest
+    for name in rest:
+        assert by_name[name]["visible"] is False, name
+    tabs = next(c for c in containers.values() if "active_tab" in c)
+    assert containers["/" + tabs["active_tab"]] is overview
+    assert {c.get("display_name") for c in containers.values()} >= {"overview", "more signals"}
+    # The guard levels of Gamma: +-Tsf over the whole run.
+    levels = chunks(path, "/levels/Gamma")
+    values = {tuple(v) for b in levels for v in b.column("Scalars:scalars").to_pylist()}
+    assert values == {(350.0, -350.0)}
+    t = ns(path, "/levels/Gamma")
+    assert t.min() == 0 and t.max() == int(round(traj.final_time * 1e9))
+    names = chunks(path, "/levels/Gamma", static=True)[0].column("SeriesLines:names")
+    assert names.to_pylist() == [["±Tsf = ±350 N m"] * 2]
 
 
 @pytest.mark.subprocess

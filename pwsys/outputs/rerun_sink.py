@@ -19,6 +19,9 @@ on these timelines and entities (``P`` is the optional ``entity_prefix``):
                                   ``guard``, ``direction``, ``guard_value``, ``condition``,
                                   ``condition_value``, ``immediate``,
                                   ``state_before.<state>``, ``state_after.<state>``
+``P/levels/<name>``                ``Scalars``: the constant levels the guards compare a
+                                  signal with (``Gamma`` against ``Tsf`` and ``-Tsf``), one
+                                  series each, at the ends of every batch of samples
 ``P/log``                         ``TextLog``: start and end of the run (status, message)
 ================================  =========================================================
 
@@ -31,6 +34,7 @@ transition, so transitions at one instant stay ordered. The exact times are the
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import socket
 import subprocess
@@ -39,6 +43,7 @@ import time
 import uuid
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING, Any
@@ -47,9 +52,10 @@ import numpy as np
 import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
+from rerun.blueprint.encodings import TextLogColumn
 
 from ..core import NumericModel, Observer, Trajectory, Transition, simulate
-from ..core.numeric import ModelLike, numeric_model
+from ..core.numeric import AFFINE, ModelLike, numeric_model
 from ..core.options import WEB_VIEWER_PORT
 from ..errors import PwsysError
 from .export import with_unit
@@ -58,8 +64,9 @@ if TYPE_CHECKING:  # result types only: recordings draw results, they never comp
     from ..analysis.orbit import PeriodicOrbit
     from ..analysis.sweep import SweepResult
 
-__all__ = ["RerunRecorder", "ViewerError", "default_blueprint", "record_orbit",
-           "record_sweep", "replay", "verify_rrd", "viewer_binary", "viewer_unavailable"]
+__all__ = ["Level", "Panel", "RerunRecorder", "ViewerError", "default_blueprint",
+           "overview_panels", "record_orbit", "record_sweep", "replay", "verify_rrd",
+           "viewer_binary", "viewer_unavailable"]
 
 SIM_TIME = "sim_time"
 EVENT = "event"
@@ -67,6 +74,12 @@ EVENT = "event"
 MODE_COLORS = (0x43A047FF, 0xE53935FF, 0x1E88E5FF, 0xFDD835FF, 0x8E24AAFF, 0x00ACC1FF,
                0xFB8C00FF, 0x6D4C41FF, 0x546E7AFF, 0xD81B60FF)
 EVENT_COLOR = 0xBDBDBDFF  # transition markers: light grey, visible on dark and light themes
+LEVEL_COLOR = 0x9E9E9EFF  # guard levels (+-Tsf): mid grey lines
+#: Colours of the overview's signals, in panel order: Okabe-Ito (colour-blind safe),
+#: the ones legible on rerun's dark background.
+OVERVIEW_COLORS = (0x56B4E9FF, 0xE69F00FF, 0x009E73FF, 0xCC79A7FF, 0xF0E442FF, 0xD55E00FF)
+#: Right of the run's end, this fraction of its length is left empty for the legends.
+LEGEND_STRIP = 0.2
 _GROUPS = ("states", "outputs", "inputs")
 
 
@@ -291,34 +304,283 @@ def _group(model: NumericModel, name: str) -> str:
                    f"{', '.join(model.state_names + model.output_names + model.input_names)})")
 
 
-def _panels() -> tuple[rrb.BlueprintPanel, rrb.SelectionPanel, rrb.TimePanel]:
-    # The time panel stays open: it is where one scrubs through a run.
+def _side_panels() -> tuple[rrb.BlueprintPanel, rrb.SelectionPanel, rrb.TimePanel]:
+    # The time panel starts collapsed to its scrub bar (play, timeline choice, cursor):
+    # enough to step through a run, and the plots get the height.
     return (rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
-            rrb.TimePanel(state="expanded", timeline=SIM_TIME))
+            rrb.TimePanel(state="collapsed", timeline=SIM_TIME))
 
 
-def default_blueprint(model: NumericModel, entity_prefix: str = "", *,
-                      signals: Iterable[str] | None = None,
-                      panels: Sequence[Sequence[str]] | None = None) -> rrb.Blueprint:
-    """The layout a recording of one run opens with.
+# ------------------------------------------------------------------ what goes in front
+@dataclass(frozen=True)
+class Level:
+    """A constant a guard compares a signal with: ``Gamma - Tsf`` is ``Gamma`` at ``Tsf``."""
 
-    Top: one time-series panel per signal, states | outputs | inputs in three
-    columns (each signal on its own scale; transitions are marked on every curve).
-    Below, across the full width: the mode track (a state timeline) and tabs
-    with the transition log and the table of exact event data. The time panel
-    starts on ``sim_time``.
+    label: str  #: the level as written in the guard (``Tsf``, ``-Tsf``), or its value
+    value: float
+
+
+@dataclass(frozen=True)
+class Panel:
+    """One time-series panel of the overview.
+
+    Attributes
+    ----------
+    signals : tuple of (group, name)
+        The signals drawn, ``group`` one of ``states``, ``outputs``, ``inputs``.
+    levels : tuple of Level
+        The guard levels drawn as horizontal lines (entity ``P/levels/<name>``).
+    quantity : str or None
+        The signal the levels belong to (a guard quantity), if any.
+    title : str
+        The panel's title, with the unit.
+    """
+
+    signals: tuple[tuple[str, str], ...]
+    levels: tuple[Level, ...] = ()
+    quantity: str | None = None
+    title: str = ""
+
+
+def _word(name: str, text: str) -> bool:
+    return re.search(rf"(?<![\w.]){re.escape(name)}(?![\w.])", text) is not None
+
+
+def _level_label(name: str, text: str, scale: float, value: float) -> str:
+    """How the guard ``text`` writes the level of ``name``: ``Gamma - Tsf`` -> ``Tsf``."""
+    rest = text.replace(" ", "")
+    if abs(scale - 1.0) < 1e-12 and rest.startswith(name):
+        m = re.fullmatch(r"([+-])([A-Za-z_]\w*|\d+(?:\.\d*)?(?:[eE][+-]?\d+)?)", rest[len(name):])
+        if m:
+            return m.group(2) if m.group(1) == "-" else "-" + m.group(2)
+    return f"{value:.6g}"
+
+
+def _affine_match(g: np.ndarray, r: np.ndarray, n: int) -> float | None:
+    """``a`` with ``g = a r`` outside the constant column ``n`` (None if there is none)."""
+    gv, rv = g.copy(), r.copy()
+    gv[n] = rv[n] = 0.0
+    rr_ = float(rv @ rv)
+    if rr_ == 0.0 or not np.any(gv):
+        return None
+    a = float(gv @ rv) / rr_
+    if a == 0.0 or np.linalg.norm(gv - a * rv) > 1e-9 * np.linalg.norm(gv):
+        return None
+    return a
+
+
+def _guard_levels(model: NumericModel, keep: set[str] | None
+                  ) -> dict[str, list[Level]]:
+    """The signal each guard watches and the levels it compares it with, by signal.
+
+    A guard row ``g`` (on ``z = [x, 1, generator]``) watches signal ``s`` of its mode
+    when ``g = a (s - level)`` with a constant ``level``: the state ``delta1_dot`` at 0,
+    the output ``Gamma`` at ``Tsf`` and ``-Tsf``. Among signals that match (in stick
+    ``Tf`` equals ``Gamma``), the one the guard's text names wins, then a state.
+    """
+    st = model.structure
+    n, names = st.n, st.signal_names
+    rows = model.signal_rows[0]
+    found: dict[str, list[Level]] = {}
+    for m in range(st.n_modes):
+        for j in range(int(st.n_guards[m])):
+            g, text = model.guards[0, m, j], st.guard_text[m][j]
+            best = None
+            for s, name in enumerate(names):
+                if st.signal_kind[m, s] != AFFINE or (keep is not None and name not in keep):
+                    continue
+                a = _affine_match(g, rows[m, s], n)
+                if a is None:
+                    continue
+                rank = (not _word(name, text), s >= n, s)
+                if best is None or rank < best[0]:
+                    best = (rank, name, a, rows[m, s, n] - g[n] / a)
+            if best is None:
+                continue
+            _, name, a, value = best
+            levels = found.setdefault(name, [])
+            if not any(np.isclose(value, lv.value, rtol=1e-12, atol=1e-300) for lv in levels):
+                levels.append(Level(_level_label(name, text, a, float(value)), float(value)))
+    return found
+
+
+def _nonzero_levels(model: NumericModel, keep: Iterable[str] | None
+                    ) -> dict[str, list[Level]]:
+    """The guard levels other than zero (zero is the axis line itself), by signal."""
+    found = _guard_levels(model, None if keep is None else set(keep))
+    return {k: nz for k, v in found.items() if (nz := [x for x in v if x.value != 0.0])}
+
+
+def _switched(model: NumericModel, quantity: str, keep: set[str] | None) -> list[str]:
+    """Outputs that equal ``quantity`` in some modes and a constant in the others.
+
+    The friction torque ``Tf``: ``Gamma`` while sticking, ``+-Tsf`` while slipping.
+    """
+    st = model.structure
+    n, q = st.n, st.signal_names.index(quantity)
+    rows = model.signal_rows[0]
+    out = []
+    for k, name in enumerate(st.output_names):
+        s = n + k
+        if s == q or (keep is not None and name not in keep):
+            continue
+        same = const = 0
+        for m in range(st.n_modes):
+            if st.signal_kind[m, s] != AFFINE or st.signal_kind[m, q] != AFFINE:
+                break
+            r = rows[m, s]
+            if np.allclose(r, rows[m, q], rtol=1e-12, atol=0.0):
+                same += 1
+            elif not np.any(np.delete(r, n)):
+                const += 1
+            else:
+                break
+        else:
+            if same and const:
+                out.append(name)
+    return out
+
+
+def _displacement(model: NumericModel, s: int) -> int:
+    """The state whose derivative is state ``s`` in some mode (``delta2`` for
+    ``delta2_dot``), else ``s``: a degree of freedom is shown by its displacement."""
+    e = np.zeros(model.N)
+    e[s] = 1.0
+    for m in range(model.structure.n_modes):
+        for p in range(model.n):
+            if p != s and np.array_equal(model.M[0, m, p], e):
+                return p
+    return s
+
+
+def _grouped(model: NumericModel, name: str) -> tuple[str, str]:
+    return _group(model, name), name
+
+
+def overview_panels(model: NumericModel, *, signals: Iterable[str] | None = None,
+                    max_panels: int = 4) -> list[Panel]:
+    """The time-series panels a recording of ``model`` opens with, derived from its guards.
+
+    In this order, at most ``max_panels``:
+
+    1. each signal a guard compares with non-zero constant levels, with those levels
+       and with the outputs that switch between it and constants (the stick test of a
+       friction model: ``Tf`` and ``Gamma`` against ``+-Tsf``; a clearance ``x``
+       against ``+-b``);
+    2. each state a guard watches at zero (the slip speed ``delta1_dot``);
+    3. the displacement of every other state the guards depend on (``delta2`` for
+       ``Gamma``'s ``delta2`` and ``delta2_dot``), cyclic states left out.
+
+    A model without guards gets its non-cyclic states.
 
     Parameters
     ----------
     model : NumericModel
-        Gives the state, output, input and mode names.
+        One parameter set (levels are its values).
+    signals : iterable of str, optional
+        Only these states/outputs/inputs were logged.
+    max_panels : int
+        At most this many panels.
+
+    Returns
+    -------
+    list of Panel
+    """
+    st = model.structure
+    keep = None if signals is None else set(signals)
+    units = st.units
+    levels = _guard_levels(model, keep)
+    panels: list[Panel] = []
+    used: set[str] = set()
+    for name, lv in _nonzero_levels(model, keep).items():  # 1: signals against levels
+        shown = [*_switched(model, name, keep), name] if name in st.output_names else [name]
+        labels = [x.label for x in lv]
+        if len(lv) == 2 and labels[1] in (f"-{labels[0]}", labels[0].lstrip("-")) \
+                and lv[0].value == -lv[1].value:
+            against = "±" + labels[0].lstrip("-")
+        else:
+            against = ", ".join(labels)
+        title = with_unit(name, units, f"{' and '.join(shown)} against {against}")
+        panels.append(Panel(tuple(_grouped(model, x) for x in shown), tuple(lv), name, title))
+        used.update(shown)
+    for name in levels:  # 2: states watched at zero
+        if name in st.state_names and name not in used:
+            panels.append(Panel((("states", name),), title=with_unit(name, units)))
+            used.add(name)
+    n = st.n
+    depends: list[int] = []
+    for m in range(st.n_modes):  # 3: what the guards depend on, as displacements
+        for j in range(int(st.n_guards[m])):
+            for s in np.flatnonzero(model.guards[0, m, j, :n]):
+                p = _displacement(model, int(s))
+                if p not in depends:
+                    depends.append(p)
+    if not any(int(k) for k in st.n_guards):
+        depends = list(range(n))
+    for p in depends:
+        name = st.state_names[p]
+        if name in used or st.cyclic[p] or (keep is not None and name not in keep):
+            continue
+        panels.append(Panel((("states", name),), title=with_unit(name, units)))
+        used.add(name)
+    return panels[:max_panels]
+
+
+def _level_names(lv: Sequence[Level], unit: str) -> list[str]:
+    """Legend names of a signal's levels; a pair ``+-X`` shares one (one legend entry)."""
+    tail = f" {unit}" if unit else ""
+    if len(lv) == 2 and lv[0].value == -lv[1].value:
+        pos = lv[0] if lv[0].value > 0 else lv[1]
+        name = f"±{pos.label.lstrip('-')} = ±{pos.value:.6g}{tail}"
+        return [name, name]
+    return [f"{x.label} = {x.value:.6g}{tail}" for x in lv]
+
+
+def _time_axis(time_range: tuple[float, float] | None, strip: float) -> rrb.TimeAxis | None:
+    """The run's extent plus ``strip`` of it on the right, where legends sit off the data.
+
+    (Not linked across views: a linked axis takes the data's range and drops the strip.)
+    """
+    if time_range is None:
+        return None
+    t0, t1 = (float(t) for t in time_range)
+    span = t1 - t0 if t1 > t0 else 1.0
+    return rrb.TimeAxis(view_range=rrb.TimeRange(
+        start=rrb.TimeRangeBoundary.absolute(seconds=t0),
+        end=rrb.TimeRangeBoundary.absolute(seconds=t1 + strip * span)))
+
+
+def default_blueprint(model: NumericModel, entity_prefix: str = "", *,
+                      signals: Iterable[str] | None = None,
+                      panels: Sequence[Sequence[str]] | None = None,
+                      time_range: tuple[float, float] | None = None) -> rrb.Blueprint:
+    """The layout a recording of one run opens with.
+
+    Two tabs. **overview** (open): the panels of :func:`overview_panels` stacked over
+    the full width (for the driveline: ``Tf`` and ``Gamma`` against ``+-Tsf``, the slip
+    speed ``delta1_dot``, ``delta2``), the mode track directly under them, and tabs
+    with the transition log and the table of exact event data. With ``time_range``
+    every time axis of the overview spans the run plus a strip on the right that holds
+    the legends (names with units), so they cover no data, and the title bars give
+    their height to the plots; without it the panels carry titles and no legends.
+    **more signals**: every other state | output | input in three columns, titled
+    with name and unit (``(input)`` or ``(output)`` where both have one name,
+    ``(constant)`` for a constant input), no legends. Each transition is marked on
+    every single-signal curve. The time panel starts collapsed, on ``sim_time``.
+
+    Parameters
+    ----------
+    model : NumericModel
+        Gives the names, units, guards and guard levels.
     entity_prefix : str
         Where the run was logged (``RerunRecorder(entity_prefix=...)``).
     signals : iterable of str, optional
         Only these states/outputs/inputs were logged (default: all).
     panels : sequence of sequences of str, optional
-        Group signals into shared panels instead, e.g.
-        ``[["Tf", "Gamma", "Te"], ["delta2"]]`` (laid out in a grid).
+        The overview's panels instead, e.g. ``[["Tf", "Gamma"], ["delta2"]]``
+        (a guard quantity's levels are added to its panel).
+    time_range : (float, float), optional
+        Start and end of the run (s).
 
     Returns
     -------
@@ -326,35 +588,84 @@ def default_blueprint(model: NumericModel, entity_prefix: str = "", *,
     """
     p = _prefix(entity_prefix)
     keep = None if signals is None else set(signals)
-
-    def series(names: Sequence[str]) -> rrb.TimeSeriesView:
-        paths = [_join(p, _group(model, n), n) for n in names]
-        return rrb.TimeSeriesView(name=", ".join(names), origin=paths[0] if len(paths) == 1
-                                  else (p or "/"), contents=[q + "/**" for q in paths])
-
-    if panels is not None:
-        views = [series(list(names)) for names in panels if names]
-        top: rrb.Container = rrb.Grid(*views, grid_columns=min(3, max(len(views), 1)))
+    st = model.structure
+    units = st.units
+    axis = _time_axis(time_range, LEGEND_STRIP)
+    # Without the run's extent there is no strip for the legends: titles name the curves.
+    titled = axis is None
+    legend = rrb.PlotLegend(corner=rrb.Corner2D.RightTop, visible=not titled)
+    if panels is None:
+        front = overview_panels(model, signals=keep)
     else:
-        columns = []
-        for names in (model.state_names, model.output_names, model.input_names):
-            chosen = [n for n in names if keep is None or n in keep]
-            if chosen:
-                columns.append(rrb.Vertical(*[series([n]) for n in chosen]))
-        top = rrb.Horizontal(*columns)
+        levels = {k: tuple(v) for k, v in _nonzero_levels(model, keep).items()}
+        front = []
+        for names in panels:
+            if not names:
+                continue
+            q = next((x for x in names if levels.get(x)), None)
+            front.append(Panel(tuple(_grouped(model, x) for x in names),
+                               levels.get(q, ()) if q else (), q,
+                               with_unit(q or names[0], units, ", ".join(names))))
+
+    def series(panel: Panel, markers: bool, **layout: Any) -> rrb.TimeSeriesView:
+        paths = [_join(p, g, x) for g, x in panel.signals]
+        contents = [q + "/**" if markers else q for q in paths]
+        if panel.levels and panel.quantity:
+            contents.append(_join(p, "levels", panel.quantity))
+        return rrb.TimeSeriesView(name=panel.title, origin=paths[0] if len(paths) == 1
+                                  else (p or "/"), contents=contents, **layout)
+
+    # No title bars in the overview: the legends name every curve with its unit, and the
+    # height goes to the plots (rerun labels a y axis only where its ticks are far enough
+    # apart). A panel with levels compares curves: transition markers would clutter it.
+    views: list[rrb.View] = [series(x, not x.levels, axis_x=axis, plot_legend=legend,
+                                    titlebar=titled) for x in front]
     # An explicit full range: the state timeline may otherwise open on part of the run
     # (rerun issue #12763).
-    track = rrb.StateTimelineView(origin=_join(p, "mode"), name="mode",
-                                  time_ranges=_full_range(SIM_TIME))
-    logs = rrb.Tabs(
+    views.append(rrb.StateTimelineView(origin=_join(p, "mode"), name="mode",
+                                       time_ranges=_full_range(SIM_TIME), time_view=axis,
+                                       titlebar=titled))
+    views.append(rrb.Tabs(
         rrb.TextLogView(origin=p or "/", name="transitions",
                         contents=[_join(p, "transitions"), _join(p, "log")],
+                        # The entity path says nothing the text does not: room for it.
+                        columns=rrb.TextLogColumns(text_log_columns=[
+                            TextLogColumn("EntityPath", visible=False), "LogLevel", "Body"]),
                         format_options=rrb.archetypes.TextLogFormat(monospace_body=True)),
         rrb.DataframeView(origin=_join(p, "events"), name="events (exact)",
-                          query=rrb.archetypes.DataframeQuery(timeline=EVENT)),
-    )
-    return rrb.Blueprint(rrb.Vertical(top, track, logs, row_shares=[6.0, 1.0, 2.5]),
-                         *_panels())
+                          query=rrb.archetypes.DataframeQuery(timeline=EVENT))))
+    overview = rrb.Vertical(*views, name="overview",
+                            row_shares=[2.6] * len(front) + [0.9, 1.8])
+
+    shown = {x for panel in front for x in panel.signals}
+    groups = list(zip(_GROUPS, (st.state_names, st.output_names, st.input_names), strict=True))
+    count: dict[str, int] = {}
+    for _, names in groups:
+        for x in names:
+            count[x] = count.get(x, 0) + 1
+    columns = []
+    for g, names in groups:
+        rest = []
+        for x in names:
+            if (g, x) in shown or (keep is not None and x not in keep):
+                continue
+            extra = []
+            if count[x] > 1:  # an input and an output of one name (the engine torque Te)
+                extra.append(g[:-1])
+            if g == "inputs" and not np.any(np.delete(model.input_rows[0, names.index(x)],
+                                                      model.n)):
+                extra.append("constant")
+            label = x + (f" ({', '.join(extra)})" if extra else "")
+            # Narrow panels: no room for a legend strip; the title names the signal.
+            rest.append(series(Panel(((g, x),), title=with_unit(x, units, label)), True,
+                               axis_x=_time_axis(time_range, 0.0),
+                               plot_legend=rrb.PlotLegend(visible=False)))
+        if rest:
+            columns.append(rrb.Vertical(*rest, name=g))
+    tabs: list[rrb.Container] = [overview]
+    if columns:
+        tabs.append(rrb.Horizontal(*columns, name="more signals"))
+    return rrb.Blueprint(rrb.Tabs(*tabs, active_tab=0), *_side_panels())
 
 
 # ------------------------------------------------------------------------ the recorder
@@ -516,8 +827,22 @@ class RerunRecorder(Observer):
                              stream=self.stream)
 
     # ------------------------------------------------------------------ observer API
+    def _send_blueprint(self, t_end: float | None) -> None:
+        """The default layout, once per run, spanning ``t0 .. t_end``."""
+        if not self._blueprint_due or self.model is None:
+            return
+        self._blueprint_due = False
+        span = None if t_end is None or not np.isfinite(t_end) else (self._t0, float(t_end))
+        self.stream.send_blueprint(default_blueprint(self.model, self.prefix,
+                                                     signals=self.signals, time_range=span),
+                                   make_active=True, make_default=True)
+
     def _reset_run(self) -> None:
         self.model: NumericModel | None = None
+        self._levels: dict[str, tuple[list[Level], str]] = {}
+        self._blueprint_due = False
+        self._t0 = 0.0
+        self._t_last: float | None = None
         self._t: list[np.ndarray] = []
         self._x: list[np.ndarray] = []
         self._y: list[np.ndarray] = []
@@ -546,14 +871,24 @@ class RerunRecorder(Observer):
                                                  model.input_names), strict=True)}
         rec, p = self.stream, self.prefix
         units = model.structure.units
+        # The guard levels (+-Tsf) of the logged signals, drawn as lines on their panels.
+        self._levels = {name: (lv, units.get(name, ""))
+                        for name, lv in _nonzero_levels(model, keep).items()}
         if p not in self._started_prefixes:  # static data once per entity tree
             self._started_prefixes.add(p)
+            front = [x for panel in overview_panels(model, signals=keep)
+                     for x in panel.signals]
+            colors = {x: OVERVIEW_COLORS[k % len(OVERVIEW_COLORS)]
+                      for k, x in enumerate(dict.fromkeys(front))}
             for g, ns in zip(_GROUPS, (model.state_names, model.output_names,
                                        model.input_names), strict=True):
                 for i in self._cols[g]:
                     path = _join(p, g, ns[i])
-                    rec.log(path, rr.SeriesLines(names=[with_unit(ns[i], units)]),
-                            static=True)
+                    color = colors.get((g, ns[i]))
+                    rec.log(path, rr.SeriesLines(
+                        names=[with_unit(ns[i], units)],
+                        colors=None if color is None else np.array([color], dtype=np.uint32)),
+                        static=True)
                     # Markers where the curve meets a transition: the events on every plot.
                     rec.log(path + "/events", rr.SeriesPoints(
                         names=[f"{ns[i]} at transitions"], markers=["circle"],
@@ -579,9 +914,14 @@ class RerunRecorder(Observer):
                 if self.recording_name is None and self.owns_stream:
                     extra = ", ".join(f"{k}={v}" for k, v in self.parameters.items())
                     rec.send_recording_name(model.name + (f" ({extra})" if extra else ""))
-            if self.blueprint is True and self.owns_stream:
-                rec.send_blueprint(default_blueprint(model, p, signals=self.signals),
-                                   make_active=True, make_default=True)
+            for name, (lv, unit) in self._levels.items():
+                rec.log(_join(p, "levels", name), rr.SeriesLines(
+                    names=_level_names(lv, unit), widths=[1.0] * len(lv),
+                    colors=np.array([LEVEL_COLOR] * len(lv), dtype=np.uint32)), static=True)
+            # Sent once the run's extent is known (on_progress, on_end or close): the
+            # time axes then leave room for the legends.
+            self._blueprint_due = self.blueprint is True and self.owns_stream
+        self._t0 = float(t0)
         self._mode_t.append(float(t0))
         self._mode_seq.append(0)
         self._mode_name.append(mode)
@@ -611,12 +951,14 @@ class RerunRecorder(Observer):
 
     def on_progress(self, t: float, t_end: float) -> None:
         """Send what is buffered every ``flush_interval`` seconds of wall time."""
+        self._send_blueprint(t_end)
         if self.flush_interval is not None and \
                 time.monotonic() - self._last_flush >= self.flush_interval:
             self.flush()
 
     def on_end(self, trajectory: Trajectory) -> None:
         """Send the rest, log the run's status; finalise the file if ``close_on_end``."""
+        self._send_blueprint(trajectory.final_time)
         self.flush()
         if self.model is not None:
             level = "INFO" if trajectory.completed else "WARN"
@@ -647,7 +989,14 @@ class RerunRecorder(Observer):
         X = np.vstack(self._x) if len(self._x) > 1 else self._x[0]
         Y = np.vstack(self._y) if len(self._y) > 1 else self._y[0]
         self._t, self._x, self._y, self._rows = [], [], [], 0
+        self._t_last = float(T[-1]) if len(T) else self._t_last
         index = [rr.TimeColumn(SIM_TIME, duration=_ns(T))]
+        if len(T):  # a level is a straight line: its two ends per batch draw it
+            ends = [rr.TimeColumn(SIM_TIME, duration=_ns([T[0], T[-1]]))]
+            for name, (lv, _) in self._levels.items():
+                rec.send_columns(_join(p, "levels", name), indexes=ends,
+                                 columns=rr.Scalars.columns(scalars=np.tile(
+                                     [x.value for x in lv], (2, 1))))
         groups = {"states": (model.state_names, X), "outputs": (model.output_names, Y)}
         if self._cols["inputs"]:
             # Inputs are rows on the augmented state z = [x, generator(t)].
@@ -742,6 +1091,7 @@ class RerunRecorder(Observer):
         if self.closed:
             return
         self.flush()
+        self._send_blueprint(self._t_last)  # a run that never ended (an exception)
         self.closed = True
         if self.owns_stream:
             try:
@@ -857,7 +1207,9 @@ def record_orbit(orbit: PeriodicOrbit, model: ModelLike,
     nm = model if isinstance(model, NumericModel) else numeric_model(model, orbit.parameters)
     kwargs = dict(recorder_kwargs)
     if "blueprint" not in kwargs:
-        kwargs["blueprint"] = default_blueprint(nm, entity_prefix, signals=signals)
+        period = orbit.period if orbit.period is not None else orbit.forcing_period
+        kwargs["blueprint"] = default_blueprint(nm, entity_prefix, signals=signals,
+                                                time_range=(orbit.t0, orbit.t0 + period))
     kwargs.setdefault("recording_name", f"{nm.name} steady state")
     root, obs, owned = _recorder(path_or_recorder, entity_prefix, signals, kwargs)
     try:
