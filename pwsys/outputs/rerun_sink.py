@@ -66,7 +66,7 @@ if TYPE_CHECKING:  # result types only: recordings draw results, they never comp
 
 __all__ = ["Level", "Panel", "RerunRecorder", "ViewerError", "default_blueprint",
            "overview_panels", "record_orbit", "record_sweep", "replay", "verify_rrd",
-           "viewer_binary", "viewer_unavailable"]
+           "viewer_binary", "viewer_unavailable", "web_viewer_url"]
 
 SIM_TIME = "sim_time"
 EVENT = "event"
@@ -189,9 +189,16 @@ def replay(path: str | os.PathLike[str], *, wait: bool = True, web: bool = False
     if not os.path.isfile(path):
         raise ViewerError(f"cannot replay '{path}': no such file")
     if web:
-        cmd = [viewer_binary(), "--serve-web", "--web-viewer-port", str(int(port)), path]
-        print(f"pwsys: serving the web viewer of '{path}' at http://localhost:{int(port)} "
-              "(open it in a browser; Ctrl-C stops it)", file=sys.stderr, flush=True)
+        # The page alone opens rerun's welcome screen: the address must name the gRPC
+        # server that holds the recording. Its port is a free one, not rerun's default
+        # 9876, which a running viewer may hold.
+        grpc = _free_port()
+        cmd = [viewer_binary(), "--serve-web", "--web-viewer-port", str(int(port)),
+               "--port", str(grpc), path]
+        url = web_viewer_url(int(port), grpc)
+        print(f"pwsys: serving the web viewer of '{path}' at {url} (open it in a browser; "
+              f"through an SSH tunnel forward ports {int(port)} and {grpc}; Ctrl-C stops it)",
+              file=sys.stderr, flush=True)
     else:
         reason = viewer_unavailable()
         if reason:
@@ -203,7 +210,21 @@ def replay(path: str | os.PathLike[str], *, wait: bool = True, web: bool = False
     return 0
 
 
+def web_viewer_url(web_port: int, grpc_port: int, host: str = "localhost") -> str:
+    """The address of a recording served by ``rerun --serve-web --web-viewer-port WEB
+    --port GRPC FILE``: the page, told where the recording's gRPC server is."""
+    return (f"http://{host}:{int(web_port)}/?url=rerun%2Bhttp%3A%2F%2F{host}%3A"
+            f"{int(grpc_port)}%2Fproxy")
+
+
 # ------------------------------------------------------------------------- helpers
+def _free_port() -> int:
+    """A TCP port nothing listens on now (the OS picks it)."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
 def _port_open(port: int, wait: float = 2.0) -> bool:
     """Whether something accepts connections on ``127.0.0.1:port`` within ``wait`` s."""
     end = time.monotonic() + wait
