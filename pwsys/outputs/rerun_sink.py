@@ -723,8 +723,9 @@ class RerunRecorder(Observer):
         Log only these states/outputs/inputs (default: all). Mode, transitions
         and events are always logged.
     blueprint : bool or rerun.blueprint.Blueprint
-        ``True``: :func:`default_blueprint` for the model, sent when the run
-        starts; a blueprint: sent now; ``False``: none.
+        ``True``: :func:`default_blueprint` for the model over the run's extent, sent
+        as soon as that is known (the first progress report, else the end); a
+        blueprint: sent now; ``False``: none.
     flush_interval : float or None
         Wall-clock seconds between sends during a run (``None``: only at
         ``max_buffer`` and at the end).
