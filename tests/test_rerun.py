@@ -376,3 +376,27 @@ def test_spawn_with_an_unreachable_display_still_writes_the_file(
         rec = RerunRecorder(path, spawn=True, spawn_port=9977)
     pwsys.simulate(DRIVELINE, 0.2, dt_out=1e-3, observer=rec)
     assert rec.closed and verify_rrd(path)[0]
+
+
+def test_a_composed_model_records_a_mode_track_per_element(tmp_path: Path) -> None:
+    """CoupledClutches: besides the combination's track, each clutch and schedule has its
+    own, equal to the run's element modes at every transition, and the default layout
+    shows them under the combination's."""
+    path = tmp_path / "coupled.rrd"
+    rec = RerunRecorder(path, application_id="pwsys_test")
+    traj = pwsys.simulate(load_model("coupled_clutches"), 1.5, observer=rec)
+    assert rec.closed and traj.completed
+    regions = dict(load_model("coupled_clutches").numeric().structure.regions)
+    names = list(load_model("coupled_clutches").mode_names)
+    combos = [names[0]] + [tr.target for tr in traj.transitions]  # names[0]: the initial
+    for el in ("clutch1", "clutch2", "clutch3", "step2", "step3"):
+        states = [v[0] for v in column(path, f"/modes/{el}", "StateChange:state",
+                                       order="event")]
+        assert states == [regions[el][names.index(c)] for c in combos], el
+        config = chunks(path, f"/modes/{el}", static=True)
+        assert set(config[0].column("StateConfiguration:values").to_pylist()[0]) == set(
+            regions[el])
+    assert states[-1] == "phase1" and [v[0] for v in column(
+        path, "/modes/clutch1", "StateChange:state", order="event")][-1] == "free"
+    views, _ = blueprint_views(path)
+    assert any(v.get("display_name") == "element modes" for v in views.values())

@@ -11,6 +11,7 @@ on these timelines and entities (``P`` is the optional ``entity_prefix``):
 ``P/mode``                        ``StateChange`` at the start and after every transition
                                   (static ``StateConfiguration``: every mode and its colour),
                                   on ``sim_time`` and ``event``
+``P/modes/<element>``             composed models: each element's own mode, the same way
 ``P/transitions``                 ``TextLog``, one row per transition: time, ``from → to``,
                                   guard and its value, condition and its value, the state
                                   before and after
@@ -646,6 +647,12 @@ def default_blueprint(model: NumericModel, entity_prefix: str = "", *,
     views.append(rrb.StateTimelineView(origin=_join(p, "mode"), name="mode",
                                        time_ranges=_full_range(SIM_TIME), time_view=axis,
                                        titlebar=titled))
+    tracks = [0.9]
+    if st.regions:  # a composed model: each element's own mode, one lane each
+        views.append(rrb.StateTimelineView(origin=_join(p, "modes"), name="element modes",
+                                           time_ranges=_full_range(SIM_TIME),
+                                           time_view=axis, titlebar=titled))
+        tracks.append(0.45 * len(st.regions))
     views.append(rrb.Tabs(
         rrb.TextLogView(origin=p or "/", name="transitions",
                         contents=[_join(p, "transitions"), _join(p, "log")],
@@ -656,7 +663,7 @@ def default_blueprint(model: NumericModel, entity_prefix: str = "", *,
         rrb.DataframeView(origin=_join(p, "events"), name="events (exact)",
                           query=rrb.archetypes.DataframeQuery(timeline=EVENT))))
     overview = rrb.Vertical(*views, name="overview",
-                            row_shares=[2.6] * len(front) + [0.9, 1.8])
+                            row_shares=[2.6] * len(front) + tracks + [1.8])
 
     shown = {x for panel in front for x in panel.signals}
     groups = list(zip(_GROUPS, (st.state_names, st.output_names, st.input_names), strict=True))
@@ -872,6 +879,7 @@ class RerunRecorder(Observer):
         self._tr: list[Transition] = []
         self._mode_t: list[float] = []
         self._mode_seq: list[int] = []
+        self._regions: dict[str, dict[str, str]] = {}  # element -> its mode per mode
         self._mode_name: list[str] = []
         self._events = 0
         self._last_flush = time.monotonic()
@@ -918,6 +926,13 @@ class RerunRecorder(Observer):
                         static=True)
             rec.log(_join(p, "mode"), rr.StateConfiguration(
                 values=list(model.mode_names), colors=_colors(len(model.mode_names))), static=True)
+            # A composed model: a track per element beside the combination's.
+            self._regions = {el: dict(zip(model.mode_names, modes, strict=True))
+                             for el, modes in model.structure.regions}
+            for el, modes in model.structure.regions:
+                own = list(dict.fromkeys(modes))
+                rec.log(_join(p, "modes", el), rr.StateConfiguration(
+                    values=own, colors=_colors(len(own))), static=True)
             info = _any(model=model.name, **{k: pa.array(list(v), pa.string()) for k, v in (
                 ("states", model.state_names), ("outputs", model.output_names),
                 ("inputs", model.input_names), ("modes", model.mode_names),
@@ -1035,10 +1050,14 @@ class RerunRecorder(Observer):
             return
         rec, p = self.stream, self.prefix
         if self._mode_t:
-            rec.send_columns(_join(p, "mode"),
-                             indexes=[rr.TimeColumn(SIM_TIME, duration=_ns(self._mode_t)),
-                                      rr.TimeColumn(EVENT, sequence=self._mode_seq)],
+            indexes = [rr.TimeColumn(SIM_TIME, duration=_ns(self._mode_t)),
+                       rr.TimeColumn(EVENT, sequence=self._mode_seq)]
+            rec.send_columns(_join(p, "mode"), indexes=indexes,
                              columns=rr.StateChange.columns(state=self._mode_name))
+            for el, of in self._regions.items():
+                rec.send_columns(_join(p, "modes", el), indexes=indexes,
+                                 columns=rr.StateChange.columns(
+                                     state=[of[m] for m in self._mode_name]))
             self._mode_t, self._mode_seq, self._mode_name = [], [], []
         trs = self._tr
         if not trs:
