@@ -513,8 +513,14 @@ def overview_panels(model: NumericModel, *, signals: Iterable[str] | None = None
     units = st.units
     levels = _guard_levels(model, keep)
     panels: list[Panel] = []
-    used: set[str] = set()
+    # A clock (a state whose rate is 1 in every mode: a schedule's time) is no picture.
+    one = np.zeros(model.N)
+    one[st.n] = 1.0
+    used: set[str] = {st.state_names[i] for i in range(st.n)
+                      if all(np.array_equal(model.M[0, m, i], one) for m in range(st.n_modes))}
     for name, lv in _nonzero_levels(model, keep).items():  # 1: signals against levels
+        if name in used:
+            continue
         shown = [*_switched(model, name, keep), name] if name in st.output_names else [name]
         labels = [x.label for x in lv]
         if len(lv) == 2 and labels[1] in (f"-{labels[0]}", labels[0].lstrip("-")) \
