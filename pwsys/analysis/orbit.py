@@ -71,6 +71,8 @@ class PeriodicOrbit:
     record: RunRecord | None = field(default=None, repr=False)
     units: dict[str, str] = field(default_factory=dict, repr=False)
     other_start: bool = False
+    # (record, its transition names): ``sequence``, made once per record.
+    _sequence: tuple | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def period(self) -> float | None:
@@ -90,10 +92,14 @@ class PeriodicOrbit:
     @property
     def sequence(self) -> tuple[str, ...]:
         """Names of the transitions of one orbit, in order: its structure."""
-        if self.record is None:
+        rec = self.record
+        if rec is None:
             return ()
-        names = self.record.model.structure.rule_name
-        return tuple(names[r] for r in self.record.tr_rule.tolist())
+        made = self._sequence
+        if made is None or made[0] is not rec:
+            names = rec.model.structure.rule_name
+            made = self._sequence = (rec, tuple([names[r] for r in rec.tr_rule.tolist()]))
+        return made[1]
 
     @property
     def event_phases(self) -> np.ndarray:
@@ -112,12 +118,12 @@ class PeriodicOrbit:
     def entries_per_period(self, mode: str | None = None) -> float | dict[str, float]:
         """How often per forcing period the orbit enters ``mode`` (all modes: a dict)."""
         n = self.periods or 1
-        names = list(self.mode_fraction)
-        counts = dict.fromkeys(names, 0)
+        counts = dict.fromkeys(self.mode_fraction, 0)
         if self.record is not None:
             st = self.record.model.structure
+            names, target = st.mode_names, st.rule_target.tolist()
             for r in self.record.tr_rule.tolist():
-                counts[st.mode_names[int(st.rule_target[r])]] += 1
+                counts[names[target[r]]] += 1
         per = {k: v / n for k, v in counts.items()}
         return per if mode is None else per.get(mode, 0.0)
 

@@ -166,11 +166,12 @@ class KernelMap:
                  ) -> PeriodImage:
         self.maps += 1
         rec = self.runner.run(self.t0, self.t0 + n * self.T, x, mode, sensitivity=sensitivity)
-        nn = self.model.n
+        nn = self.cyclic.shape[0]
         act = active_states(self.moving, self.cyclic, rec.seg_mode, rec.tr_zb, rec.tr_za, nn)
         J = None if rec.jacobian is None else rec.jacobian[:nn, :nn]
-        return PeriodImage(rec.final_state, rec.final_mode, J, act, rec,
-                           "" if rec.completed else rec.message)
+        # (the end state a view of the record's own copy)
+        return PeriodImage(rec.final_z[:nn], rec.final_mode, J, act, rec,
+                           "" if rec.status == "completed" else rec.message)
 
 
 class SmoothMap:

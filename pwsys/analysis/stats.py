@@ -74,20 +74,67 @@ def signal_data(model: NumericModel, k: int = 0) -> tuple:
     of every mode as sparse terms ``c z[a] z[b]`` (signal ``s`` of mode ``m`` in
     ``ptr[m, s]:ptr[m, s + 1]``; an affine entry pairs with the constant input
     ``z[n] = 1``), and the mode's propagators to the Gauss nodes of a step (made
-    on first visit).
+    on first visit). The terms of all the model's sets are made at once and kept with
+    every subset (a sweep's chunk makes them for all its points).
     """
     key = ("signals", k)
     sg = model.cache.get(key)
     if sg is None:
-        st = model.structure
-        sg = _signal_pack(np.ascontiguousarray(model.signal_rows[k]),
-                          np.ascontiguousarray(model.signal_quads[k]), st.signal_kind, st.n)
-        model.cache[key] = sg
+        ptr, ta, tb, tc, nodes, ready = signal_terms(model)
+        sg = model.cache[key] = (model.structure.signal_kind, ptr[k], ta[k], tb[k], tc[k],
+                                 nodes[k], ready[k])
     return sg
+
+
+def signal_terms(model: NumericModel) -> tuple:
+    """The signals' terms of every parameter set, ``(ptr, ta, tb, tc, nodes, ready)`` with
+    leading axis K (see :func:`signal_data`), kept with the model and its subsets."""
+    return model.per_set("signal terms", _signal_terms)
+
+
+def _signal_terms(model: NumericModel) -> tuple:
+    st = model.structure
+    return _signal_pack(np.ascontiguousarray(model.signal_rows),
+                        np.ascontiguousarray(model.signal_quads), st.signal_kind, st.n)
 
 
 @njit(cache=True)
 def _signal_pack(rows, quads, kind, n):
+    """The sparse terms of every parameter set's signals (leading axis ``K``; a set's
+    terms in ``ta[k, :count]``...), and room for the node propagators."""
+    K, nm, n_sig, N = rows.shape
+    most = 0
+    for k in range(K):
+        most = max(most, _term_count(rows[k], quads[k], kind))
+    ptr = np.zeros((K, nm, n_sig + 1), dtype=np.int64)
+    ta = np.zeros((K, most), dtype=np.int64)
+    tb = np.zeros((K, most), dtype=np.int64)
+    tc = np.zeros((K, most))
+    for k in range(K):
+        t = 0
+        for m in range(nm):
+            for s in range(n_sig):
+                ptr[k, m, s] = t
+                for i in range(N):
+                    if kind[m, s] == AFFINE:
+                        if rows[k, m, s, i] != 0.0:
+                            ta[k, t], tb[k, t], tc[k, t] = i, n, rows[k, m, s, i]
+                            t += 1
+                    elif kind[m, s] == QUADRATIC:
+                        for j in range(i, N):
+                            if quads[k, m, s, i, j] != 0.0 or quads[k, m, s, j, i] != 0.0:
+                                c = quads[k, m, s, i, i] if i == j else (
+                                    quads[k, m, s, i, j] + quads[k, m, s, j, i])
+                                ta[k, t], tb[k, t], tc[k, t] = i, j, c
+                                t += 1
+            ptr[k, m, n_sig] = t
+    nodes = np.empty((K, nm, N, N, NODES))  # see _prepare_nodes
+    ready = np.zeros((K, nm), dtype=np.bool_)
+    return ptr, ta, tb, tc, nodes, ready
+
+
+@njit(cache=True)
+def _term_count(rows, quads, kind):
     nm, n_sig, N = rows.shape
     count = 0
     for m in range(nm):
@@ -100,30 +147,7 @@ def _signal_pack(rows, quads, kind, n):
                     for j in range(i, N):
                         if quads[m, s, i, j] != 0.0 or quads[m, s, j, i] != 0.0:
                             count += 1
-    ptr = np.zeros((nm, n_sig + 1), dtype=np.int64)
-    ta = np.empty(count, dtype=np.int64)
-    tb = np.empty(count, dtype=np.int64)
-    tc = np.empty(count)
-    t = 0
-    for m in range(nm):
-        for s in range(n_sig):
-            ptr[m, s] = t
-            for i in range(N):
-                if kind[m, s] == AFFINE:
-                    if rows[m, s, i] != 0.0:
-                        ta[t], tb[t], tc[t] = i, n, rows[m, s, i]
-                        t += 1
-                elif kind[m, s] == QUADRATIC:
-                    for j in range(i, N):
-                        if quads[m, s, i, j] != 0.0 or quads[m, s, j, i] != 0.0:
-                            c = quads[m, s, i, i] if i == j else (quads[m, s, i, j]
-                                                                  + quads[m, s, j, i])
-                            ta[t], tb[t], tc[t] = i, j, c
-                            t += 1
-        ptr[m, n_sig] = t
-    nodes = np.empty((nm, N, N, NODES))  # see _prepare_nodes
-    ready = np.zeros(nm, dtype=np.bool_)
-    return (kind, ptr, ta, tb, tc, nodes, ready)
+    return count
 
 
 @njit(cache=True)
@@ -526,14 +550,15 @@ def segment_stats(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,
         table = orbit_stats(pm, signal_data(model), float(t0), float(t1),
                             np.ascontiguousarray(seg_t), np.ascontiguousarray(seg_mode),
                             np.ascontiguousarray(seg_z), len(seg_mode))
-        if table[1].min() < 0.0:  # (a sweep point rarely has a negative minimum)
-            squares = _never_negative(model, table)
+        squares = _never_negative(model, table)
+        if squares:
             table[1:3, squares] = np.maximum(table[1:3, squares], 0.0)
     general = list(st.general_signals)
     if general:
         sampled = _sampled_general(model, seg_t, seg_mode, seg_z, t0, t1)
         table[:, general] = sampled[:, general]
-    return dict(zip(st.signal_names, map(OutputStats._make, table.T.tolist()), strict=True))
+    return dict(zip(st.signal_names, map(OutputStats._make, zip(*table.tolist(), strict=True)),
+                    strict=True))
 
 
 def guard_extrema(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,
@@ -552,7 +577,8 @@ def guard_extrema(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,
     if gm == 0:
         return out
     kind = np.full((nm, gm), AFFINE, dtype=np.int64)
-    sg = _signal_pack(G, np.zeros((nm, gm, N, N)), kind, st.n)
+    sg = (kind, *(a[0] for a in _signal_pack(G[None], np.zeros((1, nm, gm, N, N)), kind,
+                                             st.n)))
     pm = kernel.pack_of(model, 0)
     seg_t, seg_mode, seg_z = (np.ascontiguousarray(a) for a in (seg_t, seg_mode, seg_z))
     for m in np.unique(seg_mode).tolist():
@@ -583,19 +609,30 @@ def _semidefinite(ta: np.ndarray, tb: np.ndarray, tc: np.ndarray, N: int) -> boo
     return bool(w.min() >= -1e-12 * max(1.0, float(np.abs(w).max())))
 
 
-def _never_negative(model: NumericModel, table: np.ndarray) -> np.ndarray:
+def _never_negative(model: NumericModel, table: np.ndarray) -> list[int]:
     """The signals with a negative minimum in ``table`` whose form is positive semidefinite
     in every mode (``c2*(v2 - v1)**2``: never negative, the minimum below zero is rounding).
     Checked only where a minimum is negative by rounding (a form that is semidefinite
-    cannot be computed more negative than that), so a sweep pays nothing for it."""
-    small = (table[1] < 0) & (-table[1] <= 1e-8 * np.maximum(1.0, np.abs(table[0])))
-    out = np.zeros(table.shape[1], dtype=bool)
-    if not small.any():
-        return out
+    cannot be computed more negative than that), so a sweep pays nothing for it (the test
+    is on plain floats: a few signals, where numpy's calls would cost more)."""
+    small: list[int] = []
+    lows = table[1].tolist()
+    if any(bot != bot for bot in lows):  # NaN: a motion that is not finite
+        return small
+    for i, (top, bot) in enumerate(zip(table[0].tolist(), lows, strict=True)):
+        if bot < 0.0:
+            scale = abs(top)
+            if scale <= 1.0:  # (NaN stays NaN: not small)
+                scale = 1.0
+            if -bot <= 1e-8 * scale:
+                small.append(i)
+    if not small:
+        return small
     kind, ptr, ta, tb, tc = signal_data(model)[:5]
     n_modes = kind.shape[0]
     N = model.N
-    for i in np.flatnonzero(small).tolist():
+    out = []
+    for i in small:
         ok = True
         for m in range(n_modes):
             lo, hi = ptr[m, i], ptr[m, i + 1]
@@ -605,7 +642,8 @@ def _never_negative(model: NumericModel, table: np.ndarray) -> np.ndarray:
             if hi > lo and not _semidefinite(ta[lo:hi], tb[lo:hi], tc[lo:hi], N):
                 ok = False
                 break
-        out[i] = ok
+        if ok:
+            out.append(i)
     return out
 
 
@@ -657,11 +695,14 @@ def sampled_stats(t: np.ndarray, Y: np.ndarray) -> np.ndarray:
 
 def mode_fractions(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray, t0: float,
                    t1: float) -> dict[str, float]:
-    """Fraction of ``[t0, t1]`` spent in each mode."""
-    lo = np.minimum(np.maximum(seg_t[:, 0], t0), t1)
-    hi = np.minimum(np.maximum(seg_t[:, 1], t0), t1)
-    share = np.bincount(seg_mode, weights=hi - lo, minlength=model.structure.n_modes)
-    return dict(zip(model.mode_names, (share / (t1 - t0)).tolist(), strict=True))
+    """Fraction of ``[t0, t1]`` spent in each mode (on plain floats: an orbit has a few
+    segments, fewer than numpy's calls would cost)."""
+    t0, t1 = float(t0), float(t1)
+    share = [0.0] * model.structure.n_modes
+    for (a, b), m in zip(seg_t.tolist(), seg_mode.tolist(), strict=True):
+        share[m] += min(max(b, t0), t1) - min(max(a, t0), t1)
+    span = t1 - t0
+    return dict(zip(model.mode_names, [x / span for x in share], strict=True))
 
 
 __all__ = ["OutputStats", "guard_extrema", "mode_fractions", "sampled_stats", "segment_stats"]

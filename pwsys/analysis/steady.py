@@ -10,6 +10,7 @@ Newton retried on candidates.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping
 
@@ -193,7 +194,7 @@ class _Search:
         self.start: tuple[np.ndarray, int] = (np.zeros(nm.n), 0)
 
     def size(self, x: np.ndarray) -> float:
-        return float(np.linalg.norm(x[self.act]))
+        return size(x, self.act)
 
     def accepted(self, orbit: PeriodicOrbit) -> bool:
         if self.attracting and orbit.converged and orbit.stable is False:
@@ -378,16 +379,15 @@ def _accept(model: NumericModel, pmap: PeriodMap, x: np.ndarray, m: int, n: int,
     """
     orbit = build_orbit(model, pmap, x, m, n, image, method, iterations, integrated, res, tol)
     at_one = any(abs(mu - 1.0) <= UNIT_MULTIPLIER for mu in orbit.floquet_multipliers.tolist())
-    act = ~model.structure.cyclic
-    size = float(np.linalg.norm(np.asarray(x)[act]))
-    beyond = size > FAR_BEYOND * (1.0 + reach)
+    far = size(np.asarray(x), ~model.structure.cyclic)
+    beyond = far > FAR_BEYOND * (1.0 + reach)
     if not (at_one or beyond):
         return orbit
     if beyond:
         why = "a Floquet multiplier at +1 and" if at_one else "Newton's"
         message = (
             f"resonance: the response grows without bound ({why} fixed point of the period "
-            f"map at |x| = {size:.3g}, far beyond the |x| = {reach:.3g} the motion reaches: "
+            f"map at |x| = {far:.3g}, far beyond the |x| = {reach:.3g} the motion reaches: "
             "no isolated periodic orbit; statistics are of one period from the start)")
     else:
         message = (
@@ -395,6 +395,12 @@ def _accept(model: NumericModel, pmap: PeriodMap, x: np.ndarray, m: int, n: int,
             "family (a free coordinate that should be marked `cyclic: true`, or the fold of "
             "a response curve); statistics are of one period from the start")
     return _no_orbit(model, pmap, start, iterations, integrated, tol, message)
+
+
+def size(x: np.ndarray, act: np.ndarray) -> float:
+    """``|x|`` on the states ``act`` (``numpy.linalg.norm``'s sum, without its overhead)."""
+    v = x[act]
+    return math.sqrt(v.dot(v))
 
 
 def _no_orbit(model: NumericModel, pmap: PeriodMap, start: tuple[np.ndarray, int],

@@ -40,6 +40,7 @@ from ..errors import ParameterError, PwsysError
 from .checkpoint import Checkpoint
 from .orbit import OrbitGuess, PeriodicOrbit
 from .shooting import PeriodMap, moving_states
+from .stats import signal_terms
 from .steady import check_search, find_orbit, period_map
 
 NOT_COMPUTED = "not computed"
@@ -80,17 +81,19 @@ class SweepPoint:
     def from_orbit(cls, value: float, orbit: PeriodicOrbit) -> SweepPoint:
         """The one builder of a sweep point: from the orbit found there."""
         ok = orbit.converged
+        mults = orbit.floquet_multipliers
         return cls(value=float(value), converged=ok, method=orbit.method,
                    periods=orbit.periods, stable=orbit.stable,
                    transitions_per_period=orbit.transitions_per_period,
                    entries_per_period=orbit.entries_per_period(),
                    mode_fraction=dict(orbit.mode_fraction),
-                   outputs={k: v.as_dict() for k, v in orbit.outputs.items()},
+                   outputs={k: {"max": v[0], "min": v[1], "mean": v[2], "rms": v[3]}
+                            for k, v in orbit.outputs.items()},
                    message=orbit.message,
                    x0=orbit.x0.tolist() if ok else None, mode0=orbit.mode0 if ok else None,
                    t0=float(orbit.t0) if ok else None, period=orbit.period,
-                   floquet_multipliers=[[float(m.real), float(m.imag)]
-                                        for m in orbit.floquet_multipliers],
+                   floquet_multipliers=[list(m) for m in zip(
+                       mults.real.tolist(), mults.imag.tolist(), strict=True)],
                    sequence=list(orbit.sequence), iterations=orbit.iterations,
                    residual=float(orbit.residual), other_start=orbit.other_start)
 
@@ -229,10 +232,13 @@ def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str
     ``errors[k]`` says why a set is unusable. A top-level function, so that process
     pools and Dask workers can run it.
     """
-    # Derived once for the chunk's rows (one batched eigenvalue call, one zero pattern).
-    kernel.spectral_radii(model)
-    moving_states(model)
     options = SimOptions(max_events=max_events)
+    # Derived once for the chunk's rows, each in one batched call: spectral radii, steps
+    # and guard ladders, forcing periods, moving states, the signals' terms.
+    kernel.steps_of(model, options.h_max)
+    model.forcing_periods()
+    moving_states(model)
+    signal_terms(model)
     failures = (PwsysError, ArithmeticError, ValueError, np.linalg.LinAlgError)
     out: list[SweepPoint] = []
     orbits: list[PeriodicOrbit | None] = []

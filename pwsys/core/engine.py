@@ -1,12 +1,13 @@
 """Runs of the kernel from Python: options, buffers, the wall clock, what a run produced.
 
-:class:`Runner` holds one parameter set's kernel data and work buffers, so the
-many runs of a steady-state search cost no allocation. A run is a sequence of
-kernel calls: the kernel pauses when its record buffers are full or a search
-has used its step budget; between calls the buffers are drained, the wall
-clock is read (``SimOptions.max_wall``) and a listener sees the new segments
-and transitions (a live recording, a progress bar). :class:`RunRecord` is what
-a run produced; :class:`~pwsys.core.trajectory.Transition` and
+:class:`Runner` holds one parameter set's kernel data and run state, so the
+many runs of a steady-state search cost little more than the kernel's work. A
+run is a sequence of kernel calls: the kernel pauses when its record buffers
+are full or a search has used its step budget; between calls the wall clock is
+read (``SimOptions.max_wall``), a listener sees the new segments and
+transitions (a live recording, a progress bar), and full buffers are followed
+by larger ones (a record keeps the buffers it was written into: no copies).
+:class:`RunRecord` is what a run produced; :class:`~pwsys.core.trajectory.Transition` and
 :class:`~pwsys.core.trajectory.Segment` views are built from it on demand.
 """
 
@@ -21,7 +22,7 @@ import numpy as np
 from ..errors import ParameterError
 from . import kernel
 from .numeric import DIRECTION_NAMES, NumericModel
-from .options import CAP_TRANSITIONS, STEP_BUDGET, ZENO_WINDOW, SimOptions
+from .options import CAP_TRANSITIONS, FIRST_CAPACITY, STEP_BUDGET, ZENO_WINDOW, SimOptions
 from .trajectory import Segment, Transition
 
 
@@ -53,7 +54,7 @@ class RunRecord:
     tr_seg: np.ndarray
     jacobian: np.ndarray | None = None  # d z(final) / d x(t0), (N, n)
     zeno_time: float | None = None  # where transitions accumulate (status "zeno")
-    _views: dict = field(default_factory=dict, repr=False)
+    _views: dict | None = field(default=None, repr=False)  # Transition, Segment lists
 
     @property
     def completed(self) -> bool:
@@ -66,21 +67,29 @@ class RunRecord:
     @property
     def transitions(self) -> list[Transition]:
         """The transitions as :class:`Transition` objects (built once)."""
-        out = self._views.get("transitions")
+        views = self._made()
+        out = views.get("transitions")
         if out is None:
-            out = self._views["transitions"] = transitions_of(
+            out = views["transitions"] = transitions_of(
                 self.model, self.tr_t, self.tr_rule, self.tr_imm, self.tr_zb, self.tr_za)
         return out
 
     @property
     def segments(self) -> list[Segment]:
         """The segments as :class:`Segment` objects (built once)."""
-        out = self._views.get("segments")
+        views = self._made()
+        out = views.get("segments")
         if out is None:
-            out = self._views["segments"] = [
+            out = views["segments"] = [
                 Segment(float(a), float(b), int(m), z.copy())
                 for (a, b), m, z in zip(self.seg_t, self.seg_mode, self.seg_z, strict=True)]
         return out
+
+
+    def _made(self) -> dict:
+        if self._views is None:
+            self._views = {}
+        return self._views
 
 
 def transitions_of(model: NumericModel, tr_t: np.ndarray, tr_rule: np.ndarray,
@@ -123,7 +132,7 @@ Listener = Callable[[Chunk], None]
 
 
 class Runner:
-    """Runs of one parameter set on the kernel, with reusable buffers.
+    """Runs of one parameter set on the kernel, with a reusable run state.
 
     Parameters
     ----------
@@ -144,11 +153,7 @@ class Runner:
         st = model.structure
         N, n = st.N, st.n
         self.pm = kernel.pack_of(model, 0, self.options.h_max)
-        cap = int(capacity)
-        self.rec = (np.empty((cap + 2, 2)), np.empty(cap + 2, dtype=np.int64),
-                    np.empty((cap + 2, N)), np.empty(cap), np.empty(cap, dtype=np.int64),
-                    np.empty(cap, dtype=np.bool_), np.empty((cap, N)), np.empty((cap, N)),
-                    np.empty(cap, dtype=np.int64))
+        self.capacity = int(capacity)
         self.counts = np.zeros(2, dtype=np.int64)
         self.zeno_window = self.options.zeno_window or zeno_window(model)
         # A bound shared by many runs (a steady-state search): (monotonic time, message).
@@ -157,7 +162,7 @@ class Runner:
                                       max(self.options.zeno_events, 12))
 
     def use(self, model: NumericModel) -> None:
-        """Run another parameter set of the same model from now on (the buffers stay)."""
+        """Run another parameter set of the same model from now on (the run state stays)."""
         model = model.single()
         if model.structure is not self.model.structure:
             raise ValueError("a runner serves the parameter sets of one model")
@@ -186,17 +191,22 @@ class Runner:
         n_seg = 0
         restart = True
         timed_out = False
+        cap = min(FIRST_CAPACITY, self.capacity)
+        N = rs[0].shape[0]
+        counts = self.counts
         while True:
+            # Each call writes into new buffers, which the record keeps (no copies); they
+            # grow while a run fills them.
+            rec = buffers(cap, N)
             status = kernel.run(self.pm, rs, restart, float(t0), x0, int(mode), float(t_end),
                                 bool(sensitivity), budget, opts.max_iterations,
-                                opts.zeno_events, float(window), STEP_BUDGET, self.rec,
-                                self.counts)
+                                opts.zeno_events, float(window), STEP_BUDGET, rec, counts)
             restart = False
-            ns, nt = int(self.counts[0]), int(self.counts[1])
-            rec = self.rec
-            part = (rec[0][:ns].copy(), rec[1][:ns].copy(), rec[2][:ns].copy(),
-                    rec[3][:nt].copy(), rec[4][:nt].copy(), rec[5][:nt].copy(),
-                    rec[6][:nt].copy(), rec[7][:nt].copy(), rec[8][:nt] + n_seg)
+            ns, nt = int(counts[0]), int(counts[1])
+            part = (rec[0][:ns], rec[1][:ns], rec[2][:ns], rec[3][:nt], rec[4][:nt],
+                    rec[5][:nt], rec[6][:nt], rec[7][:nt], rec[8][:nt])
+            if n_seg:
+                part[8][:] += n_seg
             if listener is not None:
                 listener(Chunk(part, n_seg, float(rs[5][kernel.TIME])))
             parts.append(part)
@@ -206,6 +216,8 @@ class Runner:
             if deadline is not None and time.monotonic() > deadline:
                 timed_out = True
                 break
+            if nt >= cap or ns >= cap + 2:
+                cap = min(4 * cap, self.capacity)
         arrays = parts[0] if len(parts) == 1 else tuple(
             np.concatenate([p[i] for p in parts]) for i in range(9))
         out = RunRecord(self.model, float(t0), "completed", "", float(rs[5][kernel.TIME]),
@@ -216,6 +228,15 @@ class Runner:
             if timed_out and shared:
                 out.message = f"stopped at t={out.final_time:.12g}: {self.deadline[1]}"
         return out
+
+
+def buffers(cap: int, N: int) -> tuple[np.ndarray, ...]:
+    """Record buffers of one kernel call: ``cap`` transitions, ``cap + 2`` segments (see
+    :func:`pwsys.core.kernel.run`)."""
+    return (np.empty((cap + 2, 2)), np.empty(cap + 2, dtype=np.int64),
+            np.empty((cap + 2, N)), np.empty(cap), np.empty(cap, dtype=np.int64),
+            np.empty(cap, dtype=np.bool_), np.empty((cap, N)), np.empty((cap, N)),
+            np.empty(cap, dtype=np.int64))
 
 
 def zeno_window(model: NumericModel) -> float:

@@ -194,10 +194,19 @@ class NumericModel:
                 raise IndexError(f"parameter set {k} of {len(self)}")
             k %= len(self)
             index = slice(k, k + 1)
-        out = NumericModel(self.structure, *(getattr(self, a)[index] for a in self._ARRAYS))
+        # The arrays were checked when this model was made: the subset skips the checks
+        # of __init__ (a sweep takes one subset per point).
+        out = object.__new__(NumericModel)
+        put = object.__setattr__
+        put(out, "structure", self.structure)
+        for a in self._ARRAYS:
+            put(out, a, self.__dict__[a][index])
+        cache: dict[Any, Any] = {}
         for key, derived in self.cache.items():  # the subset's rows stay valid
             if isinstance(key, tuple) and key[0] == PER_SET:
-                out.cache[key] = derived[index]
+                cache[key] = tuple(d[index] for d in derived) if isinstance(derived, tuple) \
+                    else derived[index]
+        put(out, "cache", cache)
         return out
 
     def __repr__(self) -> str:
@@ -244,10 +253,10 @@ class NumericModel:
     def mode_index(self, mode: str | int) -> int:
         return self.structure.mode_index(mode)
 
-    def per_set(self, name: str, compute: Callable[[NumericModel], np.ndarray]) -> np.ndarray:
-        """``compute(self)``, a quantity derived from every parameter set at once (leading
-        axis K), kept with the model and with every subset taken from it (``model[k]``):
-        a sweep derives it once for all its points."""
+    def per_set(self, name: str, compute: Callable[[NumericModel], Any]) -> Any:
+        """``compute(self)``, a quantity derived from every parameter set at once (an array
+        with leading axis K, or a tuple of them), kept with the model and with every subset
+        taken from it (``model[k]``): a sweep derives it once for all its points."""
         key = (PER_SET, name)
         out = self.cache.get(key)
         if out is None:
@@ -308,11 +317,15 @@ class NumericModel:
         ParameterError
             If the model has no harmonic input, or incommensurate frequencies.
         """
-        key = ("forcing period", k)
-        T = self.cache.get(key)
-        if T is None:
-            T = self.cache[key] = period_of(self.omegas[k])
+        T = float(self.forcing_periods()[k])
+        if T != T:  # NaN: no period; period_of says why
+            period_of(self.omegas[k])
         return T
+
+    def forcing_periods(self) -> np.ndarray:
+        """:meth:`forcing_period` of every parameter set, NaN where there is none (derived
+        for all sets at once, kept with the model and its subsets)."""
+        return self.per_set("forcing periods", _periods)
 
     def with_solver(self, **options: Any) -> NumericModel:
         """The same model with ``solve_ivp`` options for its non-linear mode changed."""
@@ -326,6 +339,21 @@ def _replace(st: Structure, **changes: Any) -> Structure:
     from dataclasses import replace
 
     return replace(st, **changes)
+
+
+def _periods(model: NumericModel) -> np.ndarray:
+    """:func:`period_of` of every parameter set (NaN where there is none): one division
+    for all sets when each has a single frequency, as in every bundled model."""
+    om = model.omegas
+    if om.shape[1] == 1 and np.all(om[:, 0] != 0):
+        return 2 * np.pi / np.abs(om[:, 0])
+    out = np.full(len(model), np.nan)
+    for k in range(len(model)):
+        try:
+            out[k] = period_of(om[k])
+        except ParameterError:
+            pass
+    return out
 
 
 def period_of(omegas: np.ndarray) -> float:

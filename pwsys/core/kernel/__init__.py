@@ -81,7 +81,7 @@ class _CompileNotice(_event.Listener):
 
 _event.register("numba:compile", _CompileNotice())
 
-from .flow import pack as _pack  # noqa: E402 - after the notice is listening
+from .flow import steps as _steps  # noqa: E402 - after the notice is listening
 from .run import (  # noqa: E402
     COMPLETED,
     DIVERGED,
@@ -103,7 +103,8 @@ from .samples import sample_states, signal_values  # noqa: E402
 
 __all__ = ["COMPLETED", "DIVERGED", "ESCAPE", "ESCAPED", "MAX_EVENTS", "MODE", "PAUSED", "STUCK",
            "TIME", "ZENO", "ZENO_COUNT", "ZENO_LIMIT", "new_state",
-           "pack_of", "run", "sample_states", "signal_values", "spectral_radii", "start"]
+           "pack_of", "run", "sample_states", "signal_values", "spectral_radii", "start",
+           "steps_of"]
 
 
 def spectral_radii(model: NumericModel) -> np.ndarray:
@@ -138,16 +139,37 @@ def _radius(blocks: np.ndarray) -> np.ndarray:
 
 
 def pack_of(model: NumericModel, k: int = 0, h_max: float | None = None) -> tuple:
-    """The kernel's tuple for parameter set ``k`` of ``model`` (kept with the model)."""
+    """The kernel's tuple for parameter set ``k`` of ``model`` (kept with the model).
+
+    ``(M, H, PHI, T, L, n_guards, rule_ptr, rule_guard, rule_direction, rule_target,
+    resets, cond_ptr, cond_rows, cond_strict, want, G, omegas, n, READY)``: the set's
+    arrays, its steps and guard ladders (:func:`~.flow.steps`, derived for all the
+    model's sets at once and kept with every subset), and the work arrays of its modes'
+    series and step propagators (``T``, ``PHI``, made on a mode's first visit, ``READY``).
+    """
     key = ("pack", k, h_max)
     pm = model.cache.get(key)
     if pm is None:
         st = model.structure
+        L, H, n_terms = steps_of(model, h_max)
         c = np.ascontiguousarray
-        pm = _pack(c(model.M[k]), c(model.guards[k]), st.n_guards, c(model.resets[k]),
-                   c(model.cond_rows[k]), c(model.omegas[k]), st.n, st.rule_ptr,
-                   st.rule_guard, st.rule_direction, st.rule_target, st.cond_ptr,
-                   st.cond_strict, st.want, c(spectral_radii(model)[k]),
-                   np.inf if h_max is None else float(h_max))
+        nm, N = st.n_modes, st.N
+        pm = (c(model.M[k]), H[k], np.empty((nm, N, N)),
+              np.empty((nm, int(n_terms[k]), N, N)), L[k], st.n_guards, st.rule_ptr,
+              st.rule_guard, st.rule_direction, st.rule_target, c(model.resets[k]),
+              st.cond_ptr, c(model.cond_rows[k]), st.cond_strict, st.want,
+              c(model.guards[k]), c(model.omegas[k]), st.n, np.zeros(nm, dtype=np.bool_))
         model.cache[key] = pm
     return pm
+
+
+def steps_of(model: NumericModel, h_max: float | None = None) -> tuple:
+    """``(L, H, n_terms)`` of every parameter set (:func:`~.flow.steps`), kept with the
+    model and its subsets: a sweep derives them once per chunk."""
+    return model.per_set(f"steps {h_max}", lambda m: _steps_of(m, h_max))
+
+
+def _steps_of(model: NumericModel, h_max: float | None) -> tuple:
+    c = np.ascontiguousarray
+    return _steps(c(model.M), c(model.guards), model.structure.n_guards, c(model.omegas),
+                  c(spectral_radii(model)), np.inf if h_max is None else float(h_max))

@@ -4,8 +4,8 @@ Every mode is ``z' = M z`` on the input-augmented state. Its search step ``h``
 is half a radian of its fastest eigenvalue (and of the forcing) and keeps the
 balanced ``|M| h`` at most :data:`BALANCED`, so the Taylor series
 ``expm(M tau) = sum_k M^k tau^k / k!`` is exact to rounding for ``tau <= h``
-with :func:`terms` terms. :func:`pack` gathers what the kernel needs for one
-parameter set; a mode's series and step propagator ``PHI = expm(M h)`` are
+with :func:`terms` terms. :func:`steps` derives the steps and guard ladders of
+every parameter set at once; a mode's series and step propagator ``PHI = expm(M h)`` are
 made on its first visit (:func:`prepare_mode`), so a run pays only for the
 modes it enters.
 """
@@ -33,11 +33,10 @@ def terms(x):
 
 
 @njit(cache=True)
-def ladders(M, G, n_guards):
-    """Per mode the guard rows and their first two time derivatives, ``[G; G M; G M^2]``."""
+def ladders(M, G, n_guards, L):
+    """Per mode the guard rows and their first two time derivatives, ``[G; G M; G M^2]``,
+    into ``L`` (zero beyond a mode's guards)."""
     nm, N, _ = M.shape
-    gm = G.shape[1]
-    L = np.zeros((nm, 3 * gm, N))
     for m in range(nm):
         g = n_guards[m]
         for i in range(g):
@@ -53,43 +52,50 @@ def ladders(M, G, n_guards):
                 for k in range(N):
                     s += L[m, g + i, k] * M[m, k, j]
                 L[m, 2 * g + i, j] = s
-    return L
 
 
 @njit(cache=True)
-def pack(M, G, n_guards, resets, cond_rows, omegas, n, rule_ptr, rule_guard,
-         rule_direction, rule_target, cond_ptr, cond_strict, want, rho, h_max):
-    """Everything the event loop needs for one parameter set, as a tuple.
+def steps(M, G, n_guards, omegas, rho, h_max):
+    """Per parameter set ``k`` (leading axis) and mode: the guard ladders ``L[k]``
+    (:func:`ladders`), the search step ``H[k, m]`` and the series terms ``terms[k]``.
 
-    ``rho[m]`` is the spectral radius of mode ``m``'s physical block; the
+    ``rho[k, m]`` is the spectral radius of mode ``m``'s physical block; the
     forcing's frequencies bound the step too. ``h_max`` (``inf``: none) caps it.
+    Made once for all the sets of a model (a sweep's chunk); :func:`pwsys.core.kernel.
+    pack_of` gathers one set's part with its work arrays. A set whose flow is not finite
+    (an invalid set of a batch, never run) gets NaN steps.
     """
-    nm, N, _ = M.shape
-    L = ladders(M, G, n_guards)
-    w = 0.0
-    for j in range(omegas.shape[0]):
-        w = max(w, abs(omegas[j]))
-    H = np.empty(nm)
-    xmax = 0.0
-    for i in range(nm):
-        beta = balanced_norm(M[i])
-        r = max(w, rho[i])
-        h = np.inf
-        if r > 0:
-            h = THETA / r
-        if beta > 0:
-            h = min(h, BALANCED / beta)
-        h = min(h, h_max)
-        if not np.isfinite(h):
-            h = 1.0  # no flow at all: any step is exact
-        H[i] = h
-        xmax = max(xmax, beta * h)
-    K = terms(xmax)
-    T = np.empty((nm, K, N, N))
-    PHI = np.empty((nm, N, N))
-    READY = np.zeros(nm, dtype=np.bool_)
-    return (M, H, PHI, T, L, n_guards, rule_ptr, rule_guard, rule_direction, rule_target,
-            resets, cond_ptr, cond_rows, cond_strict, want, G, omegas, n, READY)
+    K, nm, N, _ = M.shape
+    L = np.zeros((K, nm, 3 * G.shape[2], N))
+    H = np.full((K, nm), np.nan)
+    n_terms = np.full(K, 8, dtype=np.int64)
+    for k in range(K):
+        finite = True
+        for v in M[k].flat:
+            if not np.isfinite(v):
+                finite = False
+        if not finite:
+            continue
+        ladders(M[k], G[k], n_guards, L[k])
+        w = 0.0
+        for j in range(omegas.shape[1]):
+            w = max(w, abs(omegas[k, j]))
+        xmax = 0.0
+        for i in range(nm):
+            beta = balanced_norm(M[k, i])
+            r = max(w, rho[k, i])
+            h = np.inf
+            if r > 0:
+                h = THETA / r
+            if beta > 0:
+                h = min(h, BALANCED / beta)
+            h = min(h, h_max)
+            if not np.isfinite(h):
+                h = 1.0  # no flow at all: any step is exact
+            H[k, i] = h
+            xmax = max(xmax, beta * h)
+        n_terms[k] = terms(xmax)
+    return L, H, n_terms
 
 
 @njit(cache=True)

@@ -43,7 +43,7 @@ MODE, ENTERING, INITIAL, SAME, CROSSED, BACK, BACK_MODE, SALT, N_RECENT, RECENT_
 TIME, CROSSED_DIR, BACK_T, BACK_DIR, SALT_T, SALT_RATE, ZENO_LIMIT, ZENO_COUNT = range(8)
 # Vectors of the run state (vst rows).
 CROSSED_ROW, BACK_ROW, F_MINUS, SALT_G = range(4)
-# Pack fields (pwsys.core.kernel.flow.pack).
+# Pack fields (pwsys.core.kernel.pack_of).
 P_M, P_H, P_PHI, P_T, P_L, P_NG, P_TP, P_TG, P_TD, P_TT, P_TR, P_CP, P_CR, P_CS, P_WANT, \
     P_G, P_OMEGAS, P_N = range(18)
 
