@@ -201,14 +201,22 @@ def _prepare_nodes(T, H, nodes, ready, m):
         return
     K, N = T.shape[1], T.shape[2]
     h = H[m]
+    tau = np.empty(NODES)
     for q in range(NODES):
-        tau = 0.5 * h * (1.0 + GAUSS_X[q])
-        for i in range(N):
-            for j in range(N):
-                e = T[m, K - 1, i, j]
-                for kk in range(K - 2, -1, -1):
-                    e = e * tau + T[m, kk, i, j]
-                nodes[m, j, i, q] = e
+        tau[q] = 0.5 * h * (1.0 + GAUSS_X[q])
+    e = np.empty(NODES)
+    for i in range(N):
+        for j in range(N):
+            # Horner's sum of every node at once: independent chains side by side.
+            top = T[m, K - 1, i, j]
+            for q in range(NODES):
+                e[q] = top
+            for kk in range(K - 2, -1, -1):
+                c = T[m, kk, i, j]
+                for q in range(NODES):
+                    e[q] = e[q] * tau[q] + c
+            for q in range(NODES):
+                nodes[m, j, i, q] = e[q]
     ready[m] = True
 
 
@@ -550,7 +558,7 @@ def segment_stats(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,
         table = orbit_stats(pm, signal_data(model), float(t0), float(t1),
                             np.ascontiguousarray(seg_t), np.ascontiguousarray(seg_mode),
                             np.ascontiguousarray(seg_z), len(seg_mode))
-        squares = _never_negative(model, table)
+        squares = _never_negative(model, table.tolist())
         if squares:
             table[1:3, squares] = np.maximum(table[1:3, squares], 0.0)
     general = list(st.general_signals)
@@ -609,17 +617,18 @@ def _semidefinite(ta: np.ndarray, tb: np.ndarray, tc: np.ndarray, N: int) -> boo
     return bool(w.min() >= -1e-12 * max(1.0, float(np.abs(w).max())))
 
 
-def _never_negative(model: NumericModel, table: np.ndarray) -> list[int]:
-    """The signals with a negative minimum in ``table`` whose form is positive semidefinite
-    in every mode (``c2*(v2 - v1)**2``: never negative, the minimum below zero is rounding).
-    Checked only where a minimum is negative by rounding (a form that is semidefinite
-    cannot be computed more negative than that), so a sweep pays nothing for it (the test
-    is on plain floats: a few signals, where numpy's calls would cost more)."""
+def _never_negative(model: NumericModel, table: list[list[float]]) -> list[int]:
+    """The signals with a negative minimum in ``table`` (its rows max, min, ... as lists)
+    whose form is positive semidefinite in every mode (``c2*(v2 - v1)**2``: never
+    negative, the minimum below zero is rounding). Checked only where a minimum is
+    negative by rounding (a form that is semidefinite cannot be computed more negative
+    than that), so a sweep pays nothing for it (the test is on plain floats: a few
+    signals, where numpy's calls would cost more)."""
     small: list[int] = []
-    lows = table[1].tolist()
+    lows = table[1]
     if any(bot != bot for bot in lows):  # NaN: a motion that is not finite
         return small
-    for i, (top, bot) in enumerate(zip(table[0].tolist(), lows, strict=True)):
+    for i, (top, bot) in enumerate(zip(table[0], lows, strict=True)):
         if bot < 0.0:
             scale = abs(top)
             if scale <= 1.0:  # (NaN stays NaN: not small)

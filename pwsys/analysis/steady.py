@@ -186,12 +186,12 @@ class _Search:
         self.n_max, self.tol, self.max_newton = n_max, tol, max_newton
         self.attracting = attracting
         self.cyclic = nm.structure.cyclic
-        self.act = ~nm.structure.cyclic
+        self.act = nm.structure.acyclic
         self.iterations = 0
         self.integrated = 0
         self.unstable: PeriodicOrbit | None = None
         self.reach = 0.0  # how far the motion from the start reaches
-        self.start: tuple[np.ndarray, int] = (np.zeros(nm.n), 0)
+        self.start: tuple[np.ndarray, int]  # (set by the search before its first map)
 
     def size(self, x: np.ndarray) -> float:
         return size(x, self.act)
@@ -379,7 +379,7 @@ def _accept(model: NumericModel, pmap: PeriodMap, x: np.ndarray, m: int, n: int,
     """
     orbit = build_orbit(model, pmap, x, m, n, image, method, iterations, integrated, res, tol)
     at_one = any(abs(mu - 1.0) <= UNIT_MULTIPLIER for mu in orbit.floquet_multipliers.tolist())
-    far = size(np.asarray(x), ~model.structure.cyclic)
+    far = size(np.asarray(x), model.structure.acyclic)
     beyond = far > FAR_BEYOND * (1.0 + reach)
     if not (at_one or beyond):
         return orbit
@@ -477,8 +477,8 @@ def build_orbit(model: NumericModel, pmap: PeriodMap, x: np.ndarray, m: int, n: 
         mode0=st.mode_names[m], floquet_multipliers=mults, stable=stable, residual=res,
         iterations=iterations, periods_integrated=integrated, outputs=stats,
         mode_fraction=fractions,
-        active_states=tuple(name for name, a in zip(st.state_names, image.active.tolist(),
-                                                    strict=True) if a),
+        active_states=tuple([name for name, a in zip(st.state_names, image.active.tolist(),
+                                                     strict=True) if a]),
         state_names=st.state_names, record=rec, units=dict(st.units))
 
 

@@ -181,7 +181,7 @@ class Runner:
         opts = self.options
         rs = self.state
         x0 = np.asarray(x0, dtype=float)
-        window = self.zeno_window
+        window = float(self.zeno_window)
         budget = opts.max_events if max_events is None else int(max_events)
         deadline = None if opts.max_wall is None else time.monotonic() + opts.max_wall
         shared = self.deadline is not None and (deadline is None or self.deadline[0] < deadline)
@@ -194,21 +194,21 @@ class Runner:
         cap = min(FIRST_CAPACITY, self.capacity)
         N = rs[0].shape[0]
         counts = self.counts
+        args = (float(t0), x0, int(mode), float(t_end), bool(sensitivity), budget,
+                opts.max_iterations, opts.zeno_events, window, STEP_BUDGET)
         while True:
             # Each call writes into new buffers, which the record keeps (no copies); they
             # grow while a run fills them.
             rec = buffers(cap, N)
-            status = kernel.run(self.pm, rs, restart, float(t0), x0, int(mode), float(t_end),
-                                bool(sensitivity), budget, opts.max_iterations,
-                                opts.zeno_events, float(window), STEP_BUDGET, rec, counts)
+            status = kernel.run(self.pm, rs, restart, *args, rec, counts)
             restart = False
-            ns, nt = int(counts[0]), int(counts[1])
+            ns, nt = counts.tolist()
             part = (rec[0][:ns], rec[1][:ns], rec[2][:ns], rec[3][:nt], rec[4][:nt],
                     rec[5][:nt], rec[6][:nt], rec[7][:nt], rec[8][:nt])
             if n_seg:
                 part[8][:] += n_seg
             if listener is not None:
-                listener(Chunk(part, n_seg, float(rs[5][kernel.TIME])))
+                listener(Chunk(part, n_seg, rs[5].item(kernel.TIME)))
             parts.append(part)
             n_seg += ns
             if status != kernel.PAUSED:
@@ -220,9 +220,9 @@ class Runner:
                 cap = min(4 * cap, self.capacity)
         arrays = parts[0] if len(parts) == 1 else tuple(
             np.concatenate([p[i] for p in parts]) for i in range(9))
-        out = RunRecord(self.model, float(t0), "completed", "", float(rs[5][kernel.TIME]),
-                        rs[0].copy(), int(rs[4][kernel.MODE]), *arrays,
-                        jacobian=rs[1].copy() if sensitivity else None)
+        out = RunRecord(self.model, args[0], "completed", "", rs[5].item(kernel.TIME),
+                        rs[0].copy(), rs[4].item(kernel.MODE), *arrays,
+                        rs[1].copy() if sensitivity else None)
         if timed_out or status != kernel.COMPLETED:
             out.status, out.message = _verdict(out, status, timed_out, rs, opts, window)
             if timed_out and shared:

@@ -100,6 +100,11 @@ class Structure:
         return self.state_names + self.output_names
 
     @cached_property
+    def acyclic(self) -> np.ndarray:
+        """(n,) bool: the states in periodicity checks (not cyclic). Shared: do not modify."""
+        return ~self.cyclic
+
+    @cached_property
     def smooth(self) -> bool:
         """True if the model's mode is non-linear (integrated with solve_ivp)."""
         return bool(self.nonlinear.any())
@@ -272,7 +277,7 @@ class NumericModel:
 
     def parameter_values(self, k: int = 0) -> dict[str, float]:
         """Parameter values of set ``k`` by name."""
-        return dict(zip(self.parameter_names, map(float, self.parameters[k]), strict=True))
+        return dict(zip(self.parameter_names, self.parameters[k].tolist(), strict=True))
 
     def generator(self, t: np.ndarray | float, k: int = 0) -> np.ndarray:
         """The input generator's states ``[1, sin w1 t, cos w1 t, ...]`` at times ``t``."""
