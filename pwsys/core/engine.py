@@ -166,8 +166,8 @@ class Runner:
         model = model.single()
         if model.structure is not self.model.structure:
             raise ValueError("a runner serves the parameter sets of one model")
+        self.pm = kernel.pack_of(model, 0, self.options.h_max, like=self.model)
         self.model = model
-        self.pm = kernel.pack_of(model, 0, self.options.h_max)
         self.zeno_window = self.options.zeno_window or zeno_window(model)
 
     def run(self, t0: float, t_end: float, x0: np.ndarray, mode: int, *,

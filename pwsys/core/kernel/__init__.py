@@ -36,6 +36,8 @@ import numpy as np
 from numba.core import config as _config
 from numba.core import event as _event
 
+from ..numeric import PER_SET
+
 if TYPE_CHECKING:  # the kernel works on arrays; the model is only passed through
     from ..numeric import NumericModel
 
@@ -107,12 +109,20 @@ __all__ = ["COMPLETED", "DIVERGED", "ESCAPE", "ESCAPED", "MAX_EVENTS", "MODE", "
            "steps_of"]
 
 
-def spectral_radii(model: NumericModel) -> np.ndarray:
+def spectral_radii(model: NumericModel, like: NumericModel | None = None) -> np.ndarray:
     """Spectral radius of each mode's physical block per parameter set, shape (K, n_modes).
 
     Kept with the model; a mode whose block is the same in every set (a sweep of a
-    forcing parameter) costs one eigenvalue problem.
+    forcing parameter) costs one eigenvalue problem, and so does none if the blocks are
+    those of ``like`` (another model of the same structure whose radii are known: the
+    model a period map served before, one step back along a continuation).
     """
+    key = (PER_SET, "spectral radii")
+    if like is not None and key not in model.cache and key in like.cache \
+            and like.structure is model.structure and len(like) == len(model):
+        n = model.n
+        if like.M[:, :, :n, :n].tobytes() == model.M[:, :, :n, :n].tobytes():
+            model.cache[key] = like.cache[key]
     return model.per_set("spectral radii", _radii)
 
 
@@ -120,13 +130,19 @@ def _radii(model: NumericModel) -> np.ndarray:
     K, nm = model.M.shape[:2]
     n = model.n
     rho = np.zeros((K, nm))
-    if n:
+    if n and K:
+        # One eigenvalue call for every mode (a mode's block once if every set shares it).
+        stack, shared = [], []
         for m in range(nm):
             blocks = model.M[:, m, :n, :n]
-            if K and (blocks == blocks[0]).all():
-                rho[:, m] = _radius(blocks[:1])[0]
-            else:
-                rho[:, m] = _radius(blocks)
+            shared.append(bool((blocks == blocks[0]).all()))
+            stack.append(blocks[:1] if shared[-1] else blocks)
+        radii = _radius(np.concatenate(stack))
+        at = 0
+        for m in range(nm):
+            rows = 1 if shared[m] else K
+            rho[:, m] = radii[at] if shared[m] else radii[at:at + rows]
+            at += rows
     return rho
 
 
@@ -138,8 +154,10 @@ def _radius(blocks: np.ndarray) -> np.ndarray:
     return out
 
 
-def pack_of(model: NumericModel, k: int = 0, h_max: float | None = None) -> tuple:
-    """The kernel's tuple for parameter set ``k`` of ``model`` (kept with the model).
+def pack_of(model: NumericModel, k: int = 0, h_max: float | None = None,
+            like: NumericModel | None = None) -> tuple:
+    """The kernel's tuple for parameter set ``k`` of ``model`` (kept with the model;
+    ``like``: see :func:`spectral_radii`).
 
     ``(M, H, PHI, T, L, n_guards, rule_ptr, rule_guard, rule_direction, rule_target,
     resets, cond_ptr, cond_rows, cond_strict, want, G, omegas, n, READY)``: the set's
@@ -151,6 +169,8 @@ def pack_of(model: NumericModel, k: int = 0, h_max: float | None = None) -> tupl
     pm = model.cache.get(key)
     if pm is None:
         st = model.structure
+        if like is not None:
+            spectral_radii(model, like)
         L, H, n_terms = steps_of(model, h_max)
         c = np.ascontiguousarray
         nm, N = st.n_modes, st.N
