@@ -233,13 +233,15 @@ def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str
     pools and Dask workers can run it.
     """
     options = SimOptions(max_events=max_events)
-    # Derived once for the chunk's rows, each in one batched call: spectral radii, steps
-    # and guard ladders, forcing periods, moving states, the signals' terms.
-    kernel.steps_of(model, options.h_max)
-    model.forcing_periods()
-    moving_states(model)
-    signal_terms(model)
     failures = (PwsysError, ArithmeticError, ValueError, np.linalg.LinAlgError)
+    # Derived once for the chunk's rows, each in one batched call: spectral radii, steps
+    # and guard ladders, forcing periods, moving states, the signals' terms. (If the rows
+    # cannot be derived together, each point derives its own, and fails alone.)
+    with contextlib.suppress(*failures):
+        kernel.steps_of(model, options.h_max)
+        model.forcing_periods()
+        moving_states(model)
+        signal_terms(model)
     out: list[SweepPoint] = []
     orbits: list[PeriodicOrbit | None] = []
     pmap: PeriodMap | None = None
