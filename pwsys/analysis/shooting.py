@@ -169,7 +169,7 @@ class KernelMap:
         nn = self.cyclic.shape[0]
         act = active_states(self.moving, self.cyclic, rec.seg_mode, rec.tr_zb, rec.tr_za, nn)
         J = None if rec.jacobian is None else rec.jacobian[:nn, :nn]
-        # (the end state a view of the record's own copy)
+        # (the end state: a view of the record's own copy of it)
         return PeriodImage(rec.final_z[:nn], rec.final_mode, J, act, rec,
                            "" if rec.status == "completed" else rec.message)
 
