@@ -10,6 +10,7 @@ Newton retried on candidates.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping
 
@@ -185,15 +186,15 @@ class _Search:
         self.n_max, self.tol, self.max_newton = n_max, tol, max_newton
         self.attracting = attracting
         self.cyclic = nm.structure.cyclic
-        self.act = ~nm.structure.cyclic
+        self.act = nm.structure.acyclic
         self.iterations = 0
         self.integrated = 0
         self.unstable: PeriodicOrbit | None = None
         self.reach = 0.0  # how far the motion from the start reaches
-        self.start: tuple[np.ndarray, int] = (np.zeros(nm.n), 0)
+        self.start: tuple[np.ndarray, int]  # (set by the search before its first map)
 
     def size(self, x: np.ndarray) -> float:
-        return float(np.linalg.norm(x[self.act]))
+        return size(x, self.act)
 
     def accepted(self, orbit: PeriodicOrbit) -> bool:
         if self.attracting and orbit.converged and orbit.stable is False:
@@ -378,16 +379,15 @@ def _accept(model: NumericModel, pmap: PeriodMap, x: np.ndarray, m: int, n: int,
     """
     orbit = build_orbit(model, pmap, x, m, n, image, method, iterations, integrated, res, tol)
     at_one = any(abs(mu - 1.0) <= UNIT_MULTIPLIER for mu in orbit.floquet_multipliers.tolist())
-    act = ~model.structure.cyclic
-    size = float(np.linalg.norm(np.asarray(x)[act]))
-    beyond = size > FAR_BEYOND * (1.0 + reach)
+    far = size(np.asarray(x), model.structure.acyclic)
+    beyond = far > FAR_BEYOND * (1.0 + reach)
     if not (at_one or beyond):
         return orbit
     if beyond:
         why = "a Floquet multiplier at +1 and" if at_one else "Newton's"
         message = (
             f"resonance: the response grows without bound ({why} fixed point of the period "
-            f"map at |x| = {size:.3g}, far beyond the |x| = {reach:.3g} the motion reaches: "
+            f"map at |x| = {far:.3g}, far beyond the |x| = {reach:.3g} the motion reaches: "
             "no isolated periodic orbit; statistics are of one period from the start)")
     else:
         message = (
@@ -395,6 +395,12 @@ def _accept(model: NumericModel, pmap: PeriodMap, x: np.ndarray, m: int, n: int,
             "family (a free coordinate that should be marked `cyclic: true`, or the fold of "
             "a response curve); statistics are of one period from the start")
     return _no_orbit(model, pmap, start, iterations, integrated, tol, message)
+
+
+def size(x: np.ndarray, act: np.ndarray) -> float:
+    """``|x|`` on the states ``act`` (``numpy.linalg.norm``'s sum, without its overhead)."""
+    v = x[act]
+    return math.sqrt(v.dot(v))
 
 
 def _no_orbit(model: NumericModel, pmap: PeriodMap, start: tuple[np.ndarray, int],
@@ -471,8 +477,8 @@ def build_orbit(model: NumericModel, pmap: PeriodMap, x: np.ndarray, m: int, n: 
         mode0=st.mode_names[m], floquet_multipliers=mults, stable=stable, residual=res,
         iterations=iterations, periods_integrated=integrated, outputs=stats,
         mode_fraction=fractions,
-        active_states=tuple(name for name, a in zip(st.state_names, image.active.tolist(),
-                                                    strict=True) if a),
+        active_states=tuple([name for name, a in zip(st.state_names, image.active.tolist(),
+                                                     strict=True) if a]),
         state_names=st.state_names, record=rec, units=dict(st.units))
 
 

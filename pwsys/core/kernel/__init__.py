@@ -36,6 +36,8 @@ import numpy as np
 from numba.core import config as _config
 from numba.core import event as _event
 
+from ..numeric import PER_SET
+
 if TYPE_CHECKING:  # the kernel works on arrays; the model is only passed through
     from ..numeric import NumericModel
 
@@ -81,7 +83,7 @@ class _CompileNotice(_event.Listener):
 
 _event.register("numba:compile", _CompileNotice())
 
-from .flow import pack as _pack  # noqa: E402 - after the notice is listening
+from .flow import steps as _steps  # noqa: E402 - after the notice is listening
 from .run import (  # noqa: E402
     COMPLETED,
     DIVERGED,
@@ -103,15 +105,24 @@ from .samples import sample_states, signal_values  # noqa: E402
 
 __all__ = ["COMPLETED", "DIVERGED", "ESCAPE", "ESCAPED", "MAX_EVENTS", "MODE", "PAUSED", "STUCK",
            "TIME", "ZENO", "ZENO_COUNT", "ZENO_LIMIT", "new_state",
-           "pack_of", "run", "sample_states", "signal_values", "spectral_radii", "start"]
+           "pack_of", "run", "sample_states", "signal_values", "spectral_radii", "start",
+           "steps_of"]
 
 
-def spectral_radii(model: NumericModel) -> np.ndarray:
+def spectral_radii(model: NumericModel, like: NumericModel | None = None) -> np.ndarray:
     """Spectral radius of each mode's physical block per parameter set, shape (K, n_modes).
 
     Kept with the model; a mode whose block is the same in every set (a sweep of a
-    forcing parameter) costs one eigenvalue problem.
+    forcing parameter) costs one eigenvalue problem, and so does none if the blocks are
+    those of ``like`` (another model of the same structure whose radii are known: the
+    model a period map served before, one step back along a continuation).
     """
+    key = (PER_SET, "spectral radii")
+    if like is not None and key not in model.cache and key in like.cache \
+            and like.structure is model.structure and len(like) == len(model):
+        n = model.n
+        if like.M[:, :, :n, :n].tobytes() == model.M[:, :, :n, :n].tobytes():
+            model.cache[key] = like.cache[key]
     return model.per_set("spectral radii", _radii)
 
 
@@ -119,13 +130,19 @@ def _radii(model: NumericModel) -> np.ndarray:
     K, nm = model.M.shape[:2]
     n = model.n
     rho = np.zeros((K, nm))
-    if n:
+    if n and K:
+        # One eigenvalue call for every mode (a mode's block once if every set shares it).
+        stack, shared = [], []
         for m in range(nm):
             blocks = model.M[:, m, :n, :n]
-            if K and (blocks == blocks[0]).all():
-                rho[:, m] = _radius(blocks[:1])[0]
-            else:
-                rho[:, m] = _radius(blocks)
+            shared.append(bool((blocks == blocks[0]).all()))
+            stack.append(blocks[:1] if shared[-1] else blocks)
+        radii = _radius(np.concatenate(stack))
+        at = 0
+        for m in range(nm):
+            rows = 1 if shared[m] else K
+            rho[:, m] = radii[at] if shared[m] else radii[at:at + rows]
+            at += rows
     return rho
 
 
@@ -137,17 +154,42 @@ def _radius(blocks: np.ndarray) -> np.ndarray:
     return out
 
 
-def pack_of(model: NumericModel, k: int = 0, h_max: float | None = None) -> tuple:
-    """The kernel's tuple for parameter set ``k`` of ``model`` (kept with the model)."""
+def pack_of(model: NumericModel, k: int = 0, h_max: float | None = None,
+            like: NumericModel | None = None) -> tuple:
+    """The kernel's tuple for parameter set ``k`` of ``model`` (kept with the model;
+    ``like``: see :func:`spectral_radii`).
+
+    ``(M, H, PHI, T, L, n_guards, rule_ptr, rule_guard, rule_direction, rule_target,
+    resets, cond_ptr, cond_rows, cond_strict, want, G, omegas, n, READY)``: the set's
+    arrays, its steps and guard ladders (:func:`~.flow.steps`, derived for all the
+    model's sets at once and kept with every subset), and the work arrays of its modes'
+    series and step propagators (``T``, ``PHI``, made on a mode's first visit, ``READY``).
+    """
     key = ("pack", k, h_max)
     pm = model.cache.get(key)
     if pm is None:
         st = model.structure
+        if like is not None:
+            spectral_radii(model, like)
+        L, H, n_terms = steps_of(model, h_max)
         c = np.ascontiguousarray
-        pm = _pack(c(model.M[k]), c(model.guards[k]), st.n_guards, c(model.resets[k]),
-                   c(model.cond_rows[k]), c(model.omegas[k]), st.n, st.rule_ptr,
-                   st.rule_guard, st.rule_direction, st.rule_target, st.cond_ptr,
-                   st.cond_strict, st.want, c(spectral_radii(model)[k]),
-                   np.inf if h_max is None else float(h_max))
+        nm, N = st.n_modes, st.N
+        pm = (c(model.M[k]), H[k], np.empty((nm, N, N)),
+              np.empty((nm, int(n_terms[k]), N, N)), L[k], st.n_guards, st.rule_ptr,
+              st.rule_guard, st.rule_direction, st.rule_target, c(model.resets[k]),
+              st.cond_ptr, c(model.cond_rows[k]), st.cond_strict, st.want,
+              c(model.guards[k]), c(model.omegas[k]), st.n, np.zeros(nm, dtype=np.bool_))
         model.cache[key] = pm
     return pm
+
+
+def steps_of(model: NumericModel, h_max: float | None = None) -> tuple:
+    """``(L, H, n_terms)`` of every parameter set (:func:`~.flow.steps`), kept with the
+    model and its subsets: a sweep derives them once per chunk."""
+    return model.per_set(f"steps {h_max}", lambda m: _steps_of(m, h_max))
+
+
+def _steps_of(model: NumericModel, h_max: float | None) -> tuple:
+    c = np.ascontiguousarray
+    return _steps(c(model.M), c(model.guards), model.structure.n_guards, c(model.omegas),
+                  c(spectral_radii(model)), np.inf if h_max is None else float(h_max))
