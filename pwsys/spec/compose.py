@@ -100,6 +100,7 @@ class _Composer:
         self.us = {symbol(u) for u in self.inputs}
         self.defaults = self._default_parameters()
         self.pieces: dict[tuple[Any, ...], tuple[Any, ...] | None] = {}
+        self.cache: dict[tuple[str, ...], dict[str, Any]] = {}  # combination -> equations
 
     # -- reading
     def fail(self, line: int | None, message: str) -> None:
@@ -140,8 +141,8 @@ class _Composer:
 
     def value(self, e: Any) -> float | None:
         """``e`` (parameters only) for the default parameters, or None."""
-        try:
-            v = float(sp.sympify(e).xreplace(self.defaults))
+        try:  # numbers as they are; expressions already parsed (never text)
+            v = float(e.xreplace(self.defaults) if isinstance(e, sp.Basic) else e)
         except (TypeError, ValueError):
             return None
         return v if math.isfinite(v) else None
@@ -274,7 +275,6 @@ class _Composer:
         start = self.initial_combination()
         if self.errors:
             raise ModelError(self.errors)
-        self.cache: dict[tuple[str, ...], dict[str, Any]] = {}
         order = [start]
         seen = {start}
         queue = deque([start])

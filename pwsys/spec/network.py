@@ -198,7 +198,7 @@ class _Writer:
         init: dict[str, Src] = {}
         # A relative angle no spring, backlash or flow reads is cyclic (across a clutch
         # alone): it drifts and periodicity ignores it.
-        used = {v.name for f in accel.values() for v in sp.sympify(f).free_symbols}
+        used = {v.name for f in accel.values() for v in f.free_symbols}
         used |= {f"{e.name}_phi_rel" for e in tree if e.kind == "backlash"}
         for e in tree:
             line = e.line
