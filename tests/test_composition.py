@@ -245,3 +245,53 @@ def test_a_composed_run_gives_each_elements_mode_track(capsys, tmp_path) -> None
     doc = json.loads(out)
     assert doc["samples"]["element_modes"]["clutch1"][-1] == "free"
     assert pwsys.simulate(pwsys.load("driveline"), 0.1).element_modes() == {}
+
+
+def _parallel(statics: list[float]) -> str:
+    """A hub J0 driven by 10 sin(2 pi t) N m, with a clutch (kinetic 1 N m) to each of
+    ``len(statics)`` shafts; every inertia 1 kg m^2, all at rest (every clutch stuck)."""
+    n = len(statics)
+    inertias = ", ".join(f"J{i}: {{inertia: 1}}" for i in range(n + 1))
+    clutches = "\n".join(f"    c{i}: {{between: [J0, J{i}], kinetic: 1, static: {s}}}"
+                         for i, s in enumerate(statics, 1))
+    return (f"model: parallel{n}\ninputs: {{drive: 10*sin(2*pi*t)}}\nnetwork:\n"
+            f"  inertias: {{{inertias}}}\n  torques: {{J0: drive}}\n  clutches:\n{clutches}\n")
+
+
+def test_parallel_clutches_break_loose_where_the_closed_form_says() -> None:
+    """Stuck, each of three clutches carries drive/4. Two of static 1.5 N m break loose
+    together at drive = 6 N m (neither alone is consistent: the other would then carry
+    more than its limit); slipping, they pass 1 N m each and the third (static 3 N m)
+    carries (drive - 2)/2, breaking loose at drive = 8 N m. Three equal ones break loose
+    together at drive = 6 N m (their guards are one)."""
+    run = pwsys.simulate(pwsys.loads(_parallel([1.5, 1.5, 3.0]), "parallel3.yaml"), 0.3)
+    assert run.status == "completed", run.message
+    first, second = run.transitions[:2]
+    assert first.name == "c1 stuck->forward, c2 stuck->forward"
+    assert abs(first.t - np.arcsin(0.6) / (2 * np.pi)) <= 1e-12
+    assert second.name == "c3 stuck->forward"
+    assert abs(second.t - np.arcsin(0.8) / (2 * np.pi)) <= 1e-12
+    assert not first.alternatives and not second.alternatives
+    run = pwsys.simulate(pwsys.loads(_parallel([1.5, 1.5, 1.5]), "parallel3.yaml"), 0.3)
+    assert run.status == "completed", run.message
+    first = run.transitions[0]
+    assert first.target == "forward__forward__forward"
+    assert abs(first.t - np.arcsin(0.6) / (2 * np.pi)) <= 1e-12
+
+
+def test_an_event_with_no_consistent_continuation_stops_the_run_and_says_so() -> None:
+    """Statics 1.5, 1.6, 1.6 N m: at drive = 6 N m the first clutch reaches its limit, but
+    slipping alone it leaves (6 - 1)/3 N m on each other, with the second also
+    (6 - 2)/2: only all three breaking loose at once is consistent, which pwsys does not
+    generate (one other at most). The run stops there with status ``inconsistent`` and
+    names the instant, the combination and the elements; it never goes on with a clutch
+    stuck beyond its static limit, and analyses say so."""
+    text = _parallel([1.5, 1.6, 1.6])
+    run = pwsys.simulate(pwsys.loads(text, "parallel3.yaml"), 1.0)
+    assert run.status == "inconsistent"
+    assert abs(run.final_time - np.arcsin(0.6) / (2 * np.pi)) <= 1e-12
+    assert run.transitions == []
+    assert "stuck__stuck__stuck" in run.message and "(elements c1, c2, c3)" in run.message
+    assert f"t={run.final_time:.12g}" in run.message
+    with pytest.raises(pwsys.SimulationError, match="no consistent continuation"):
+        pwsys.steady_state(pwsys.loads(text, "parallel3.yaml"))

@@ -92,6 +92,10 @@ def run(args: argparse.Namespace) -> int:
     summary = ", ".join(f"{k} x{v}" for k, v in counts.items()) or "none"
     print(f"{model.name}: t = {t0:g} .. {traj.final_time:.6g} s, {len(traj.t)} samples, "
           f"{len(traj.transitions)} transitions ({summary})", file=sys.stderr)
+    for tr in [tr for tr in traj.transitions if tr.alternatives][:5]:
+        print(f"{args.model}: at t={tr.t:.12g} '{tr.name}' was taken, but "
+              f"{'; '.join(tr.alternatives)} was consistent too and equally preferred "
+              "(the motion is not unique there)", file=sys.stderr)
     if not traj.completed:
         print(f"{args.model}: stopped early: {traj.message}", file=sys.stderr)
         return EXIT_STOPPED

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from . import kernel
+from .kernel.run import cond_ok
 from .numeric import DIRECTION_NAMES, NumericModel
 from .options import CAP_TRANSITIONS, FIRST_CAPACITY, STEP_BUDGET, ZENO_WINDOW, SimOptions
 from .trajectory import Segment, Transition
@@ -110,8 +111,28 @@ def transitions_of(model: NumericModel, tr_t: np.ndarray, tr_rule: np.ndarray,
             direction=DIRECTION_NAMES[int(st.rule_direction[r])],
             guard_value=float(G[src, g] @ zb), condition=cond,
             condition_value=None if cond is None else True, state_before=zb[:n].copy(),
-            state_after=za[:n].copy(), immediate=bool(imm)))
+            state_after=za[:n].copy(), immediate=bool(imm),
+            alternatives=_alternatives(model, r, zb)))
     return out
+
+
+def _alternatives(model: NumericModel, r: int, zb: np.ndarray) -> tuple[str, ...]:
+    """The other rules of rule ``r``'s event, in its preference class, that hold at ``zb``
+    (composed models; a hand-written model's priorities are the author's choice)."""
+    st = model.structure
+    if st.rule_rank is None:
+        return ()
+    src, g, d, rank = (int(st.rule_source[r]), st.rule_guard[r], st.rule_direction[r],
+                       st.rule_rank[r])
+    cp, cr, cs = st.cond_ptr, model.cond_rows[0], st.cond_strict
+    out = []
+    for q in range(int(st.rule_ptr[src]), int(st.rule_ptr[src + 1])):
+        if q == r or st.rule_guard[q] != g or st.rule_rank[q] != rank \
+                or st.rule_target[q] == st.rule_target[r] or st.rule_direction[q] != d:
+            continue
+        if cond_ok(cp, cr, cs, q, zb):
+            out.append(st.rule_name[q])
+    return tuple(dict.fromkeys(out))
 
 
 class Chunk:
@@ -270,6 +291,8 @@ def _verdict(rec: RunRecord, status: int, timed_out: bool, rs: tuple, opts: SimO
             f"'{guard}' it has just crossed, without a transition: the model has no mode "
             "for the motion that follows (e.g. a resting contact after an impact with "
             "restitution 0)")
+    if status == kernel.INCONSISTENT:
+        return "inconsistent", _inconsistent_message(rec, int(rs[4][kernel.ESCAPE]) - 1)
     if status == kernel.DIVERGED:
         return "diverged", (f"the state is not finite after t={t:.12g}: the flow of mode "
                             f"{model.mode_names[rec.final_mode]} diverges")
@@ -314,3 +337,24 @@ def _zeno_message(rec: RunRecord, k: int, limit: float) -> str:
     k = min(k, len(t))
     return (f"Zeno behaviour: transitions accumulate at t={limit:.12g} (last {k} within "
             f"{t[-1] - t[-k]:.3g} s, the last at t={t[-1]:.12g}), cycling {_cycle(rec, k)}")
+
+
+def _inconsistent_message(rec: RunRecord, guard: int) -> str:
+    """What a composed model's event with no consistent continuation was, and what was tried."""
+    st = rec.model.structure
+    m = rec.final_mode
+    rules = range(int(st.rule_ptr[m]), int(st.rule_ptr[m + 1]))
+    by_target: dict[int, str] = {}
+    for r in rules:
+        if st.rule_guard[r] == guard:
+            by_target.setdefault(int(st.rule_target[r]), st.rule_name[r])
+    tried = list(by_target.values())
+    elements = [el for el, modes in st.regions
+                if any(modes[int(st.rule_target[r])] != modes[m] for r in rules
+                       if st.rule_guard[r] == guard)]
+    return (f"at t={rec.final_time:.12g} in {st.mode_names[m]}, the event '"
+            f"{st.guard_text[m][guard]}' (elements {', '.join(elements)}) has no consistent "
+            f"continuation: none of its {len(tried)} candidates holds ({'; '.join(tried)}). "
+            "pwsys tries the element's own next modes, with the elements on the same guard "
+            "changing too and at most one other stuck element breaking loose; a motion "
+            "where more of them break loose at once is not generated")

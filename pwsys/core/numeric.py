@@ -81,6 +81,11 @@ class Structure:
     solver: Mapping[str, Any] = field(default_factory=dict)  # solve_ivp options
     # Composed models: (element, its mode in each of the model's modes), per element.
     regions: tuple[tuple[str, tuple[str, ...]], ...] = ()
+    # Composed models: crossings (nm, gm, 2) some rule must accept (else the motion has no
+    # consistent continuation), and each rule's preference class among its event's rules
+    # (equal classes that both hold are a choice the preference does not make).
+    must_fire: np.ndarray | None = None
+    rule_rank: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -100,6 +105,13 @@ class Structure:
     def signal_names(self) -> tuple[str, ...]:
         """States, then outputs."""
         return self.state_names + self.output_names
+
+    @cached_property
+    def required(self) -> np.ndarray:
+        """(nm, gm, 2) bool: :attr:`must_fire`, all False for a hand-written model."""
+        if self.must_fire is not None:
+            return self.must_fire
+        return np.zeros_like(self.want)
 
     @cached_property
     def acyclic(self) -> np.ndarray:

@@ -35,6 +35,11 @@ class Transition:
     immediate : bool
         True if the guard was already at zero on entry to ``source`` and
         pointed out of it (an event iteration at one instant).
+    alternatives : tuple of str
+        Composed models: the other continuations of this event that were consistent
+        too and equally preferred (as many elements changing, as many stuck); the one
+        taken is the first in the elements' order. Non-empty: the motion is not
+        unique here.
     """
 
     t: float
@@ -49,6 +54,7 @@ class Transition:
     state_before: np.ndarray
     state_after: np.ndarray
     immediate: bool = False
+    alternatives: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -79,8 +85,9 @@ class Trajectory:
     status : str
         ``"completed"``, ``"zeno"``, ``"event_loop"``, ``"max_events"``, ``"timeout"``,
         ``"diverged"``, ``"left_mode"`` (the state left its mode through the guard it had
-        just crossed, without a transition) or ``"solver_failed"`` (a non-linear mode's
-        ``solve_ivp``).
+        just crossed, without a transition), ``"inconsistent"`` (a composed model's event
+        none of whose candidate combinations is consistent) or ``"solver_failed"`` (a
+        non-linear mode's ``solve_ivp``).
     message : str
         Human-readable reason when ``status`` is not ``"completed"``.
     final_state, final_mode, final_time :

@@ -37,7 +37,7 @@ def trajectory_dict(traj: Trajectory, model_name: str) -> dict[str, Any]:
     transitions accumulate, for status ``zeno``; else null), ``transitions``
     (``t``, ``source``, ``target``, ``name``, ``guard``, ``direction``,
     ``guard_value``, ``condition``, ``condition_value``, ``immediate``,
-    ``state_before`` and ``state_after``: the names of
+    ``alternatives``, ``state_before`` and ``state_after``: the names of
     :class:`~pwsys.core.trajectory.Transition`) and
     ``samples`` (``t``, ``mode`` and one array per state and output).
     """
@@ -48,7 +48,7 @@ def trajectory_dict(traj: Trajectory, model_name: str) -> dict[str, Any]:
             "t": tr.t, "source": tr.source, "target": tr.target, "name": tr.name,
             "guard": tr.guard, "direction": tr.direction, "guard_value": tr.guard_value,
             "condition": tr.condition, "condition_value": tr.condition_value,
-            "immediate": tr.immediate,
+            "immediate": tr.immediate, "alternatives": list(tr.alternatives),
             "state_before": {n: _num(v) for n, v in zip(names, tr.state_before, strict=True)},
             "state_after": {n: _num(v) for n, v in zip(names, tr.state_after, strict=True)},
         })

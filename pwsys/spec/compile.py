@@ -324,7 +324,7 @@ class CompiledModel:
         gm = max([1] + [len(md.guards) for md in self._modes])
         n_sig = n + len(self.output_names)
         ptr, src, guard, direction, target, names, texts = [0], [], [], [], [], [], []
-        cptr, strict = [0], []
+        cptr, strict, rank = [0], [], []
         want = np.zeros((nm, gm, 2), dtype=bool)
         kind = np.zeros((nm, n_sig), dtype=np.int64)
         general, terms, jac = [], [], []
@@ -336,6 +336,7 @@ class CompiledModel:
                 target.append(r["target"])
                 names.append(r["name"])
                 texts.append(r["condition_text"])
+                rank.append(-1 if r["rank"] is None else r["rank"])
                 form = r.get("condition_form")
                 if form is not None:
                     strict.extend(bool(st) for _, st in form.parts)
@@ -374,7 +375,10 @@ class CompiledModel:
             cond_strict=np.array(strict, dtype=bool), condition_text=tuple(texts),
             want=want, signal_kind=kind, general=tuple(general),
             nonlinear_terms=tuple(terms), nonlinear_jac=tuple(jac), solver=dict(s.solver),
-            regions=s.regions)
+            regions=s.regions,
+            # A composed model's candidates are exhaustive: a crossing none accepts stops.
+            must_fire=want.copy() if s.regions else None,
+            rule_rank=as_int(rank) if s.regions else None)
 
     def pack(self, overrides: Sequence[Mapping[str, float | str]]
              ) -> tuple[NumericModel, list[str | None]]:
@@ -1087,7 +1091,7 @@ class _Compiler:
                 "priority": tr.priority if tr.priority is not None else 0,
                 "explicit_priority": tr.priority is not None, "index": tr.index,
                 "reset": reset, "condition_text": cond_text,
-                "condition_form": cond_form,
+                "condition_form": cond_form, "rank": tr.rank,
                 "line": tr.priority_line or tr.line}
 
     def check_priorities(self, rules: list[dict[str, Any]]) -> None:

@@ -15,7 +15,8 @@ to the same numeric model.
   per combination, symbolic), then written with the stuck slip speeds at zero.
 * **Consistent combinations at events.** When an element's guard fires, the
   combinations the motion may continue in are the element's next modes, with
-  every other stuck element staying stuck or (one of them) breaking loose, and
+  every other stuck element staying stuck or (one of them) breaking loose, the
+  elements whose event is the same guard (a symmetric design) changing with it, and
   every clutch whose normal force a schedule switched taking any of its modes.
   Each is a transition on the event's guard, tried in order (fewest changes
   first, sticking before slipping), whose condition is its consistency: every
@@ -38,7 +39,7 @@ from ..errors import Diagnostic, ModelError
 from .expressions import ExpressionError, parse, symbol
 from .model_spec import ModelSpec, ModeSpec, Src, StateSpec, TransitionSpec
 
-MAX_COMBINATIONS = 500  # reachable mode combinations (as the schema's limit on modes)
+MAX_COMBINATIONS = 2500  # reachable combinations (8 inertias, 7 clutches in a chain: 2187)
 
 CLUTCH_MODES = ("free", "forward", "stuck", "backward")
 BACKLASH_MODES = ("contact_neg", "free", "contact_pos")
@@ -282,7 +283,7 @@ class _Composer:
         while queue:
             combo = queue.popleft()
             transitions[combo] = self.events(combo)
-            for *_, target, _cond, _reset in transitions[combo]:
+            for *_, target, _cond, _reset, _rank in transitions[combo]:
                 if target not in seen:
                     if len(seen) >= MAX_COMBINATIONS:
                         raise ModelError(Diagnostic(
@@ -299,13 +300,13 @@ class _Composer:
         for combo in order:
             data = self.combination(combo)
             trs = []
-            for k, (label, guard, direction, target, cond, reset) in enumerate(
+            for k, (label, guard, direction, target, cond, reset, rank) in enumerate(
                     transitions[combo]):
                 trs.append(TransitionSpec(
                     source=names[combo], target=names[target], index=k, line=guard.line,
                     target_line=guard.line, guard=guard, direction=direction,
                     condition=cond, reset=reset, priority=k + 1, priority_line=guard.line,
-                    label=label))
+                    label=label, rank=rank))
             line = self.elements[0].line if self.elements else None
             modes[names[combo]] = ModeSpec(
                 name=names[combo], line=line, description=", ".join(
@@ -448,20 +449,23 @@ class _Composer:
     # -- events
     def events(self, combo: tuple[str, ...]) -> list[tuple[Any, ...]]:
         """Every transition out of ``combo``: (label, guard, direction, target, condition,
-        reset), grouped by event, candidates in order."""
+        reset, rank), grouped by event, candidates in order."""
         data = self.combination(combo)
         out: list[tuple[Any, ...]] = []
-        for i, e in enumerate(self.elements):
-            m = combo[i]
-            for guard, direction, options in self.element_events(e, m, data):
-                if not (guard.free_symbols & (self.xs | self.us)):
-                    continue  # constant in this combination: it never crosses zero
-                gsrc = Src(guard, e.line)
-                for target, cond, reset in self.candidates(combo, i, options):
-                    label = f"{e.name} {m}->{target[i]}" + "".join(
-                        f", {o.name} {combo[j]}->{target[j]}"
-                        for j, o in enumerate(self.elements) if j != i and target[j] != combo[j])
-                    out.append((label, gsrc, direction, target, cond, reset))
+        events = [(i, guard, direction, options) for i, e in enumerate(self.elements)
+                  for guard, direction, options in self.element_events(e, combo[i], data)
+                  if guard.free_symbols & (self.xs | self.us)]  # else it never crosses zero
+        for i, guard, direction, options in events:
+            e, m = self.elements[i], combo[i]
+            # Elements whose event is this very guard (a symmetric design) change together.
+            together = {j: opts for j, g, d, opts in events if j != i and d == direction
+                        and sp.expand(g - guard) == 0}
+            gsrc = Src(guard, e.line)
+            for target, cond, reset, rank in self.candidates(combo, i, options, together):
+                label = f"{e.name} {m}->{target[i]}" + "".join(
+                    f", {o.name} {combo[j]}->{target[j]}"
+                    for j, o in enumerate(self.elements) if j != i and target[j] != combo[j])
+                out.append((label, gsrc, direction, target, cond, reset, rank))
         return out
 
     def element_events(self, e: ElementSpec, m: str, data: dict[str, Any]
@@ -495,9 +499,12 @@ class _Composer:
                 ev.append((lp["normal"], "falling", ("free",)))
         return ev
 
-    def candidates(self, combo: tuple[str, ...], i: int, options: tuple[str, ...]
-                   ) -> list[tuple[tuple[str, ...], Src | None, dict[str, Src]]]:
-        """The consistent continuations of an event of element ``i``, in order of preference."""
+    def candidates(self, combo: tuple[str, ...], i: int, options: tuple[str, ...],
+                   together: dict[int, tuple[str, ...]] | None = None
+                   ) -> list[tuple[tuple[str, ...], Src | None, dict[str, Src], int]]:
+        """The consistent continuations of an event of element ``i``, in order of preference,
+        each with its preference class (fewer changes, then more elements stuck: equal
+        classes are equally preferred, and the order between them is the elements')."""
         el = self.elements
         line = el[i].line
         depends: list[int] = []  # clutches whose normal force the schedule element switches
@@ -521,6 +528,11 @@ class _Composer:
                         v = list(base)
                         v[j] = d
                         variants.append(tuple(v))
+                if together:  # or every element on the same guard changes with it
+                    v = list(base)
+                    for j, opts in together.items():
+                        v[j] = opt if opt in opts else opts[0]
+                    variants.append(tuple(v))
         changes = lambda t: sum(a != b for a, b in zip(t, combo, strict=True))  # noqa: E731
         variants.sort(key=lambda t: (changes(t), [CLUTCH_MODES.index(m) if m in CLUTCH_MODES
                                                   and m != "stuck" else 0 for m in t]))
@@ -530,8 +542,10 @@ class _Composer:
             for j, e in enumerate(el):
                 if e.kind == "clutch" and target[j] == "stuck" and combo[j] != "stuck":
                     reset[self.parts[e.name]["slip"].name] = Src(0, line)
+            rank = 64 * changes(target) + sum(1 for j, e in enumerate(el) if e.kind == "clutch"
+                                              and target[j] != "stuck")
             for conds in self.consistency(combo, i, target):
-                out.append((target, Src(sp.And(*conds), line) if conds else None, reset))
+                out.append((target, Src(sp.And(*conds), line) if conds else None, reset, rank))
         return out
 
     def consistency(self, combo: tuple[str, ...], i: int, target: tuple[str, ...]

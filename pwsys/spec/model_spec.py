@@ -73,6 +73,7 @@ class TransitionSpec:
     priority: int | None = None
     priority_line: int | None = None
     label: str | None = None
+    rank: int | None = None  # composed models: the candidate's preference class
 
     @property
     def name(self) -> str:

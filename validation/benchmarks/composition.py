@@ -47,7 +47,8 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     pwsys.simulate(pwsys.load("coupled_clutches"), 0.1)  # the kernel compiled first
     print(f"{'N':>3} {'clutches':>8} {'combinations':>13} {'of 3^(N-1)':>10} "
-          f"{'compile s':>10} {'pack ms':>8} {'simulate 1 s, ms':>17} {'transitions':>11}")
+          f"{'compile s':>10} {'pack ms':>8} {'simulate 1 s, ms':>17} {'transitions':>11} "
+          "status")
     for n in range(2, args.n_max + 1):
         text = chain(n)
         t = time.perf_counter()
@@ -67,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
             times.append(time.perf_counter() - t)
         print(f"{n:>3} {n - 1:>8} {len(model.mode_names):>13} {3 ** (n - 1):>10} "
               f"{compile_s:>10.2f} {1e3 * pack_s:>8.1f} {1e3 * statistics.median(times):>17.2f} "
-              f"{len(run.transitions):>11}", flush=True)
+              f"{len(run.transitions):>11} {run.status}", flush=True)
     return 0
 
 

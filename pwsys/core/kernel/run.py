@@ -11,7 +11,8 @@ One pass of :func:`run`'s loop is one mode visit, in named phases:
 3. **search** (:func:`pwsys.core.kernel.search.search`): the earliest crossings;
 4. **choose** (:func:`choose`): among simultaneous crossings, the rule that
    fires, by priority (its direction and condition must hold); crossings no
-   rule accepts are passed and the mode goes on;
+   rule accepts are passed and the mode goes on, except where a rule must accept
+   them (a composed model's event with no consistent continuation stops the run);
 5. **fire** (:func:`fire`): the reset, the saltation matrix into the
    sensitivity, the transition recorded;
 6. **bookkeeping** (:func:`bookkeeping`): transitions at one instant (an
@@ -34,7 +35,7 @@ from .linalg import EPS, copy_into, copy_matrix, dot, generator_state, matmul, m
 from .search import FOUND, NONE, entry_signs, search, workspace
 
 # Statuses of a call.
-COMPLETED, PAUSED, MAX_EVENTS, STUCK, ZENO, DIVERGED, ESCAPED = 0, 1, 2, 3, 4, 5, 6
+COMPLETED, PAUSED, MAX_EVENTS, STUCK, ZENO, DIVERGED, ESCAPED, INCONSISTENT = range(8)
 
 # Integer run state (ist).
 MODE, ENTERING, INITIAL, SAME, CROSSED, BACK, BACK_MODE, SALT, N_RECENT, RECENT_POS, \
@@ -383,7 +384,7 @@ def run(pm, rs, restart, t0, x0, m0, t_end, sensitivity, max_events, max_iterati
     buffer is full or a search has taken ``step_budget`` steps.
     """
     (M, H, PHI, T, L, NG, TP, TG, TD, TT, TR, CP, CR, CS, WANT, G, OMEGAS, n,
-     READY) = pm
+     READY, REQUIRED) = pm
     if restart:
         start(pm, rs, t0, x0, m0)
     z, ist, fst = rs[0], rs[4], rs[5]
@@ -443,6 +444,11 @@ def run(pm, rs, restart, t0, x0, m0, t_end, sensitivity, max_events, max_iterati
                 # Crossings no transition accepts: go on in this mode past them.
                 copy_into(z, f_z[0])
                 generator_state(OMEGAS, t_ev, z, n)
+                for c in range(count):
+                    if REQUIRED[m, f_guard[c], 0 if f_dir[c] > 0 else 1]:
+                        fst[TIME] = t_ev
+                        ist[ESCAPE] = f_guard[c] + 1
+                        return INCONSISTENT
                 ist[SAME] = ist[SAME] + 1 if t_ev == fst[TIME] else 0
                 fst[TIME] = t_ev
                 for c in range(count):
