@@ -295,3 +295,46 @@ def test_an_event_with_no_consistent_continuation_stops_the_run_and_says_so() ->
     assert f"t={run.final_time:.12g}" in run.message
     with pytest.raises(pwsys.SimulationError, match="no consistent continuation"):
         pwsys.steady_state(pwsys.loads(text, "parallel3.yaml"))
+
+
+ENGAGE = """model: engage
+parameters:
+  Fn: {value: 10, unit: N, description: normal force once engaged (no declared sign)}
+network:
+  inertias: {J1: {inertia: 1, speed: 5}, J2: {inertia: 1}}
+  clutches:
+    c: {between: [J1, J2], normal: Fn*press, mu: 0.1}
+elements:
+  press: {type: schedule, times: [0.1], values: [0, 1]}
+"""
+
+
+@pytest.mark.parametrize(("Fn", "slip_at_1s"), [(10.0, 5.0 - 2 * 1.0 * 0.9),
+                                                (-10.0, 5.0), (0.0, 5.0)])
+def test_an_engagement_is_judged_for_the_parameters_of_the_run(Fn, slip_at_1s) -> None:
+    """A clutch pressed by Fn at 0.1 s, Fn a parameter of no declared sign: whether it
+    engages is part of the event's condition, judged for the run's parameters (not decided
+    once for the defaults). Pressed (Fn = 10 N, mu 0.1) it passes 1 N m, and the slip of
+    the unit inertias falls by 2 rad/s^2 for 0.9 s; with Fn <= 0 it stays free."""
+    model = pwsys.loads(ENGAGE, "engage.yaml")
+    run = pwsys.simulate(model, 1.0, params={"Fn": Fn})
+    assert run.status == "completed", run.message
+    assert [t.t for t in run.transitions] == [0.1]
+    assert run.element_modes()["c"][-1] == ("forward" if Fn > 0 else "free")
+    assert abs(run.x[-1, run.state_names.index("c_w_rel")] - slip_at_1s) <= 1e-12
+
+
+def test_an_initial_mode_derived_for_the_defaults_is_refused_where_the_state_disagrees(
+        capsys) -> None:
+    """CoupledClutches starts with clutch1 slipping forward (J1 at w0 = 10 rad/s, J2 at
+    rest). With w0 = -10 the slip is negative: the combination derived for the defaults
+    does not hold, and the run is refused with the reason (it used to start 'forward' and
+    reset the slip of -10 rad/s to zero at once)."""
+    from helpers import run_cli
+
+    model = pwsys.load("coupled_clutches")
+    assert pwsys.simulate(model, 0.2, params={"w0": 3.0}).status == "completed"
+    with pytest.raises(pwsys.ParameterError, match="clutch clutch1 starts in mode 'forward'"):
+        pwsys.simulate(model, 0.2, params={"w0": -10.0})
+    rc, _, err = run_cli(capsys, "simulate", "coupled_clutches", "-p", "w0=-10", "--t-end", "1")
+    assert rc == 2 and "initial.modes" in err

@@ -260,6 +260,12 @@ class CompiledModel:
         errors : list of str or None
             Why each set is invalid (the message :meth:`parameters` would raise), or None.
         """
+        P, errors = self._parameter_table(overrides)
+        self._check_initial_modes(P, errors)
+        return P, errors
+
+    def _parameter_table(self, overrides: Sequence[Mapping[str, float | str]]
+                         ) -> tuple[np.ndarray, list[str | None]]:
         K = len(overrides)
         names = self.parameter_names
         keys = set(overrides[0]) if K else set()
@@ -309,6 +315,19 @@ class CompiledModel:
         P[:, [k for k in range(K) if errors[k] is not None]] = np.nan
         return P, errors
 
+    def _check_initial_modes(self, P: np.ndarray, errors: list[str | None]) -> None:
+        """A composed model's initial combination, derived from the initial state for the
+        default parameters, must be the one the state gives for every set."""
+        checks = self.spec.initial_checks
+        if not checks or not P.shape[1]:
+            return
+        env = {symbol(n): j for j, n in enumerate(self.parameter_names)}
+        for cond, message in checks:
+            with np.errstate(all="ignore"):
+                ok = np.broadcast_to(np.asarray(numeric(cond, env)(P), dtype=bool), P.shape[1:])
+            for k in np.flatnonzero(~ok):
+                if errors[k] is None:
+                    errors[k] = message
     @property
     def structure(self) -> Structure:
         """The parameter-free part of the numeric model (built once)."""
@@ -1045,7 +1064,13 @@ class _Compiler:
             c = expr(tr.condition, f"{what}, condition", boolean=True)
             if c is None:
                 return None
-            if not (c.free_symbols - set(self.penv)):
+            if self.spec.regions and c in (sp.true, sp.false):
+                if c is sp.false:
+                    return None  # a composed candidate that is never consistent
+                c = None
+            elif self.spec.regions:
+                pass  # parts of parameters alone are judged per parameter set
+            elif not (c.free_symbols - set(self.penv)):
                 try:
                     const = bool(numeric(c, self.penv)(self.default_p))
                     verdict = f"always {const} (for the default parameters)"
@@ -1055,6 +1080,7 @@ class _Compiler:
                                                 f"not depend on the state or time: it is "
                                                 f"{verdict}")
                 return None
+        if tr.condition is not None and c is not None:
             cond_text = text_of(tr.condition.raw)
             cond_form = self.affine_condition(c, zsyms, input_subst)
             if cond_form is None:

@@ -100,6 +100,13 @@ class _Composer:
         self.xs = {symbol(s) for s in self.states}
         self.us = {symbol(u) for u in self.inputs}
         self.defaults = self._default_parameters()
+        # The parameters with their declared signs, to decide what holds for all values.
+        self.signed = {}
+        for name, ps in spec.parameters.items():
+            if ps.positive or (ps.min is not None and ps.min > 0):
+                self.signed[symbol(name)] = sp.Symbol(name, positive=True)
+            elif ps.min is not None and ps.min >= 0:
+                self.signed[symbol(name)] = sp.Symbol(name, nonnegative=True)
         self.pieces: dict[tuple[Any, ...], tuple[Any, ...] | None] = {}
         self.cache: dict[tuple[str, ...], dict[str, Any]] = {}  # combination -> equations
 
@@ -318,7 +325,7 @@ class _Composer:
         regions = tuple((e.name, tuple(c[i] for c in order))
                         for i, e in enumerate(self.elements))
         return replace(self.spec, modes=modes, initial_mode=Src(names[start], None),
-                       regions=regions)
+                       regions=regions, initial_checks=tuple(self.initial_checks))
 
     def mode_name(self, combo: tuple[str, ...]) -> str:
         if not combo:
@@ -338,6 +345,7 @@ class _Composer:
                     v = 0.0  # reported by the compiler
             x0[symbol(x)] = v
         t0 = float(s.initial_time)
+        self.initial_checks: list[tuple[Any, str]] = []
         combo = []
         for e in self.elements:
             given = self.initial_modes.get(e.name)
@@ -348,6 +356,7 @@ class _Composer:
                 combo.append(str(given.raw))
                 continue
             combo.append(self._initial_mode(e, x0, t0))
+            self._initial_check(e, combo[-1], t0)
         for name, src in self.initial_modes.items():
             if name not in self.parts:
                 self.fail(src.line, f"initial mode given for '{name}', which is not an element")
@@ -365,6 +374,53 @@ class _Composer:
                 ut = sp.Integer(0)
             e = e.xreplace({symbol(u): ut})
         return self.value(e) or 0.0
+
+    def _initial_check(self, e: ElementSpec, mode: str, t0: float) -> None:
+        """The condition on the parameters under which ``mode``, derived for the defaults,
+        is the element's initial mode for other values too (kept when it may fail)."""
+        if e.kind == "schedule":
+            return
+        x0: dict[sp.Symbol, Any] = {}
+        for x in self.states:
+            src = self.spec.initial_state.get(x)
+            try:
+                x0[symbol(x)] = sp.sympify(parse(src.raw, self.params) if src is not None else 0)
+            except ExpressionError:
+                return  # reported by the compiler
+        t = sp.Symbol("t", real=True)
+        inputs = {}
+        for u in self.inputs:
+            try:
+                inputs[symbol(u)] = sp.sympify(parse(self.spec.inputs[u].value.raw, self.params,
+                                                     allow_t=True)).xreplace({t: t0})
+            except ExpressionError:
+                return
+        at0 = lambda v: sp.sympify(v).xreplace(x0).xreplace(inputs)  # noqa: E731
+        part = self.parts[e.name]
+        if e.kind == "backlash":
+            q, b = at0(part["angle"]), at0(part["half"])
+            cond = {"contact_pos": q >= b, "contact_neg": q <= -b,
+                    "free": sp.And(q < b, q > -b)}[mode]
+        else:
+            phases = {self.symbols[o.name]: self.parts[o.name]["values"][
+                sum(1 for tt in self.parts[o.name]["times"] if tt <= t0)]
+                for o in self.elements if o.kind == "schedule"}
+            normal = None if part["normal"] is None else at0(part["normal"].xreplace(phases))
+            if mode == "free":
+                cond = normal <= 0
+            else:
+                slip = at0(part["slip"])
+                cond = {"forward": slip > 0, "backward": slip < 0,
+                        "stuck": sp.Eq(slip, 0)}[mode]
+                if normal is not None:
+                    cond = sp.And(cond, normal > 0)
+        if cond.xreplace(self.signed) is sp.true:
+            return
+        self.initial_checks.append((cond, (
+            f"{e.kind} {e.name} starts in mode '{mode}', derived from the initial state for "
+            "the default parameters; for these values the initial state puts it in another "
+            f"mode (the condition '{cond}' fails): give its mode in initial.modes, or start "
+            "from a state that agrees")))
 
     def _initial_mode(self, e: ElementSpec, x0: dict[sp.Symbol, float], t0: float) -> str:
         part = self.parts[e.name]
@@ -607,22 +663,19 @@ class _Composer:
         return None if kept is None else tuple(kept)
 
     def decided(self, conds: list[Any]) -> list[Any] | None:
-        """``conds`` without those decided by the parameters alone (for their defaults);
-        None if one of them is false."""
+        """``conds`` without those that hold for every parameter value the model allows
+        (its declared signs and minimums); None if one of them never holds. Other parts of
+        parameters alone stay in the condition, judged for each parameter set (a sweep may
+        change their truth)."""
         kept = []
         for c in conds:
             parts = c.args if isinstance(c, sp.And) else (c,)
             for p in parts:
-                if p is sp.true:
+                q = p if p.free_symbols & (self.xs | self.us) else p.xreplace(self.signed)
+                if q is sp.true:
                     continue
-                if p is sp.false:
+                if q is sp.false:
                     return None
-                if not (p.free_symbols & (self.xs | self.us)):
-                    v = p.xreplace(self.defaults)
-                    if v is sp.false:
-                        return None
-                    if v is sp.true:
-                        continue
                 kept.append(p)
         return kept
 

@@ -116,6 +116,9 @@ class ModelSpec:
     output_descriptions: dict[str, str] = field(default_factory=dict)
     # Composed models: each element's mode in every mode, in mode order.
     regions: tuple[tuple[str, tuple[str, ...]], ...] = ()
+    # Composed models: (a condition on the parameters, why a set breaking it is refused):
+    # the initial combination was derived for the default parameters.
+    initial_checks: tuple[tuple[Any, str], ...] = ()
 
 
 @cache
