@@ -55,3 +55,16 @@ class ParameterError(PwsysError):
 
 class SimulationError(PwsysError):
     """The engine could not continue (event loop, Zeno behaviour, bad state)."""
+
+
+class Unexplored(Exception):  # noqa: N818 - a signal, not an error: never reaches a user
+    """A run entered a composed model's combination not generated yet (``mode``).
+
+    Not a :class:`PwsysError`: the analyses that catch those at one point must let it
+    through to the call that took the model, which generates the combination and
+    computes again (:func:`pwsys.core.numeric.exploring`).
+    """
+
+    def __init__(self, mode: str):
+        super().__init__(mode)
+        self.mode = mode

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import sympy as sp
-from helpers import TESTS
+from helpers import MODELS, TESTS
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -130,7 +130,7 @@ def test_every_clutch_of_coupled_clutches_obeys_its_law_between_events() -> None
     """Dense check of the friction law on the composed CoupledClutches run: an
     invariant computed from the outputs alone, not from the composer."""
     model = pwsys.load("coupled_clutches")
-    assert model.spec.regions[0][0] == "clutch1" and len(model.mode_names) >= 27
+    assert model.spec.regions[0][0] == "clutch1"
     t = np.linspace(0, 1.5, 15001)
     run = pwsys.simulate(model, 1.5, t_out=t)
     p = {"fn_max": 20.0, "mu": 0.5, "peak": 1.1}
@@ -338,3 +338,66 @@ def test_an_initial_mode_derived_for_the_defaults_is_refused_where_the_state_dis
         pwsys.simulate(model, 0.2, params={"w0": -10.0})
     rc, _, err = run_cli(capsys, "simulate", "coupled_clutches", "-p", "w0=-10", "--t-end", "1")
     assert rc == 2 and "initial.modes" in err
+
+
+def _chain(n: int) -> str:
+    """``n`` inertias in a chain of ``n - 1`` clutches (weaker down the chain), the first
+    driven, the last held by a spring to ground."""
+    inertias = ", ".join(f"J{i}: {{inertia: {0.6 + 0.1 * i}, speed: {2.0 if i == 1 else 0}}}"
+                         for i in range(1, n + 1))
+    clutches = "\n".join(f"    c{i}: {{between: [J{i}, J{i + 1}], kinetic: {4.0 - 0.4 * i:.2f}, "
+                         f"static: {5.0 - 0.5 * i:.2f}}}" for i in range(1, n))
+    return (f"model: chain{n}\ninputs: {{drive: 20*sin(2*pi*2*t)}}\nnetwork:\n"
+            f"  inertias: {{{inertias}}}\n  torques: {{J1: drive}}\n  clutches:\n{clutches}\n"
+            f"  springs:\n    k: {{between: [J{n}, ground], stiffness: 30}}\n")
+
+
+def test_a_chain_of_eight_generates_only_the_combinations_its_run_reaches() -> None:
+    """Seven clutches have 3^7 = 2187 combinations. Loaded, the model has its initial one
+    generated and the others it leads to as names; a 2 s run generates those it enters,
+    and the equations pwsys wrote for them balance energy on a dense grid (the work of
+    the drive less what the clutches took is the change of kinetic and spring energy)."""
+    model = pwsys.loads(_chain(8), "chain8.yaml")
+    generated = lambda: sum(not m.unexplored for m in model.spec.modes.values())  # noqa: E731
+    assert generated() == 1 and not model.complete
+    t = np.linspace(0.0, 2.0, 40001)
+    run = pwsys.simulate(model, 2.0, t_out=t, event_samples=True)
+    assert run.status == "completed", run.message
+    reached = {tr.target for tr in run.transitions} | {run.mode_names[run.mode[0]]}
+    assert len(run.transitions) >= 10 and {"c1", "c7"} <= {
+        tr.name.split()[0] for tr in run.transitions}
+    assert generated() == len(reached) < 60  # of 2187
+    names = list(run.output_names)
+    e, pin, ploss = (run.y[:, names.index(k)] for k in ("energy", "power_in", "power_loss"))
+    net = pin - ploss
+    work = np.concatenate([[0.0], np.cumsum(np.diff(run.t) * (net[1:] + net[:-1]) / 2)])
+    assert np.max(np.abs(e - e[0] - work)) <= 1e-5 * (np.max(np.abs(e)) + 1.0)
+    # Generating on the way changes nothing: the same run once everything it needs exists.
+    again = pwsys.simulate(model.numeric(), 2.0, t_out=t)
+    assert [(a.t, a.name) for a in again.transitions] == [
+        (b.t, b.name) for b in run.transitions]
+
+
+def test_a_numeric_model_packed_before_its_combinations_are_generated_says_so() -> None:
+    numbers = pwsys.loads(_chain(4), "chain4.yaml").numeric()
+    with pytest.raises(pwsys.SimulationError, match="not generated when this numeric model "
+                                                    "was packed"):
+        pwsys.simulate(numbers, 2.0)
+    model = pwsys.loads(_chain(4), "chain4.yaml").explore_all()
+    assert model.complete and len(model.mode_names) == 27
+    assert pwsys.simulate(model.numeric(), 2.0).status == "completed"
+
+
+@pytest.mark.subprocess
+def test_a_composed_model_sweeps_in_worker_processes_as_in_this_one() -> None:
+    """Workers get the packed model; where one of them reaches a combination not generated
+    yet, this process generates it and the sweep runs again: the results are the serial
+    sweep's."""
+    text = (MODELS / "driveline_network.yaml").read_text()
+    values = np.linspace(4.0, 12.0, 6)
+    parallel = pwsys.sweep(pwsys.loads(text, "network_a.yaml"), "f", values, workers=2)
+    serial = pwsys.sweep(pwsys.loads(text, "network_b.yaml"), "f", values)
+    for a, b in zip(parallel.points, serial.points, strict=True):
+        assert a.converged and b.converged
+        assert a.sequence == b.sequence
+        assert a.outputs["K_phi_rel"]["max"] == b.outputs["K_phi_rel"]["max"]

@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import csv
+import inspect
 import json
 import math
 import time
@@ -208,7 +209,7 @@ def test_a_steady_state_search_is_bounded_by_default(capsys) -> None:
     with pytest.raises(pwsys.SimulationError, match="wall-clock bound of 0.4 s"):
         pwsys.steady_state(model, params={"f": 1e-6}, max_wall=0.4)
     assert time.monotonic() - t < 5
-    assert pwsys.steady_state.__kwdefaults__["max_wall"] == 300.0
+    assert inspect.signature(pwsys.steady_state).parameters["max_wall"].default == 300.0
     rc, out, err = run_cli(capsys, "steady", str(MODELS / "driveline.yaml"), "-p", "f=1e-6",
                            "--max-wall", "0.3")
     assert rc == 3 and "wall-clock bound of 0.3 s" in err and "Traceback" not in err

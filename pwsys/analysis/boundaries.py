@@ -19,7 +19,16 @@ from typing import Any
 
 import numpy as np
 
-from ..core.numeric import EITHER, FALLING, RISING, ModelLike, NumericModel, batch, numeric_model
+from ..core.numeric import (
+    EITHER,
+    FALLING,
+    RISING,
+    ModelLike,
+    NumericModel,
+    batch,
+    explores,
+    numeric_model,
+)
 from ..core.options import BOUNDARY_SCAN
 from ..errors import ParameterError, SimulationError
 
@@ -140,6 +149,7 @@ def guard_margin(model: NumericModel, mode: int, samples: int = 720) -> float:
     return float(best)
 
 
+@explores
 def boundaries(model: ModelLike, parameter: str, lo: float, hi: float, *,
                params: Mapping[str, float | str] | None = None, mode: str | None = None,
                num: int = BOUNDARY_SCAN) -> BoundaryResult:

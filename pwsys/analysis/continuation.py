@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.numeric import FALLING, RISING, ModelLike, NumericModel
+from ..core.numeric import FALLING, RISING, ModelLike, NumericModel, explores
 from ..core.options import MAX_EVENTS, N_MAX, TOL, SimOptions
 from ..errors import ParameterError, SimulationError
 from .orbit import PeriodicOrbit
@@ -240,6 +240,7 @@ class _Shooting:
         return A
 
 
+@explores
 def continuation(model: ModelLike, parameter: str, lo: float, hi: float, *,
                  params: Mapping[str, float | str] | None = None,
                  start: float | PeriodicOrbit | None = None, step: float = STEP,

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.numeric import ModelLike
+from ..core.numeric import ModelLike, explores
 from ..core.options import N_MAX, OTHER_STARTS, TOL
 from ..errors import ParameterError
 from .continuation import canonical
@@ -98,6 +98,7 @@ def label_of(point: SweepPoint, mode_names: Sequence[str]) -> tuple[tuple, str, 
     return (n, seq), label, n
 
 
+@explores
 def regimes(model: ModelLike, parameter: str, values: Sequence[float], parameter2: str,
             values2: Sequence[float], *, params: Mapping[str, float | str] | None = None,
             workers: int = 1, executor: cf.Executor | None = None, n_max: int = N_MAX,

@@ -16,7 +16,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..core.numeric import ModelLike, NumericModel, numeric_model
+from ..core.numeric import ModelLike, NumericModel, explores, numeric_model
 from ..core.options import (
     FAR_BEYOND,
     MAX_NEWTON,
@@ -67,6 +67,7 @@ def period_map(model: NumericModel, options: SimOptions | None = None,
     return KernelMap(model, t0, T, options)
 
 
+@explores
 def steady_state(model: ModelLike, *, params: Mapping[str, float | str] | None = None,
                  n_max: int = N_MAX, tol: float = TOL, guess: Guess = None,
                  warmup_periods: int = WARMUP_PERIODS, max_periods: int = MAX_PERIODS,

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from ..core import kernel
-from ..core.numeric import ModelLike, NumericModel, batch
+from ..core.numeric import ModelLike, NumericModel, batch, explores
 from ..core.options import (
     MAX_EVENTS,
     MAX_PERIODS,
@@ -291,6 +291,7 @@ def _at(orbits: list[PeriodicOrbit | None], i: int) -> PeriodicOrbit | None:
     return orbits[i] if 0 <= i < len(orbits) else None
 
 
+@explores
 def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
           params: Mapping[str, float | str] | None = None, workers: int = 1,
           executor: cf.Executor | None = None, chunk: int = SWEEP_CHUNK,

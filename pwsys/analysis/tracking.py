@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.numeric import ModelLike
+from ..core.numeric import ModelLike, explores
 from ..core.options import N_MAX, TOL
 from ..errors import ParameterError, PwsysError
 from .continuation import SPECIAL_TYPES, SpecialPoint, continuation
@@ -65,6 +65,7 @@ class TrackResult:
                 "curves": [c.as_dict() for c in self.curves]}
 
 
+@explores
 def track(model: ModelLike, kind: str, parameter: str, lo: float, hi: float,
           parameter2: str, values2: Sequence[float], *,
           params: Mapping[str, float | str] | None = None, n_max: int = N_MAX,

@@ -51,9 +51,10 @@ def run(args: argparse.Namespace) -> int:
         return fail(problem)
     model = load(args.model)
     overrides = dict(args.param_values)
-    numeric = model.numeric(overrides)
-    if args.method:
-        numeric = numeric.with_solver(method=args.method)
+    numeric = model.numeric(overrides)  # the parameters checked, with their lines
+    # A composed model generates the combinations the run reaches: it runs as loaded.
+    target, params = (numeric.with_solver(method=args.method), None) if args.method else (
+        model, overrides)
     t0 = numeric.structure.t0
     if args.t_end <= t0:
         return fail(f"{args.model}: --t-end {args.t_end:g} must be later than the model's "
@@ -71,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
         recorder = RerunRecorder(args.rerun, spawn=args.spawn, recording_name=model.name,
                                  parameters=overrides)
     with recorder if recorder is not None else contextlib.nullcontext():
-        traj = simulate(numeric, args.t_end, dt_out=args.dt_out, options=options,
+        traj = simulate(target, args.t_end, params=params, dt_out=args.dt_out, options=options,
                         event_samples=args.event_samples,
                         observer=ObserverGroup(ProgressBar(), recorder))
     if args.rerun:

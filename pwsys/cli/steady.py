@@ -48,15 +48,14 @@ def run(args: argparse.Namespace) -> int:
         return fail("pwsys: --n-max and --max-events must be at least 1")
     model = load(args.model)
     overrides = dict(args.param_values)
-    numeric = model.numeric(overrides)
-    orbit = steady_state(numeric, n_max=args.n_max, tol=args.tol, method=args.method,
-                         max_wall=args.max_wall, starts=args.starts,
+    orbit = steady_state(model, params=overrides, n_max=args.n_max, tol=args.tol,
+                         method=args.method, max_wall=args.max_wall, starts=args.starts,
                          options=SimOptions(max_events=args.max_events))
     if args.rerun or args.spawn:
         from ..outputs.rerun_sink import record_orbit
 
-        record_orbit(orbit, numeric, args.rerun, spawn=args.spawn, recording_name=model.name,
-                     parameters=overrides)
+        record_orbit(orbit, model.numeric(overrides), args.rerun, spawn=args.spawn,
+                     recording_name=model.name, parameters=overrides)
         if args.rerun:
             print(f"recording written to {args.rerun}", file=sys.stderr)
     out = human(args)

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, Unexplored
 from . import kernel
 from .kernel.run import cond_ok
 from .numeric import DIRECTION_NAMES, NumericModel
@@ -222,6 +222,8 @@ class Runner:
             # grow while a run fills them.
             rec = buffers(cap, N)
             status = kernel.run(self.pm, rs, restart, *args, rec, counts)
+            if status == kernel.UNEXPLORED:
+                raise Unexplored(self.model.mode_names[int(rs[4][kernel.MODE])])
             restart = False
             ns, nt = counts.tolist()
             part = (rec[0][:ns], rec[1][:ns], rec[2][:ns], rec[3][:nt], rec[4][:nt],

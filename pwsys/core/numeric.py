@@ -19,15 +19,16 @@ powers) or a :class:`~pwsys.core.program.Program` of ``[z, p]`` (general).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import cached_property
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, SimulationError, Unexplored
 from .program import Bound, Program
 
 PER_SET = "per set"  # cache keys (PER_SET, name): derived per parameter set, axis 0
@@ -86,6 +87,9 @@ class Structure:
     # (equal classes that both hold are a choice the preference does not make).
     must_fire: np.ndarray | None = None
     rule_rank: np.ndarray | None = None
+    # (nm,) bool: a composed model's combinations not generated yet (a run entering one
+    # stops: :class:`~pwsys.errors.Unexplored`); None if every mode is.
+    unexplored: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -112,6 +116,13 @@ class Structure:
         if self.must_fire is not None:
             return self.must_fire
         return np.zeros_like(self.want)
+
+    @cached_property
+    def stubs(self) -> np.ndarray:
+        """(nm,) bool: :attr:`unexplored`, all False where every mode is generated."""
+        if self.unexplored is not None:
+            return self.unexplored
+        return np.zeros(self.n_modes, dtype=bool)
 
     @cached_property
     def acyclic(self) -> np.ndarray:
@@ -425,6 +436,44 @@ class ParametricModel(Protocol):
 
 
 ModelLike = ParametricModel | NumericModel
+T = TypeVar("T")
+
+
+def exploring(model: ModelLike, compute: Callable[[], T]) -> T:
+    """``compute()``; where a run of it enters a combination of a composed model that
+    is not generated yet, the combination is generated and ``compute()`` runs again.
+
+    The runs before that entry never left the generated part, which is the complete
+    model's, so the result is the one the complete model gives. Every analysis that
+    takes a model runs through here.
+
+    Raises
+    ------
+    SimulationError
+        If ``model`` is a packed :class:`NumericModel` (it cannot grow).
+    """
+    while True:
+        try:
+            return compute()
+        except Unexplored as exc:
+            explore = getattr(model, "explore", None)
+            if explore is None:
+                raise SimulationError(
+                    f"a run entered combination {exc.mode} of a composed model, which was "
+                    "not generated when this numeric model was packed: pass the loaded "
+                    "model (pwsys.load), which generates combinations as runs reach them, or "
+                    "pack it after model.explore_all()") from None
+            explore(exc.mode)
+
+
+def explores(analysis: Callable[..., T]) -> Callable[..., T]:
+    """``analysis(model, ...)`` through :func:`exploring`."""
+
+    @functools.wraps(analysis)
+    def run(model: ModelLike, *args: Any, **kwargs: Any) -> T:
+        return exploring(model, lambda: analysis(model, *args, **kwargs))
+
+    return run
 
 
 def numeric_model(model: ModelLike, params: Mapping[str, float | str] | None = None

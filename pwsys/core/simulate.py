@@ -9,13 +9,14 @@ ended take its final state.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 
 import numpy as np
 
 from . import kernel
 from .engine import Chunk, Runner, transitions_of
-from .numeric import ModelLike, NumericModel, numeric_model
+from .numeric import ModelLike, NumericModel, exploring, numeric_model
 from .observer import Observer
 from .options import MAX_SAMPLES, SimOptions
 from .smooth import simulate_smooth
@@ -177,6 +178,21 @@ def simulate(model: ModelLike, t_end: float, *,
         completed or stopped at an event loop, Zeno behaviour, ``max_events``,
         ``max_wall`` or a diverging flow; everything up to that point is kept.
     """
+    run = functools.partial(_simulate, model, t_end, params=params, dt_out=dt_out,
+                            t_out=t_out, x0=x0, mode=mode, t0=t0, options=options,
+                            sensitivity=sensitivity, event_samples=event_samples)
+    if observer is not None and not getattr(model, "complete", True):
+        # The combinations the run reaches are generated before the observer sees it,
+        # so that it sees one run.
+        exploring(model, lambda: run(observer=None))
+    return exploring(model, lambda: run(observer=observer))
+
+
+def _simulate(model: ModelLike, t_end: float, *, params: Mapping[str, float | str] | None,
+              dt_out: float | None, t_out: np.ndarray | None,
+              x0: np.ndarray | Mapping[str, float] | None, mode: str | int | None,
+              t0: float | None, options: SimOptions | None, observer: Observer | None,
+              sensitivity: bool, event_samples: bool) -> Trajectory:
     model = numeric_model(model, params)
     st = model.structure
     options = options or SimOptions()

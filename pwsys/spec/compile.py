@@ -10,6 +10,7 @@ touches sympy.
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import functools
 import hashlib
@@ -394,6 +395,7 @@ class CompiledModel:
             cond_strict=np.array(strict, dtype=bool), condition_text=tuple(texts),
             want=want, signal_kind=kind, general=tuple(general),
             nonlinear_terms=tuple(terms), nonlinear_jac=tuple(jac), solver=dict(s.solver),
+            unexplored=np.array([m.unexplored for m in s.modes.values()], dtype=bool),
             regions=s.regions,
             # A composed model's candidates are exhaustive: a crossing none accepts stops.
             must_fire=want.copy() if s.regions else None,
@@ -542,6 +544,40 @@ class CompiledModel:
         text = json.dumps(self.spec.doc.data, sort_keys=True, default=str)
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
+    @property
+    def complete(self) -> bool:
+        """False for a composed model with combinations not generated yet (they are
+        generated as runs reach them: :meth:`explore`)."""
+        c = self.spec.composition
+        return c is None or c.complete
+
+    def explore(self, mode: str) -> None:
+        """Generate combination ``mode`` of a composed model (a run has entered its stub):
+        its equations and transitions, with stubs for its new targets. The model grows in
+        place; the modes it had keep their indices and their compiled form.
+
+        Raises
+        ------
+        ModelError
+            If the combination's equations or transitions cannot be generated.
+        """
+        self._grow(self.spec.composition.explore(mode))
+
+    def explore_all(self) -> CompiledModel:
+        """Generate every reachable combination of a composed model (at once, as a model
+        shipped to other processes needs); returns the model itself."""
+        if not self.complete:
+            self._grow(self.spec.composition.explore_all())
+        return self
+
+    def _grow(self, spec: ModelSpec) -> None:
+        reuse = {md.name: md for md, mode in zip(self._modes, self.spec.modes.values(),
+                                                 strict=True) if not mode.unexplored}
+        grown = compile_spec(spec, reuse)
+        for f in dataclasses.fields(self):
+            if f.name != "_param_fns":  # closures of the parameters: unchanged
+                setattr(self, f.name, getattr(grown, f.name))
+
     def __reduce__(self) -> tuple[Any, ...]:
         # The closures of the parameters do not pickle; the checked specification does.
         return (compile_spec, (self.spec,))
@@ -583,14 +619,20 @@ class CompiledModel:
             lines.append("  elements: " + ", ".join(
                 f"{el} ({', '.join(dict.fromkeys(modes))})" for el, modes in s.regions))
         brief = len(s.regions) > 0 and len(s.modes) > BRIEF_MODES
+        stubs = sum(m.unexplored for m in s.modes.values())
         lines.append(f"  modes ({len(s.modes)}), transitions ({n_tr}), initial mode "
                      f"'{s.initial_mode.raw}'" + (" (composed; each mode with the number of "
-                                                  "its transitions):" if brief else ":"))
+                                                  "its transitions)" if brief else "") + ":")
+        if stubs:
+            lines.append(f"  ({stubs} combinations not reached yet: a run generates each when "
+                         "it first enters it; `pwsys check --all` generates them all)")
         if brief:
-            lines.extend(f"    {m.name} ({len(m.transitions)})" for m in s.modes.values())
+            lines.extend(f"    {m.name} (" + ("not generated yet" if m.unexplored
+                                             else str(len(m.transitions))) + ")"
+                         for m in s.modes.values())
             return "\n".join(lines)
         for m in s.modes.values():
-            tag = " [terminal]" if m.terminal else ""
+            tag = " [not generated yet]" if m.unexplored else " [terminal]" if m.terminal else ""
             lines.append(f"    {m.name}{tag}")
             for tr in m.transitions:
                 extra = f" if {text_of(tr.condition.raw)}" if tr.condition else ""
@@ -629,20 +671,23 @@ def _parameter_order(exprs: dict[str, Any]) -> list[str] | None:
 
 
 # ------------------------------------------------------------------ compile
-def compile_spec(spec: ModelSpec) -> CompiledModel:
-    """Check a :class:`ModelSpec` completely and compile it.
+def compile_spec(spec: ModelSpec, reuse: Mapping[str, _ModeData] | None = None
+                 ) -> CompiledModel:
+    """Check a :class:`ModelSpec` completely and compile it (``reuse``: modes compiled
+    before from the same equations, by name: a composed model's explored combinations).
 
     Raises
     ------
     ModelError
         With every problem found, each as ``FILE:LINE: message``.
     """
-    return _Compiler(spec).run()
+    return _Compiler(spec, reuse).run()
 
 
 class _Compiler:
-    def __init__(self, spec: ModelSpec):
+    def __init__(self, spec: ModelSpec, reuse: Mapping[str, _ModeData] | None = None):
         self.spec = spec
+        self.reuse = reuse or {}
         self.err = _Errors(spec.file, len(spec.modes))
         self.params = list(spec.parameters)
         self.states = list(spec.states)
@@ -896,6 +941,13 @@ class _Compiler:
         modes: list[_ModeData] = []
         mode_names = list(s.modes)
         for mname, mode in s.modes.items():
+            if mode.unexplored:  # a name only, until a run reaches it
+                modes.append(_ModeData(mname, True, [_Rows([]) for _ in self.states], [], [],
+                                       [_Rows([]) for _ in output_names]))
+                continue
+            if mname in self.reuse:
+                modes.append(self.reuse[mname])
+                continue
             defs = self.definitions_for(mname)
             names = self.names_in(mname)
 

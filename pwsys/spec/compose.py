@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections import deque
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -65,14 +64,16 @@ class ElementSpec:
 
 def compose(spec: ModelSpec, elements: list[ElementSpec],
             initial_modes: dict[str, Src]) -> ModelSpec:
-    """The model with the reachable combinations of its elements' modes as its modes.
+    """The model with the combinations of its elements' modes as its modes, generated
+    lazily: the initial one at once, every other one when a run first reaches it
+    (``spec.composition.explore``; its stub until then has a name only).
 
     Raises
     ------
     ModelError
-        On elements that name unknown states, negative friction, stuck elements
-        whose torques are not determined, and more than :data:`MAX_COMBINATIONS`
-        reachable combinations; each with ``FILE:LINE``.
+        On elements that name unknown states, negative friction, or stuck elements
+        of the initial combination whose torques are not determined; each with
+        ``FILE:LINE`` (a combination generated later raises it then).
     """
     return _Composer(spec, elements, initial_modes).run()
 
@@ -146,6 +147,24 @@ class _Composer:
         gens = sorted(e.free_symbols & (self.xs | self.us), key=lambda v: v.name)
         poly = sp.collect(e, gens, evaluate=False)
         return sp.Add(*[sp.factor(sp.cancel(c)) * g for g, c in poly.items()])
+
+    def solve_linear(self, A: Any, rhs: list[Any]) -> list[Any]:
+        """``A^-1 rhs`` (``A`` of parameters alone, ``rhs`` linear in the states and
+        inputs) as :meth:`tidy` writes it, coefficient by coefficient: solving with the
+        whole right-hand sides makes expressions that grow with the stuck elements."""
+        inv = A.inv()
+        parts = [sp.collect(sp.expand(r), sorted(
+            sp.expand(r).free_symbols & (self.xs | self.us), key=lambda v: v.name),
+            evaluate=False) for r in rhs]
+        gens = sorted({g for d in parts for g in d}, key=str)
+        out = []
+        for k in range(len(rhs)):
+            terms = []
+            for g in gens:
+                c = sp.Add(*[inv[k, i] * d[g] for i, d in enumerate(parts) if g in d])
+                terms.append((sp.factor(sp.cancel(c)) if c.free_symbols else c) * g)
+            out.append(sp.Add(*terms))
+        return out
 
     def value(self, e: Any) -> float | None:
         """``e`` (parameters only) for the default parameters, or None."""
@@ -277,55 +296,98 @@ class _Composer:
 
     # -- combinations
     def run(self) -> ModelSpec:
+        """The model with its initial combination generated, the others as stubs."""
         self.read()
         if self.errors:
             raise ModelError(self.errors)
         start = self.initial_combination()
         if self.errors:
             raise ModelError(self.errors)
-        order = [start]
-        seen = {start}
-        queue = deque([start])
-        transitions: dict[tuple[str, ...], list[tuple[Any, ...]]] = {}
-        while queue:
-            combo = queue.popleft()
-            transitions[combo] = self.events(combo)
-            for *_, target, _cond, _reset, _rank in transitions[combo]:
-                if target not in seen:
-                    if len(seen) >= MAX_COMBINATIONS:
-                        raise ModelError(Diagnostic(
-                            self.file, self.elements[0].line if self.elements else None,
-                            f"the elements have more than {MAX_COMBINATIONS} reachable mode "
-                            "combinations; split the model or remove elements"))
-                    seen.add(target)
-                    order.append(target)
-                    queue.append(target)
-            if self.errors:
-                raise ModelError(self.errors)
-        names = {c: self.mode_name(c) for c in order}
+        self.order: list[tuple[str, ...]] = [start]  # append-only: mode indices stay
+        self.by_name = {self.mode_name(start): start}
+        self.transitions: dict[tuple[str, ...], list[tuple[Any, ...]]] = {}
+        self.explore_combination(start)
+        return self.spec_now()
+
+    @property
+    def complete(self) -> bool:
+        """True when every reachable combination is generated."""
+        return len(self.transitions) == len(self.order)
+
+    def explore(self, mode: str) -> ModelSpec:
+        """The model with combination ``mode`` (a stub so far) generated too.
+
+        Raises
+        ------
+        ModelError
+            If its equations or transitions cannot be generated (with ``FILE:LINE``), or
+            the model would have more than :data:`MAX_COMBINATIONS` combinations.
+        """
+        self.explore_combination(self.by_name[mode])
+        return self.spec_now()
+
+    def explore_all(self) -> ModelSpec:
+        """The model with every reachable combination generated."""
+        k = 0
+        while k < len(self.order):
+            if self.order[k] not in self.transitions:
+                self.explore_combination(self.order[k])
+            k += 1
+        return self.spec_now()
+
+    def explore_combination(self, combo: tuple[str, ...]) -> None:
+        if combo in self.transitions:
+            return
+        out = self.events(combo)
+        if self.errors:
+            errors, self.errors = self.errors, []
+            raise ModelError(errors)
+        for *_, target, _cond, _reset, _rank in out:
+            if self.mode_name(target) in self.by_name:
+                continue
+            if len(self.order) >= MAX_COMBINATIONS:
+                raise ModelError(Diagnostic(
+                    self.file, self.elements[0].line if self.elements else None,
+                    f"the elements have more than {MAX_COMBINATIONS} reachable mode "
+                    "combinations; split the model or remove elements"))
+            self.order.append(target)
+            self.by_name[self.mode_name(target)] = target
+        self.transitions[combo] = out
+
+    def spec_now(self) -> ModelSpec:
+        """The model as generated so far: explored combinations with their equations and
+        transitions, the others (their targets) as stubs."""
+        names = {c: self.mode_name(c) for c in self.order}
+        line = self.elements[0].line if self.elements else None
         modes = {}
-        for combo in order:
+        for combo in self.order:
+            description = ", ".join(f"{e.name} {m}" for e, m in zip(
+                self.elements, combo, strict=True))
+            if combo not in self.transitions:
+                modes[names[combo]] = ModeSpec(name=names[combo], line=line,
+                                               description=description, terminal=True,
+                                               unexplored=True)
+                continue
             data = self.combination(combo)
             trs = []
             for k, (label, guard, direction, target, cond, reset, rank) in enumerate(
-                    transitions[combo]):
+                    self.transitions[combo]):
                 trs.append(TransitionSpec(
                     source=names[combo], target=names[target], index=k, line=guard.line,
                     target_line=guard.line, guard=guard, direction=direction,
                     condition=cond, reset=reset, priority=k + 1, priority_line=guard.line,
                     label=label, rank=rank))
-            line = self.elements[0].line if self.elements else None
             modes[names[combo]] = ModeSpec(
-                name=names[combo], line=line, description=", ".join(
-                    f"{e.name} {m}" for e, m in zip(self.elements, combo, strict=True)),
+                name=names[combo], line=line, description=description,
                 terminal=not trs,  # nothing can change (e.g. a network without elements)
                 definitions={k: Src(v, line) for k, v in data["definitions"].items()},
                 flow={k: Src(v, line) for k, v in data["held"].items()},
                 transitions=trs)
-        regions = tuple((e.name, tuple(c[i] for c in order))
+        regions = tuple((e.name, tuple(c[i] for c in self.order))
                         for i, e in enumerate(self.elements))
-        return replace(self.spec, modes=modes, initial_mode=Src(names[start], None),
-                       regions=regions, initial_checks=tuple(self.initial_checks))
+        return replace(self.spec, modes=modes, initial_mode=Src(names[self.order[0]], None),
+                       regions=regions, initial_checks=tuple(self.initial_checks),
+                       composition=self)
 
     def mode_name(self, combo: tuple[str, ...]) -> str:
         if not combo:
@@ -485,7 +547,7 @@ class _Composer:
                 solution = [sp.Integer(0)] * len(stuck)
             else:
                 zero = {local[e.name]["slip"]: 0 for e in stuck}
-                solution = [self.tidy(v.xreplace(zero)) for v in A.LUsolve(rhs)]
+                solution = self.solve_linear(A, [r.xreplace(zero) for r in rhs])
             tsub = dict(zip(taus, solution, strict=True))
             sub.update(tsub)
             flow = {x: f.xreplace(tsub) for x, f in flow.items()}
@@ -645,22 +707,32 @@ class _Composer:
         e = self.elements[j]
         lp = data["local"][e.name]
         sign = 1 if target[j] == "forward" else -1
+        le, gt = sp.LessThan, sp.StrictGreaterThan
         if what == "free":
-            rel = [lp["normal"] <= 0]
+            rel = [self.compare(le, lp["normal"], 0)]
         elif what == "pressed":
-            rel = [lp["normal"] > 0]
+            rel = [self.compare(gt, lp["normal"], 0)]
         elif what == "within":
             tau = data["values"][self.symbols[e.name]]
             # Two comparisons (sympy would pull factors out of an abs).
-            rel = [tau <= lp["static"], -tau <= lp["static"]]
+            rel = [self.compare(le, tau, lp["static"]), self.compare(le, -tau, lp["static"])]
         elif what == "at_rest":
-            rel = [lp["slip"] <= 0, -lp["slip"] <= 0]
+            rel = [self.compare(le, lp["slip"], 0), self.compare(le, -lp["slip"], 0)]
         elif what == "slipping":
-            rel = [sign * lp["slip"] > 0]
+            rel = [self.compare(gt, sign * lp["slip"], 0)]
         else:  # "accel"
-            rel = [sp.expand(sign * data["flow"][lp["slip"]]) > 0]
+            rel = [self.compare(gt, sp.expand(sign * data["flow"][lp["slip"]]), 0)]
         kept = self.decided(rel)
         return None if kept is None else tuple(kept)
+
+    def compare(self, relation: Any, a: Any, b: Any) -> Any:
+        """``relation(a, b)``; left as written where it involves the state or the inputs
+        (sympy's attempt to decide the sign of a long expression is what costs, and the
+        state decides it anyway)."""
+        a, b = sp.sympify(a), sp.sympify(b)
+        if (a.free_symbols | b.free_symbols) & (self.xs | self.us):
+            return relation(a, b, evaluate=False)
+        return relation(a, b)
 
     def decided(self, conds: list[Any]) -> list[Any] | None:
         """``conds`` without those that hold for every parameter value the model allows

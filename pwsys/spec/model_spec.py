@@ -91,6 +91,9 @@ class ModeSpec:
     flow: dict[str, Src] = field(default_factory=dict)
     outputs: dict[str, Src] = field(default_factory=dict)
     transitions: list[TransitionSpec] = field(default_factory=list)
+    # A composed model's combination a run has not reached yet: a name only, its
+    # equations and transitions generated when a run enters it.
+    unexplored: bool = False
 
 
 @dataclass(frozen=True)
@@ -119,6 +122,9 @@ class ModelSpec:
     # Composed models: (a condition on the parameters, why a set breaking it is refused):
     # the initial combination was derived for the default parameters.
     initial_checks: tuple[tuple[Any, str], ...] = ()
+    # Composed models: what generates the combinations not explored yet
+    # (:class:`pwsys.spec.compose.Composition`).
+    composition: Any = field(default=None, compare=False, repr=False)
 
 
 @cache

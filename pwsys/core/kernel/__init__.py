@@ -95,6 +95,7 @@ from .run import (  # noqa: E402
     PAUSED,
     STUCK,
     TIME,
+    UNEXPLORED,
     ZENO,
     ZENO_COUNT,
     ZENO_LIMIT,
@@ -105,9 +106,9 @@ from .run import (  # noqa: E402
 from .samples import sample_states, signal_values  # noqa: E402
 
 __all__ = ["COMPLETED", "DIVERGED", "ESCAPE", "ESCAPED", "INCONSISTENT", "MAX_EVENTS", "MODE",
-           "PAUSED", "STUCK", "TIME", "ZENO", "ZENO_COUNT", "ZENO_LIMIT", "new_state",
-           "pack_of", "run", "sample_states", "signal_values", "spectral_radii", "start",
-           "steps_of"]
+           "PAUSED", "STUCK", "TIME", "UNEXPLORED", "ZENO", "ZENO_COUNT", "ZENO_LIMIT",
+           "new_state", "pack_of", "run", "sample_states", "signal_values", "spectral_radii",
+           "start", "steps_of"]
 
 
 def spectral_radii(model: NumericModel, like: NumericModel | None = None) -> np.ndarray:
@@ -161,8 +162,8 @@ def pack_of(model: NumericModel, k: int = 0, h_max: float | None = None,
     ``like``: see :func:`spectral_radii`).
 
     ``(M, H, PHI, T, L, n_guards, rule_ptr, rule_guard, rule_direction, rule_target,
-    resets, cond_ptr, cond_rows, cond_strict, want, G, omegas, n, READY, required)``: the set's
-    arrays, its steps and guard ladders (:func:`~.flow.steps`, derived for all the
+    resets, cond_ptr, cond_rows, cond_strict, want, G, omegas, n, READY, required, stubs)``:
+    the set's arrays, its steps and guard ladders (:func:`~.flow.steps`, derived for all the
     model's sets at once and kept with every subset), and the work arrays of its modes'
     series and step propagators (``T``, ``PHI``, made on a mode's first visit, ``READY``).
     """
@@ -180,7 +181,7 @@ def pack_of(model: NumericModel, k: int = 0, h_max: float | None = None,
               st.rule_guard, st.rule_direction, st.rule_target, c(model.resets[k]),
               st.cond_ptr, c(model.cond_rows[k]), st.cond_strict, st.want,
               c(model.guards[k]), c(model.omegas[k]), st.n, np.zeros(nm, dtype=np.bool_),
-              st.required)
+              st.required, st.stubs)
         model.cache[key] = pm
     return pm
 

@@ -35,7 +35,7 @@ from .linalg import EPS, copy_into, copy_matrix, dot, generator_state, matmul, m
 from .search import FOUND, NONE, entry_signs, search, workspace
 
 # Statuses of a call.
-COMPLETED, PAUSED, MAX_EVENTS, STUCK, ZENO, DIVERGED, ESCAPED, INCONSISTENT = range(8)
+COMPLETED, PAUSED, MAX_EVENTS, STUCK, ZENO, DIVERGED, ESCAPED, INCONSISTENT, UNEXPLORED = range(9)
 
 # Integer run state (ist).
 MODE, ENTERING, INITIAL, SAME, CROSSED, BACK, BACK_MODE, SALT, N_RECENT, RECENT_POS, \
@@ -384,7 +384,7 @@ def run(pm, rs, restart, t0, x0, m0, t_end, sensitivity, max_events, max_iterati
     buffer is full or a search has taken ``step_budget`` steps.
     """
     (M, H, PHI, T, L, NG, TP, TG, TD, TT, TR, CP, CR, CS, WANT, G, OMEGAS, n,
-     READY, REQUIRED) = pm
+     READY, REQUIRED, STUBS) = pm
     if restart:
         start(pm, rs, t0, x0, m0)
     z, ist, fst = rs[0], rs[4], rs[5]
@@ -410,6 +410,8 @@ def run(pm, rs, restart, t0, x0, m0, t_end, sensitivity, max_events, max_iterati
             ist[PAUSE] = 0
             return PAUSED
         m = ist[MODE]
+        if STUBS[m]:  # a combination not generated yet: the caller generates it
+            return UNEXPLORED
         ng = NG[m]
         prepare_mode(pm, m)
         enter(pm, rs, signs, at_zero, raw)
