@@ -401,3 +401,43 @@ def test_a_composed_model_sweeps_in_worker_processes_as_in_this_one() -> None:
         assert a.converged and b.converged
         assert a.sequence == b.sequence
         assert a.outputs["K_phi_rel"]["max"] == b.outputs["K_phi_rel"]["max"]
+
+
+def _geared_linear(f: float) -> tuple[complex, complex]:
+    """The driveline with backlash, clutch stuck and mesh in contact, as a linear 3-dof
+    system written here (J1+J2 locked, K to the gear, the mesh km, cm to J3, the fluid path
+    C from J1 to J3): the complex amplitudes of the spring's and the mesh's deflections
+    under the pulsating torque Tp (Table 1 values, models/driveline_backlash.yaml)."""
+    I1, I2, Ig, I3, C, K, km, cm, Tp = 0.2, 0.02, 0.05, 6.6, 1.0, 1010.0, 1e4, 2.0, 250.0
+    w = 2 * np.pi * f
+    mass = np.diag([I1 + I2, Ig, I3])
+    stiff = np.array([[K, -K, 0], [-K, K + km, -km], [0, -km, km]])
+    damp = np.array([[C, 0, -C], [0, cm, -cm], [-C, -cm, cm + C]])
+    X = np.linalg.solve(-w**2 * mass + 1j * w * damp + stiff, np.array([Tp, 0, 0]))
+    return X[0] - X[1], X[1] - X[2]
+
+
+def test_the_geared_driveline_loses_mesh_contact_below_the_linear_theory_edge() -> None:
+    """A new result (docs/composition.md): the driveline with a backlash mesh. Above the
+    frequency where the linear response's mesh deflection amplitude reaches the mean
+    load's (Tm/km), the mesh stays on its drive flank and the clutch stuck: the steady
+    state is the linear one (its spring deflection amplitude is the closed form's), and
+    ``boundaries`` finds that edge; just below it the mesh leaves contact every period;
+    lower down the clutch slips too and the gear strikes both flanks."""
+    from scipy.optimize import brentq
+
+    model = pwsys.load("driveline_backlash")
+    edge = brentq(lambda f: abs(_geared_linear(f)[1]) - 100.0 / 1e4, 19.0, 20.5, xtol=1e-13)
+    found = pwsys.boundaries(model, "f", 15.0, 25.0)
+    assert abs(found.intervals[-1][1] - edge) <= 1e-9
+    for f in (edge + 0.05, 25.0, 40.0):
+        orbit = pwsys.steady_state(model, params={"f": f})
+        assert orbit.converged and orbit.sequence == ()
+        k = orbit.outputs["K_phi_rel"]
+        assert abs((k.max - k.min) / 2 - abs(_geared_linear(f)[0])) <= 1e-9 * abs(
+            _geared_linear(f)[0])
+    below = pwsys.steady_state(model, params={"f": edge - 0.3})
+    assert below.converged and "mesh contact_pos->free" in below.sequence
+    low = pwsys.steady_state(model, params={"f": 8.0})
+    assert low.converged and {"tcc stuck->forward", "mesh free->contact_neg"} <= {
+        s.split(",")[0] for s in low.sequence}
