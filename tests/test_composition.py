@@ -441,3 +441,62 @@ def test_the_geared_driveline_loses_mesh_contact_below_the_linear_theory_edge() 
     low = pwsys.steady_state(model, params={"f": 8.0})
     assert low.converged and {"tcc stuck->forward", "mesh free->contact_neg"} <= {
         s.split(",")[0] for s in low.sequence}
+
+
+IMPACT_ELEMENTS = """model: impact_elements
+parameters:
+  m:     {value: 1.0, positive: true}
+  c:     {value: 0.1, min: 0}
+  k:     {value: 1.0, positive: true}
+  A:     {value: 0.5, min: 0}
+  d:     {value: 1.0, positive: true}
+  e:     {value: 0.8, positive: true, max: 1}
+  omega: {value: 0.5, positive: true}
+states: {x: {}, v: {}}
+inputs: {F: A*cos(omega*t)}
+flow: {x: v, v: (F - c*v - k*x - Fs)/m}
+elements:
+  stop: {type: impact, angle: x, speed: v, torque: Fs, upper: d, restitution: e}
+"""
+
+
+@pytest.mark.parametrize("params", [{"A": 2.0, "omega": 0.8}, {"A": 1.5, "omega": 1.3, "e": 0.6}])
+def test_an_impact_element_is_the_hand_written_impact_oscillator(params) -> None:
+    """The stop as an element: the impulse through the force channel ``Fs`` that turns v
+    into -e v at x = d. Over 200 s the same impacts as models/impact.yaml's, at the same
+    times, with the same states after them."""
+    hand = pwsys.simulate(pwsys.load("impact"), 200.0, params=params)
+    composed = pwsys.simulate(pwsys.loads(IMPACT_ELEMENTS, "impact_elements.yaml"), 200.0,
+                              params=params)
+    assert hand.status == composed.status == "completed"
+    assert len(hand.transitions) == len(composed.transitions) > 20
+    for a, b in zip(hand.transitions, composed.transitions, strict=True):
+        assert abs(a.t - b.t) <= 1e-12 and b.name == "stop impact"
+        assert np.allclose(a.state_after, b.state_after, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("e", [1.0, 0.7, 0.25])
+def test_two_inertias_collide_as_newtons_law_says(e: float) -> None:
+    """J1 (1 kg m^2, 1 rad/s) catches J2 (2 kg m^2, at rest) after 0.5 rad of relative
+    travel: momentum is kept and the relative speed reverses times e, so
+    w1 = (1 - 2e)/3 and w2 = (1 + e)/3 afterwards; a clutch between J2 and a third
+    inertia, stuck before, passes no impulse and slips afterwards."""
+    text = f"""model: collide
+network:
+  inertias: {{J1: {{inertia: 1, speed: 1}}, J2: {{inertia: 2}}, J3: {{inertia: 1}}}}
+  stops:
+    s: {{between: [J1, J2], upper: 0.5, restitution: {e}}}
+  clutches:
+    c: {{between: [J2, J3], kinetic: 1.0e-6, static: 2.0e-6}}
+"""
+    run = pwsys.simulate(pwsys.loads(text, "collide.yaml"), 0.6, t_out=[0.0, 0.5, 0.6])
+    assert run.status == "completed", run.message
+    first = run.transitions[0]
+    assert first.t == pytest.approx(0.5, abs=1e-12)
+    assert first.name == "s impact, c stuck->forward"
+    after = dict(zip(run.state_names, first.state_after, strict=True))
+    w3 = after["J3_w"]
+    w2 = w3 + after["c_w_rel"]
+    w1 = w2 + after["s_w_rel"]
+    assert abs(w3) <= 1e-12
+    assert abs(w1 - (1 - 2 * e) / 3) <= 1e-12 and abs(w2 - (1 + e) / 3) <= 1e-12

@@ -50,7 +50,7 @@ class ElementSpec:
     """A switching element as declared: its kind, line and fields (raw, with lines)."""
 
     name: str
-    kind: str  # "clutch", "backlash" or "schedule"
+    kind: str  # "clutch", "backlash", "impact" or "schedule"
     line: int | None
     fields: dict[str, Src] = field(default_factory=dict)
 
@@ -59,6 +59,8 @@ class ElementSpec:
             return CLUTCH_MODES if "normal" in self.fields else CLUTCH_MODES[1:]
         if self.kind == "backlash":
             return BACKLASH_MODES
+        if self.kind == "impact":
+            return ("free",)
         return tuple(f"phase{k}" for k in range(len(self.fields["values"].raw)))
 
 
@@ -281,6 +283,23 @@ class _Composer:
                                           f"({2 * v:g} for the default parameters)")
         return part
 
+    def _read_impact(self, e: ElementSpec) -> dict[str, Any]:
+        f = e.fields
+        part: dict[str, Any] = {"angle": self._state(e, "angle"), "speed": self._state(e, "speed"),
+                                "restitution": self.parse(f["restitution"],
+                                                          f"{e.kind} {e.name}, restitution")}
+        for side in ("upper", "lower"):
+            part[side] = self.parse(f[side], f"{e.kind} {e.name}, {side}") if side in f else None
+        if part["upper"] is None and part["lower"] is None:
+            self.fail(e.line, f"{e.kind} {e.name}: an impact needs a stop: 'upper' (reached "
+                              "by the angle rising) or 'lower' (falling), or both")
+        v = self.value(part["restitution"])
+        if v is not None and not 0 < v <= 1:
+            self.fail(f["restitution"].line, f"{e.kind} {e.name}: the restitution is {v:g} for "
+                      "the default parameters; it must be in (0, 1] (0 would leave the body "
+                      "at rest on the stop, a motion an impact element does not describe)")
+        return part
+
     def _read_schedule(self, e: ElementSpec) -> dict[str, Any]:
         f = e.fields
         times, values = f["times"].raw, f["values"].raw
@@ -440,7 +459,7 @@ class _Composer:
     def _initial_check(self, e: ElementSpec, mode: str, t0: float) -> None:
         """The condition on the parameters under which ``mode``, derived for the defaults,
         is the element's initial mode for other values too (kept when it may fail)."""
-        if e.kind == "schedule":
+        if e.kind in ("schedule", "impact"):
             return
         x0: dict[sp.Symbol, Any] = {}
         for x in self.states:
@@ -488,6 +507,8 @@ class _Composer:
         part = self.parts[e.name]
         if e.kind == "schedule":
             return f"phase{sum(1 for t in part['times'] if t <= t0)}"
+        if e.kind == "impact":
+            return "free"
         if e.kind == "backlash":
             q = x0[part["angle"]]
             b = self.value(part["half"]) or 0.0
@@ -524,6 +545,8 @@ class _Composer:
                     continue
                 sub[self.symbols[e.name]] = {"free": sp.Integer(0), "forward": lp["kinetic"],
                                              "backward": -lp["kinetic"]}[m]
+            elif e.kind == "impact":
+                sub[self.symbols[e.name]] = sp.Integer(0)  # impulsive: nothing between impacts
             elif e.kind == "backlash":
                 k, b, c = part["stiffness"], part["half"], part["damping"]
                 q, v = part["angle"], part["speed"]
@@ -580,7 +603,8 @@ class _Composer:
                         and sp.expand(g - guard) == 0}
             gsrc = Src(guard, e.line)
             for target, cond, reset, rank in self.candidates(combo, i, options, together):
-                label = f"{e.name} {m}->{target[i]}" + "".join(
+                own = f"{e.name} impact" if e.kind == "impact" else f"{e.name} {m}->{target[i]}"
+                label = own + "".join(
                     f", {o.name} {combo[j]}->{target[j]}"
                     for j, o in enumerate(self.elements) if j != i and target[j] != combo[j])
                 out.append((label, gsrc, direction, target, cond, reset, rank))
@@ -594,6 +618,11 @@ class _Composer:
             if k >= len(part["times"]):
                 return []
             return [(symbol(CLOCK) - part["times"][k], "rising", (f"phase{k + 1}",))]
+        if e.kind == "impact":
+            q = part["angle"]
+            return ([(q - part["upper"], "rising", ("free",))] if part["upper"] is not None
+                    else []) + ([(q - part["lower"], "falling", ("free",))]
+                                if part["lower"] is not None else [])
         if e.kind == "backlash":
             q, b = part["angle"], part["half"]
             return {"contact_pos": [(q - b, "falling", ("free",))],
@@ -625,6 +654,8 @@ class _Composer:
         classes are equally preferred, and the order between them is the elements')."""
         el = self.elements
         line = el[i].line
+        if el[i].kind == "impact":
+            return self.impact_candidates(combo, i)
         depends: list[int] = []  # clutches whose normal force the schedule element switches
         if el[i].kind == "schedule":
             s = self.symbols[el[i].name]
@@ -664,6 +695,55 @@ class _Composer:
                                               and target[j] != "stuck")
             for conds in self.consistency(combo, i, target):
                 out.append((target, Src(sp.And(*conds), line) if conds else None, reset, rank))
+        return out
+
+    def impact_candidates(self, combo: tuple[str, ...], i: int
+                          ) -> list[tuple[tuple[str, ...], Src | None, dict[str, Src], int]]:
+        """The continuations of an impact of element ``i``: the state jumps by the impulse
+        through the impact's torque channel that reverses its relative speed times the
+        restitution (Newton's law). No clutch passes an impulse (its torque is finite), so
+        every engaged clutch whose slip jumps slips afterwards the way it jumped, and every
+        other stuck one must hold its torque within its limit at the new state."""
+        e, line = self.elements[i], self.elements[i].line
+        part = self.parts[e.name]
+        tau = self.symbols[e.name]
+        channel = {x: sp.diff(f, tau) for x, f in self.flow.items()}
+        if any(c.free_symbols & (self.xs | self.us | set(self.symbols.values()))
+               for c in channel.values()) or channel[part["speed"]] == 0:
+            self.fail(line, f"impact {e.name}: its torque '{tau}' must enter the flow with "
+                            f"coefficients of parameters alone, and the flow of its speed "
+                            f"'{part['speed']}' must contain it")
+            return []
+        impulse = -(1 + part["restitution"]) * part["speed"] / channel[part["speed"]]
+        jump = {x: self.tidy(c * impulse) for x, c in channel.items() if c != 0}
+        after = {x: x + d for x, d in jump.items()}
+        reset = {x.name: Src(self.tidy(v), line) for x, v in after.items()}
+        data = self.combination(combo)
+        jumping = [j for j, o in enumerate(self.elements) if o.kind == "clutch"
+                   and combo[j] != "free" and data["local"][o.name]["slip"] in jump]
+        out = []
+        for ways in itertools.product(("forward", "backward"), repeat=len(jumping)):
+            target = list(combo)
+            conds: list[Any] = []
+            for j, way in zip(jumping, ways, strict=True):
+                target[j] = way
+                slip = self.parts[self.elements[j].name]["slip"]
+                conds.append(self.compare(sp.StrictGreaterThan, (1 if way == "forward" else -1)
+                                          * sp.expand(after[slip]), 0))
+            target_t = tuple(target)
+            tdata = self.combination(target_t)
+            for j, o in enumerate(self.elements):
+                if o.kind == "clutch" and target_t[j] == "stuck":
+                    t_j = tdata["values"][self.symbols[o.name]].xreplace(after)
+                    static = tdata["local"][o.name]["static"].xreplace(after)
+                    conds += [self.compare(sp.LessThan, sp.expand(t_j), static),
+                              self.compare(sp.LessThan, sp.expand(-t_j), static)]
+            kept = self.decided(conds)
+            if kept is None:
+                continue
+            rank = 64 * sum(a != b for a, b in zip(target_t, combo, strict=True))
+            out.append((target_t, Src(sp.And(*kept), line) if kept else None, dict(reset),
+                        rank))
         return out
 
     def consistency(self, combo: tuple[str, ...], i: int, target: tuple[str, ...]

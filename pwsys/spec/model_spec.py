@@ -299,6 +299,7 @@ def _composed(spec: ModelSpec, doc: Document) -> ModelSpec:
 _ELEMENT_KEYS = {
     "clutch": (["slip", "torque"], ["kinetic", "static", "normal", "mu", "cgeo", "peak"]),
     "backlash": (["angle", "torque", "stiffness", "backlash"], ["damping", "speed"]),
+    "impact": (["angle", "speed", "torque", "restitution"], ["upper", "lower"]),
     "schedule": (["times", "values"], []),
 }
 

@@ -33,8 +33,8 @@ from .loader import Document
 from .model_spec import Src, StateSpec
 
 GROUND = "ground"
-KINDS = ("clutches", "backlash", "springs", "dampers")  # the order edges join the tree
-_SINGULAR = {"clutches": "clutch", "backlash": "backlash", "springs": "spring",
+KINDS = ("clutches", "backlash", "stops", "springs", "dampers")  # the order edges join the tree
+_SINGULAR = {"clutches": "clutch", "backlash": "backlash", "stops": "stop", "springs": "spring",
              "dampers": "damper"}
 
 
@@ -199,7 +199,7 @@ class _Writer:
         # A relative angle no spring, backlash or flow reads is cyclic (across a clutch
         # alone): it drifts and periodicity ignores it.
         used = {v.name for f in accel.values() for v in f.free_symbols}
-        used |= {f"{e.name}_phi_rel" for e in tree if e.kind == "backlash"}
+        used |= {f"{e.name}_phi_rel" for e in tree if e.kind in ("backlash", "stops")}
         for e in tree:
             line = e.line
             qa, ua = f"{e.name}_phi_rel", f"{e.name}_w_rel"
@@ -252,6 +252,17 @@ class _Writer:
                               speed=Src(f"{e.name}_w_rel", e.line),
                               torque=Src(f"{e.name}_tau", e.line))
                 elements.append(ElementSpec(e.name, "backlash", e.line, fields))
+            elif e.kind == "stops":
+                if e not in tree:
+                    self.fail(("stops", e.name), f"stop {e.name} closes a loop with clutches, "
+                              "backlash or other stops; not supported")
+                    continue
+                fields = {k: self.src(("stops", e.name, k), v) for k, v in e.fields.items()
+                          if k != "between"}
+                fields.update(angle=Src(f"{e.name}_phi_rel", e.line),
+                              speed=Src(f"{e.name}_w_rel", e.line),
+                              torque=Src(f"{e.name}_tau", e.line))
+                elements.append(ElementSpec(e.name, "impact", e.line, fields))
             if e.kind in ("clutches", "backlash"):
                 outputs[f"{e.name}_tau"] = Src(f"{e.name}_tau", e.line)
                 units[f"{e.name}_tau"] = "N m"
