@@ -635,7 +635,8 @@ class CompiledModel:
             tag = " [not generated yet]" if m.unexplored else " [terminal]" if m.terminal else ""
             lines.append(f"    {m.name}{tag}")
             for tr in m.transitions:
-                extra = f" if {text_of(tr.condition.raw)}" if tr.condition else ""
+                extra = (f" if {tr.condition_text or text_of(tr.condition.raw)}"
+                         if tr.condition else "")
                 reset = (" reset " + ", ".join(f"{k}={v.raw}" for k, v in tr.reset.items())
                          if tr.reset else "")
                 prio = f" priority {tr.priority}" if tr.priority is not None else ""
@@ -1133,7 +1134,7 @@ class _Compiler:
                                                 f"{verdict}")
                 return None
         if tr.condition is not None and c is not None:
-            cond_text = text_of(tr.condition.raw)
+            cond_text = tr.condition_text or text_of(tr.condition.raw)
             cond_form = self.affine_condition(c, zsyms, input_subst)
             if cond_form is None:
                 self.err.add(tr.condition.line, f"{what}: condition '{tr.condition.raw}' is not "

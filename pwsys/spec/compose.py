@@ -361,7 +361,7 @@ class _Composer:
         if self.errors:
             errors, self.errors = self.errors, []
             raise ModelError(errors)
-        for *_, target, _cond, _reset, _rank in out:
+        for _label, _guard, _direction, target, *_ in out:
             if self.mode_name(target) in self.by_name:
                 continue
             if len(self.order) >= MAX_COMBINATIONS:
@@ -389,13 +389,13 @@ class _Composer:
                 continue
             data = self.combination(combo)
             trs = []
-            for k, (label, guard, direction, target, cond, reset, rank) in enumerate(
+            for k, (label, guard, direction, target, cond, reset, rank, words) in enumerate(
                     self.transitions[combo]):
                 trs.append(TransitionSpec(
                     source=names[combo], target=names[target], index=k, line=guard.line,
                     target_line=guard.line, guard=guard, direction=direction,
                     condition=cond, reset=reset, priority=k + 1, priority_line=guard.line,
-                    label=label, rank=rank))
+                    label=label, rank=rank, condition_text=words))
             modes[names[combo]] = ModeSpec(
                 name=names[combo], line=line, description=description,
                 terminal=not trs,  # nothing can change (e.g. a network without elements)
@@ -523,7 +523,8 @@ class _Composer:
         return "forward" if slip > 0 else "backward" if slip < 0 else "stuck"
 
     def combination(self, combo: tuple[str, ...]) -> dict[str, Any]:
-        """The equations of one combination: element values, held states, flow."""
+        """The equations of one combination: element values, held states, the flow of
+        every clutch's slip."""
         data = self.cache.get(combo)
         if data is not None:
             return data
@@ -553,7 +554,10 @@ class _Composer:
                 sub[self.symbols[e.name]] = {"free": sp.Integer(0),
                                              "contact_pos": k * (q - b) + c * v,
                                              "contact_neg": k * (q + b) + c * v}[m]
-        flow = {x: f.xreplace(sub) for x, f in self.flow.items()}
+        # Only the clutches' slip equations are read here (the stuck torques, the
+        # accelerations of consistency); the mode's flow is the model's with ``sub``.
+        slips = {lp["slip"] for lp in local.values()}
+        flow = {x: f.xreplace(sub) for x, f in self.flow.items() if x in slips}
         held: dict[str, Any] = {}
         if stuck:
             taus = [self.symbols[e.name] for e in stuck]
@@ -581,7 +585,6 @@ class _Composer:
                 for x, f in self.flow.items():  # the relative angle stops too
                     if f == slip:
                         held[x.name] = sp.Integer(0)
-                        flow[x] = sp.Integer(0)
         data = {"definitions": {s.name: v for s, v in sub.items()}, "held": held,
                 "flow": flow, "values": sub, "local": local}
         self.cache[combo] = data
@@ -590,7 +593,7 @@ class _Composer:
     # -- events
     def events(self, combo: tuple[str, ...]) -> list[tuple[Any, ...]]:
         """Every transition out of ``combo``: (label, guard, direction, target, condition,
-        reset, rank), grouped by event, candidates in order."""
+        reset, rank, the condition in words), grouped by event, candidates in order."""
         data = self.combination(combo)
         out: list[tuple[Any, ...]] = []
         events = [(i, guard, direction, options) for i, e in enumerate(self.elements)
@@ -602,12 +605,13 @@ class _Composer:
             together = {j: opts for j, g, d, opts in events if j != i and d == direction
                         and sp.expand(g - guard) == 0}
             gsrc = Src(guard, e.line)
-            for target, cond, reset, rank in self.candidates(combo, i, options, together):
+            for target, cond, reset, rank, words in self.candidates(combo, i, options,
+                                                                   together):
                 own = f"{e.name} impact" if e.kind == "impact" else f"{e.name} {m}->{target[i]}"
                 label = own + "".join(
                     f", {o.name} {combo[j]}->{target[j]}"
                     for j, o in enumerate(self.elements) if j != i and target[j] != combo[j])
-                out.append((label, gsrc, direction, target, cond, reset, rank))
+                out.append((label, gsrc, direction, target, cond, reset, rank, words))
         return out
 
     def element_events(self, e: ElementSpec, m: str, data: dict[str, Any]
@@ -648,7 +652,7 @@ class _Composer:
 
     def candidates(self, combo: tuple[str, ...], i: int, options: tuple[str, ...],
                    together: dict[int, tuple[str, ...]] | None = None
-                   ) -> list[tuple[tuple[str, ...], Src | None, dict[str, Src], int]]:
+                   ) -> list[tuple[tuple[str, ...], Src | None, dict[str, Src], int, str | None]]:
         """The consistent continuations of an event of element ``i``, in order of preference,
         each with its preference class (fewer changes, then more elements stuck: equal
         classes are equally preferred, and the order between them is the elements')."""
@@ -693,12 +697,14 @@ class _Composer:
                     reset[self.parts[e.name]["slip"].name] = Src(0, line)
             rank = 64 * changes(target) + sum(1 for j, e in enumerate(el) if e.kind == "clutch"
                                               and target[j] != "stuck")
-            for conds in self.consistency(combo, i, target):
-                out.append((target, Src(sp.And(*conds), line) if conds else None, reset, rank))
+            for conds, words in self.consistency(combo, i, target):
+                out.append((target, Src(sp.And(*conds, evaluate=False), line) if conds else None,
+                            reset, rank, " and ".join(words) or None))
         return out
 
     def impact_candidates(self, combo: tuple[str, ...], i: int
-                          ) -> list[tuple[tuple[str, ...], Src | None, dict[str, Src], int]]:
+                          ) -> list[tuple[tuple[str, ...], Src | None, dict[str, Src], int,
+                                          str | None]]:
         """The continuations of an impact of element ``i``: the state jumps by the impulse
         through the impact's torque channel that reverses its relative speed times the
         restitution (Newton's law). No clutch passes an impulse (its torque is finite), so
@@ -742,37 +748,56 @@ class _Composer:
             if kept is None:
                 continue
             rank = 64 * sum(a != b for a, b in zip(target_t, combo, strict=True))
-            out.append((target_t, Src(sp.And(*kept), line) if kept else None, dict(reset),
-                        rank))
+            words = [f"{self.elements[j].name} slipping {target_t[j]} after the impact"
+                     for j in jumping] + [
+                f"{o.name}'s torque within its static limit after the impact"
+                for j, o in enumerate(self.elements)
+                if o.kind == "clutch" and target_t[j] == "stuck"]
+            out.append((target_t, Src(sp.And(*kept, evaluate=False), line) if kept else None,
+                        dict(reset), rank, " and ".join(words) if kept else None))
         return out
 
     def consistency(self, combo: tuple[str, ...], i: int, target: tuple[str, ...]
-                    ) -> list[list[Any]]:
+                    ) -> list[tuple[list[Any], list[str]]]:
         """The ways ``target`` can be consistent at an event of element ``i`` in ``combo``:
-        alternative lists of comparisons (none if it never is)."""
-        conds: list[tuple[Any, ...] | None] = []  # pieces, all needed
-        either: list[list[Any]] = [[]]  # alternatives (an engagement at zero slip)
+        alternative lists of comparisons, each with what they say in words (none if it
+        never is)."""
+        conds: list[tuple[int, str]] = []  # pieces (element, what), all needed
+        either: list[list[tuple[int, str]]] = [[]]  # alternatives (engaging at zero slip)
         for j, e in enumerate(self.elements):
             if e.kind != "clutch":
                 continue
             m, before = target[j], combo[j]
             if self.parts[e.name]["normal"] is not None and (
                     j == i or m != before or self.elements[i].kind == "schedule"):
-                conds.append(self.piece(target, j, "free" if m == "free" else "pressed"))
+                conds.append((j, "free" if m == "free" else "pressed"))
             if m == "stuck":
-                conds.append(self.piece(target, j, "within"))
+                conds.append((j, "within"))
                 if before == "free":  # engaging: only at zero slip
-                    conds.append(self.piece(target, j, "at_rest"))
+                    conds.append((j, "at_rest"))
             elif m in ("forward", "backward") and m != before:
                 if before == "free":  # engaging: slipping already, or breaking away at once
                     either = [a + b for a in either for b in (
-                        [self.piece(target, j, "slipping")],
-                        [self.piece(target, j, "at_rest"), self.piece(target, j, "accel")])]
+                        [(j, "slipping")], [(j, "at_rest"), (j, "accel")])]
                 elif not (j == i and before == "stuck"):
                     # From zero slip it must accelerate that way (the element's own
                     # breakaway needs no test: its guard crossing is the reason).
-                    conds.append(self.piece(target, j, "accel"))
-        return [c for c in either_or(conds, either) if c is not None]
+                    conds.append((j, "accel"))
+        out = []
+        for extra in either:
+            rels: list[Any] = []
+            words: list[str] = []
+            for j, what in conds + extra:
+                got = self.piece(target, j, what)
+                if got is None:
+                    break
+                if got:
+                    rels.extend(got)
+                    words.append(PHRASES[what].format(
+                        e=self.elements[j].name, way=target[j]))
+            else:
+                out.append((rels, words))
+        return out
 
     def piece(self, target: tuple[str, ...], j: int, what: str) -> tuple[Any, ...] | None:
         """One part of a consistency condition of element ``j`` in ``target``, with the
@@ -832,11 +857,7 @@ class _Composer:
         return kept
 
 
-def either_or(conds: list[Any], alternatives: list[list[Any]]) -> list[list[Any] | None]:
-    """``conds`` and each alternative, as lists (None where a part is false)."""
-    out: list[list[Any] | None] = []
-    for extra in alternatives:
-        parts = conds + extra
-        out.append(None if any(p is None for p in parts) else [
-            c for p in parts for c in p])
-    return out
+# What each part of a consistency condition says (``{e}`` the element, ``{way}`` its mode).
+PHRASES = {"free": "{e} unpressed", "pressed": "{e} pressed",
+           "within": "{e}'s torque within its static limit", "at_rest": "{e} at zero slip",
+           "slipping": "{e} slipping {way}", "accel": "{e} accelerating {way}"}

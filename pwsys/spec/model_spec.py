@@ -74,6 +74,7 @@ class TransitionSpec:
     priority_line: int | None = None
     label: str | None = None
     rank: int | None = None  # composed models: the candidate's preference class
+    condition_text: str | None = None  # composed models: the condition in words
 
     @property
     def name(self) -> str:
