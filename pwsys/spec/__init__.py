@@ -35,9 +35,10 @@ def loads(text: str, file: str = "<string>") -> CompiledModel:
     """Like :func:`load`, from YAML text.
 
     The same text (and file name) compiled again in this process returns the model
-    already compiled (the :data:`RECENT` most recent are kept; a compiled model is not
-    changed by anything that uses it): checking and compiling symbolically takes about
-    half a second.
+    already compiled (the :data:`RECENT` most recent are kept): checking and compiling
+    symbolically takes about half a second. Nothing that uses a compiled model changes
+    what it computes; a composed model grows as runs reach its combinations, which
+    the next user of the same object finds generated.
     """
     return _compiled(text, file)
 

@@ -16,6 +16,7 @@ import functools
 import hashlib
 import json
 import math
+import threading
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -154,6 +155,9 @@ class _ModeData:
     rhs: list[Callable[[Any], Any]] | None = None  # non-linear parts (non-linear modes)
     jac: list[tuple[int, int, Callable[[Any], Any]]] = field(default_factory=list)
     quads: dict[int, _Quad] = field(default_factory=dict)  # outputs that are quadratic forms
+
+
+_GROWING = threading.RLock()
 
 
 @dataclass
@@ -561,13 +565,16 @@ class CompiledModel:
         ModelError
             If the combination's equations or transitions cannot be generated.
         """
-        self._grow(self.spec.composition.explore(mode))
+        with _GROWING:  # threads sharing a loaded model grow it one at a time
+            if self.spec.modes[mode].unexplored:
+                self._grow(self.spec.composition.explore(mode))
 
     def explore_all(self) -> CompiledModel:
         """Generate every reachable combination of a composed model (at once, as a model
         shipped to other processes needs); returns the model itself."""
-        if not self.complete:
-            self._grow(self.spec.composition.explore_all())
+        with _GROWING:
+            if not self.complete:
+                self._grow(self.spec.composition.explore_all())
         return self
 
     def _grow(self, spec: ModelSpec) -> None:
