@@ -68,3 +68,7 @@ class Unexplored(Exception):  # noqa: N818 - a signal, not an error: never reach
     def __init__(self, mode: str):
         super().__init__(mode)
         self.mode = mode
+
+    def __str__(self) -> str:
+        return (f"combination {self.mode} of a composed model is not generated yet (an "
+                "analysis or run of the loaded model generates it)")

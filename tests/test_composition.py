@@ -500,3 +500,54 @@ network:
     w1 = w2 + after["s_w_rel"]
     assert abs(w3) <= 1e-12
     assert abs(w1 - (1 - 2 * e) / 3) <= 1e-12 and abs(w2 - (1 + e) / 3) <= 1e-12
+
+
+def test_an_impact_can_make_a_clutch_that_held_break_loose_at_once() -> None:
+    """J1 (1 rad/s) strikes J2 (2 kg m^2) with e = 0.5: w1 = 0, w2 = 0.5 rad/s afterwards
+    (the damper to J3 passes no impulse). The damper (10 N m s/rad) then pulls J3 with
+    5 N m; held together, J3 and J4 would need 2.5 N m through the clutch, above its static
+    1 N m: the clutch breaks loose at the impact's instant, and J3 gains (5 - 0.5)/1 rad/s^2
+    on J4's 0.5."""
+    text = """model: collide_damped
+network:
+  inertias: {J1: {inertia: 1, speed: 1}, J2: {inertia: 2}, J3: {inertia: 1}, J4: {inertia: 1}}
+  stops:
+    s: {between: [J1, J2], upper: 0.5, restitution: 0.5}
+  dampers:
+    d: {between: [J2, J3], damping: 10}
+  clutches:
+    c: {between: [J3, J4], kinetic: 0.5, static: 1.0}
+"""
+    run = pwsys.simulate(pwsys.loads(text, "collide_damped.yaml"), 0.52,
+                         t_out=[0.0, 0.5, 0.52])
+    assert run.status == "completed", run.message
+    hit = run.transitions[0]
+    assert hit.name == "s impact, c stuck->forward" and hit.t == pytest.approx(0.5, abs=1e-12)
+    after = dict(zip(run.state_names, hit.state_after, strict=True))
+    assert abs(after["s_w_rel"] + 0.5) <= 1e-12 and abs(after["c_w_rel"]) <= 1e-12
+    # Just after: the slip grows at 4.5 - 0.5 rad/s^2 less what the damper's decay takes.
+    slip = run.x[-1, run.state_names.index("c_w_rel")]
+    assert 0 < slip < 4.0 * 0.02
+
+
+def test_modes_named_before_a_run_reaches_them_are_generated_on_demand() -> None:
+    """A composed model loaded afresh knows its initial combination only; naming another
+    (a run's start, a locked mode for boundaries) generates it, and a regime map labels
+    the combinations its sweeps generated."""
+    text = (MODELS / "driveline_backlash.yaml").read_text()
+    fresh = lambda: pwsys.loads(text, f"geared_{id(object())}.yaml")  # noqa: E731
+    run = pwsys.simulate(fresh(), 0.2, mode="backward__contact_neg")
+    assert run.status == "completed"
+    assert run.transitions[0].source == "backward__contact_neg" and run.transitions[0].t == 0
+    with pytest.raises(pwsys.SimulationError, match="no periodic steady state"):
+        pwsys.boundaries(fresh(), "f", 1.0, 30.0, mode="stuck__free")
+    found = pwsys.regimes(fresh(), "f", [7.0], "Tp", [250.0], starts=0, n_max=2)
+    assert "stuck__contact_neg" in found.regimes[0].label
+    # A clutch starting stuck at a parameter's initial slip: refused where it is not.
+    net = (MODELS / "driveline_network.yaml").read_text().replace(
+        "f:   {value: 7,", "w0:  {value: 0, unit: rad/s}\n  f:   {value: 7,").replace(
+        "state: {K_phi_rel: Tm/K}", "state: {K_phi_rel: Tm/K, tcc_w_rel: w0}")
+    model = pwsys.loads(net, "network_w0.yaml")
+    assert pwsys.simulate(model, 0.1).status == "completed"
+    with pytest.raises(pwsys.ParameterError, match="starts in mode 'stuck'"):
+        pwsys.simulate(model, 0.1, params={"w0": 1.0})

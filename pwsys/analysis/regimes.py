@@ -144,8 +144,8 @@ def regimes(model: ModelLike, parameter: str, values: Sequence[float], parameter
     stable = np.zeros_like(grid, dtype=bool)
     trans = np.full(grid.shape, np.nan)
     total = len(rows) * len(vals)
-    mode_names = model.mode_names
     name = ""
+    points = []
     for i, q in enumerate(rows):
         offset = i * len(vals)
         res = sweep(model, parameter, vals, params={**fixed, parameter2: q}, workers=workers,
@@ -153,7 +153,10 @@ def regimes(model: ModelLike, parameter: str, values: Sequence[float], parameter
                     progress=None if progress is None else
                     (lambda d, t, o=offset: progress(o + d, total)))
         name = res.model
-        for j, p in enumerate(res.points):
+        points.append(res.points)
+    mode_names = model.mode_names  # after the sweeps (a composed model grows in them)
+    for i, row in enumerate(points):
+        for j, p in enumerate(row):
             key, label, n = label_of(p, mode_names)
             reg = classes.get(key)
             if reg is None:

@@ -225,7 +225,7 @@ def fail(message: str) -> int:
 
 
 def unknown_mode(model, mode: str | None) -> None:
-    if mode is not None and mode not in model.mode_names:
+    if mode is not None and not model.reach(mode):
         raise ParameterError(f"unknown mode '{mode}' (modes: {', '.join(model.mode_names)})")
 
 

@@ -52,9 +52,10 @@ def run(args: argparse.Namespace) -> int:
     model = load(args.model)
     overrides = dict(args.param_values)
     numeric = model.numeric(overrides)  # the parameters checked, with their lines
-    # A composed model generates the combinations the run reaches: it runs as loaded.
-    target, params = (numeric.with_solver(method=args.method), None) if args.method else (
-        model, overrides)
+    # The loaded model runs (a composed one generates the combinations the run reaches);
+    # a solver choice is for smoothed models, whose numbers are fixed here.
+    target, params = (numeric.with_solver(method=args.method), None) if (
+        args.method and numeric.smooth) else (model, overrides)
     t0 = numeric.structure.t0
     if args.t_end <= t0:
         return fail(f"{args.model}: --t-end {args.t_end:g} must be later than the model's "

@@ -351,12 +351,13 @@ def _inconsistent_message(rec: RunRecord, guard: int) -> str:
         if st.rule_guard[r] == guard:
             by_target.setdefault(int(st.rule_target[r]), st.rule_name[r])
     tried = list(by_target.values())
-    elements = [el for el, modes in st.regions
-                if any(modes[int(st.rule_target[r])] != modes[m] for r in rules
-                       if st.rule_guard[r] == guard)]
+    # The elements the candidates name: the event's own and those changing with it.
+    named = {part.split()[0] for name in tried for part in name.split(", ")}
+    elements = [el for el, _ in st.regions if el in named]
     return (f"at t={rec.final_time:.12g} in {st.mode_names[m]}, the event '"
             f"{st.guard_text[m][guard]}' (elements {', '.join(elements)}) has no consistent "
             f"continuation: none of its {len(tried)} candidates holds ({'; '.join(tried)}). "
-            "pwsys tries the element's own next modes, with the elements on the same guard "
-            "changing too and at most one other stuck element breaking loose; a motion "
-            "where more of them break loose at once is not generated")
+            "pwsys tries the element's own next modes (after an impact: every clutch whose "
+            "slip jumped slipping that way), with the elements on the same guard changing "
+            "too and at most one other stuck element breaking loose; a motion where more of "
+            "them break loose at once is not generated")

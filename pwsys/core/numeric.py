@@ -90,6 +90,7 @@ class Structure:
     # (nm,) bool: a composed model's combinations not generated yet (a run entering one
     # stops: :class:`~pwsys.errors.Unexplored`); None if every mode is.
     unexplored: np.ndarray | None = None
+    element_modes: tuple[tuple[str, ...], ...] = ()  # composed: each element's modes
 
     @property
     def n(self) -> int:
@@ -146,9 +147,20 @@ class Structure:
                 raise KeyError(f"no mode {mode} (the model has {self.n_modes})")
             return int(mode)
         try:
-            return self.mode_names.index(mode)
+            k = self.mode_names.index(mode)
         except ValueError:
+            if self.names_combination(mode):  # a composed model's, not generated yet
+                raise Unexplored(mode) from None
             raise KeyError(f"no mode '{mode}' (modes: {', '.join(self.mode_names)})") from None
+        if self.stubs[k]:  # named, its equations not generated yet
+            raise Unexplored(mode)
+        return k
+
+    def names_combination(self, mode: str) -> bool:
+        """True if ``mode`` is a composed model's combination of its elements' modes."""
+        parts = mode.split("__") if len(self.element_modes) > 1 else [mode]
+        return bool(self.element_modes) and len(parts) == len(self.element_modes) and all(
+            p in modes for p, modes in zip(parts, self.element_modes, strict=True))
 
 
 @dataclass(frozen=True, eq=False)

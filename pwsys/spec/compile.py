@@ -400,6 +400,7 @@ class CompiledModel:
             want=want, signal_kind=kind, general=tuple(general),
             nonlinear_terms=tuple(terms), nonlinear_jac=tuple(jac), solver=dict(s.solver),
             unexplored=np.array([m.unexplored for m in s.modes.values()], dtype=bool),
+            element_modes=s.element_modes,
             regions=s.regions,
             # A composed model's candidates are exhaustive: a crossing none accepts stops.
             must_fire=want.copy() if s.regions else None,
@@ -414,8 +415,9 @@ class CompiledModel:
         unusable (an unknown name, a bound broken, a flow that is not finite...),
         None if it is valid. The rows of invalid sets hold no usable numbers.
         """
-        P, errors = self.parameter_table(overrides)
-        return self._pack_table(P, errors), errors
+        with _GROWING:  # not while another thread grows the model
+            P, errors = self.parameter_table(overrides)
+            return self._pack_table(P, errors), errors
 
     def numeric(self, overrides: Mapping[str, float | str] | None = None, *,
                 like: NumericModel | None = None, signals: bool = True) -> NumericModel:
@@ -435,14 +437,15 @@ class CompiledModel:
         """
         if like is None:
             self.parameters(overrides)  # names, expressions and bounds, with their lines
-        P, errors = self.parameter_table([dict(overrides or {})])
-        if errors[0] is None:
-            changed = None
-            if like is not None and like.structure is self.structure and len(like) == 1:
-                changed = frozenset(np.flatnonzero(P[:, 0] != like.parameters[0]).tolist())
-            model = self._pack_table(P, errors, like if changed is not None else None,
-                                     changed or frozenset(),
-                                     signals=signals or changed is None)
+        with _GROWING:  # not while another thread grows the model
+            P, errors = self.parameter_table([dict(overrides or {})])
+            if errors[0] is None:
+                changed = None
+                if like is not None and like.structure is self.structure and len(like) == 1:
+                    changed = frozenset(np.flatnonzero(P[:, 0] != like.parameters[0]).tolist())
+                model = self._pack_table(P, errors, like if changed is not None else None,
+                                         changed or frozenset(),
+                                         signals=signals or changed is None)
         if errors[0] is not None:
             raise ParameterError(errors[0])
         return model
@@ -566,8 +569,21 @@ class CompiledModel:
             If the combination's equations or transitions cannot be generated.
         """
         with _GROWING:  # threads sharing a loaded model grow it one at a time
-            if self.spec.modes[mode].unexplored:
+            if mode not in self.spec.modes:
+                self._grow(self.spec.composition.reach(mode))
+            elif self.spec.modes[mode].unexplored:
                 self._grow(self.spec.composition.explore(mode))
+
+    def reach(self, mode: str) -> bool:
+        """Whether ``mode`` is a mode of the model, generating it if it is a composed
+        model's combination not generated yet."""
+        if mode in self.mode_names and not self.spec.modes[mode].unexplored:
+            return True
+        c = self.spec.composition
+        if c is None or c.combination_of(mode) is None:
+            return mode in self.mode_names
+        self.explore(mode)
+        return True
 
     def explore_all(self) -> CompiledModel:
         """Generate every reachable combination of a composed model (at once, as a model

@@ -345,6 +345,31 @@ class _Composer:
         self.explore_combination(self.by_name[mode])
         return self.spec_now()
 
+    def combination_of(self, mode: str) -> tuple[str, ...] | None:
+        """The combination a mode name stands for, or None if it names none."""
+        parts = tuple(mode.split("__")) if len(self.elements) > 1 else (mode,)
+        if len(parts) != len(self.elements) or any(
+                m not in e.modes() for e, m in zip(self.elements, parts, strict=True)):
+            return None
+        return parts
+
+    def reach(self, mode: str) -> ModelSpec:
+        """The model with combination ``mode`` generated, whether or not a transition leads
+        there yet (a run asked to start in it)."""
+        combo = self.combination_of(mode)
+        if combo is None:
+            raise KeyError(mode)
+        if mode not in self.by_name:
+            if len(self.order) >= MAX_COMBINATIONS:
+                raise ModelError(Diagnostic(
+                    self.file, self.elements[0].line if self.elements else None,
+                    f"the elements have more than {MAX_COMBINATIONS} reachable mode "
+                    "combinations; split the model or remove elements"))
+            self.order.append(combo)
+            self.by_name[mode] = combo
+        self.explore_combination(combo)
+        return self.spec_now()
+
     def explore_all(self) -> ModelSpec:
         """The model with every reachable combination generated."""
         k = 0
@@ -406,6 +431,7 @@ class _Composer:
                         for i, e in enumerate(self.elements))
         return replace(self.spec, modes=modes, initial_mode=Src(names[self.order[0]], None),
                        regions=regions, initial_checks=tuple(self.initial_checks),
+                       element_modes=tuple(e.modes() for e in self.elements),
                        composition=self)
 
     def mode_name(self, combo: tuple[str, ...]) -> str:
@@ -492,7 +518,7 @@ class _Composer:
             else:
                 slip = at0(part["slip"])
                 cond = {"forward": slip > 0, "backward": slip < 0,
-                        "stuck": sp.Eq(slip, 0)}[mode]
+                        "stuck": sp.And(slip <= 0, -slip <= 0)}[mode]
                 if normal is not None:
                     cond = sp.And(cond, normal > 0)
         if cond.xreplace(self.signed) is sp.true:
@@ -727,17 +753,32 @@ class _Composer:
         data = self.combination(combo)
         jumping = [j for j, o in enumerate(self.elements) if o.kind == "clutch"
                    and combo[j] != "free" and data["local"][o.name]["slip"] in jump]
-        out = []
+        holding = [j for j, o in enumerate(self.elements) if o.kind == "clutch"
+                   and combo[j] == "stuck" and j not in jumping]
+        variants = []
         for ways in itertools.product(("forward", "backward"), repeat=len(jumping)):
-            target = list(combo)
-            conds: list[Any] = []
+            base = list(combo)
             for j, way in zip(jumping, ways, strict=True):
-                target[j] = way
+                base[j] = way
+            variants.append((tuple(base), None))
+            for j in holding:  # or one clutch that holds breaks loose at once
+                for way in ("forward", "backward"):
+                    v = list(base)
+                    v[j] = way
+                    variants.append((tuple(v), j))
+        out = []
+        for target_t, broken in variants:
+            conds: list[Any] = []
+            for j in jumping:
                 slip = self.parts[self.elements[j].name]["slip"]
-                conds.append(self.compare(sp.StrictGreaterThan, (1 if way == "forward" else -1)
-                                          * sp.expand(after[slip]), 0))
-            target_t = tuple(target)
+                conds.append(self.compare(sp.StrictGreaterThan, (
+                    1 if target_t[j] == "forward" else -1) * sp.expand(after[slip]), 0))
             tdata = self.combination(target_t)
+            if broken is not None:
+                slip = self.parts[self.elements[broken].name]["slip"]
+                conds.append(self.compare(sp.StrictGreaterThan, (
+                    1 if target_t[broken] == "forward" else -1) * sp.expand(
+                        tdata["flow"][slip].xreplace(after)), 0))
             for j, o in enumerate(self.elements):
                 if o.kind == "clutch" and target_t[j] == "stuck":
                     t_j = tdata["values"][self.symbols[o.name]].xreplace(after)
@@ -750,6 +791,8 @@ class _Composer:
             rank = 64 * sum(a != b for a, b in zip(target_t, combo, strict=True))
             words = [f"{self.elements[j].name} slipping {target_t[j]} after the impact"
                      for j in jumping] + [
+                f"{self.elements[broken].name} accelerating {target_t[broken]} after the "
+                "impact" for _ in [broken] if broken is not None] + [
                 f"{o.name}'s torque within its static limit after the impact"
                 for j, o in enumerate(self.elements)
                 if o.kind == "clutch" and target_t[j] == "stuck"]

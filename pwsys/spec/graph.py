@@ -46,7 +46,9 @@ def check_graph(spec: ModelSpec) -> list[Diagnostic]:
     g = mode_graph(spec)
     reachable = nx.descendants(g, init) | {init}
     for name, mode in spec.modes.items():
-        if name not in reachable:
+        # (A composed model's combination generated because a run was asked to start in
+        # it need not be reachable from the initial one.)
+        if name not in reachable and not spec.regions:
             diags.append(Diagnostic(file, mode.line,
                                     f"mode '{name}' is not reachable from the initial mode "
                                     f"'{init}'"))

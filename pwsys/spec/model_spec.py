@@ -123,6 +123,7 @@ class ModelSpec:
     # Composed models: (a condition on the parameters, why a set breaking it is refused):
     # the initial combination was derived for the default parameters.
     initial_checks: tuple[tuple[Any, str], ...] = ()
+    element_modes: tuple[tuple[str, ...], ...] = ()  # composed: each element's modes
     # Composed models: what generates the combinations not explored yet
     # (:class:`pwsys.spec.compose.Composition`).
     composition: Any = field(default=None, compare=False, repr=False)
