@@ -1,10 +1,11 @@
 """Session set-up shared by every test module.
 
-* The tests run in two processes (pytest-xdist, ``-n 2`` in ``pyproject.toml``;
-  ``-n 0`` for one). In each, the numba kernel is compiled (or loaded from numba's
-  disk cache) once, before the first test, with :func:`pwsys.warmup`: a few seconds
-  when the cache is warm, a minute or two on a fresh machine; afterwards every test,
-  and every subprocess or worker a test starts, loads the machine code from the cache.
+* The tests run in three processes (pytest-xdist, ``-n 3`` in ``pyproject.toml``;
+  ``-n 0`` for one). The numba kernel is compiled (or loaded from numba's disk cache)
+  once, before the test processes start, with :func:`pwsys.warmup`: a few seconds when
+  the cache is warm, a minute or two on a fresh machine; afterwards every test
+  process, and every subprocess or worker a test starts, loads the machine code from
+  the cache.
   ``PWSYS_NO_WARMUP=1`` skips it. Nothing here changes what a test checks.
 * Hypothesis keeps no example database and its other files go to the system's
   temporary directory (nothing is written into the checkout); it has no
@@ -52,13 +53,8 @@ class _Notices(logging.Handler):
         sys.stderr.write(record.getMessage() + "\n")
 
 
-def _xdist_controller(config: pytest.Config) -> bool:
-    """True in pytest-xdist's controlling process, which runs no test (its workers warm up)."""
-    return not hasattr(config, "workerinput") and bool(config.getoption("numprocesses", None))
-
-
 def pytest_sessionstart(session: pytest.Session) -> None:
-    if os.environ.get("PWSYS_NO_WARMUP") or _xdist_controller(session.config):
+    if os.environ.get("PWSYS_NO_WARMUP"):
         return
     notices = _Notices()
     logging.getLogger("pwsys").addHandler(notices)
@@ -72,10 +68,9 @@ def pytest_sessionstart(session: pytest.Session) -> None:
 
 @pytest.fixture(scope="session")
 def dask_cluster():
-    """One Dask LocalCluster (two worker processes) for every test that needs one (they
-    are in the xdist group ``dask``, so in one test process): its workers start and load
-    the kernel once per test run."""
+    """One Dask LocalCluster (two worker processes) per test process for the tests that
+    need one: its workers start and load the kernel once."""
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
+                                  dashboard_address=":0") as cluster:
         yield cluster

@@ -87,7 +87,6 @@ def test_sweep_vary_family_with_workers(capsys, tmp_path: Path) -> None:
     assert len(doc["boundaries"]) == 3
 
 
-@pytest.mark.xdist_group("dask")
 def test_sweep_on_dask_scheduler(capsys, tmp_path: Path, dask_cluster) -> None:
     js = tmp_path / "d.json"
     rc, _, err = run(capsys, "sweep", DRIVELINE, "--param", "f", "--range", "5", "15",

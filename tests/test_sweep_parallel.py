@@ -85,7 +85,6 @@ def test_local_processes_give_the_same_sweep(model, serial) -> None:
 @pytest.mark.slow
 @pytest.mark.subprocess
 @pytest.mark.dask
-@pytest.mark.xdist_group("dask")
 def test_dask_local_cluster_gives_the_same_sweep(model, serial, dask_cluster) -> None:
     distributed = pytest.importorskip("distributed")
     with distributed.Client(dask_cluster) as client:
