@@ -359,14 +359,7 @@ class _Composer:
         combo = self.combination_of(mode)
         if combo is None:
             raise KeyError(mode)
-        if mode not in self.by_name:
-            if len(self.order) >= MAX_COMBINATIONS:
-                raise ModelError(Diagnostic(
-                    self.file, self.elements[0].line if self.elements else None,
-                    f"the elements have more than {MAX_COMBINATIONS} reachable mode "
-                    "combinations; split the model or remove elements"))
-            self.order.append(combo)
-            self.by_name[mode] = combo
+        self.name_combination(combo)
         self.explore_combination(combo)
         return self.spec_now()
 
@@ -387,16 +380,20 @@ class _Composer:
             errors, self.errors = self.errors, []
             raise ModelError(errors)
         for _label, _guard, _direction, target, *_ in out:
-            if self.mode_name(target) in self.by_name:
-                continue
-            if len(self.order) >= MAX_COMBINATIONS:
-                raise ModelError(Diagnostic(
-                    self.file, self.elements[0].line if self.elements else None,
-                    f"the elements have more than {MAX_COMBINATIONS} reachable mode "
-                    "combinations; split the model or remove elements"))
-            self.order.append(target)
-            self.by_name[self.mode_name(target)] = target
+            self.name_combination(target)
         self.transitions[combo] = out
+
+    def name_combination(self, combo: tuple[str, ...]) -> None:
+        """Give ``combo`` the next mode index (a stub until it is explored)."""
+        if self.mode_name(combo) in self.by_name:
+            return
+        if len(self.order) >= MAX_COMBINATIONS:
+            raise ModelError(Diagnostic(
+                self.file, self.elements[0].line if self.elements else None,
+                f"the elements have more than {MAX_COMBINATIONS} reachable mode "
+                "combinations; split the model or remove elements"))
+        self.order.append(combo)
+        self.by_name[self.mode_name(combo)] = combo
 
     def spec_now(self) -> ModelSpec:
         """The model as generated so far: explored combinations with their equations and

@@ -241,28 +241,18 @@ class _Writer:
                 fields.update(slip=Src(f"{e.name}_w_rel", e.line),
                               torque=Src(f"{e.name}_tau", e.line))
                 elements.append(ElementSpec(e.name, "clutch", e.line, fields))
-            elif e.kind == "backlash":
+            elif e.kind in ("backlash", "stops"):  # on the relative angle and speed
                 if e not in tree:
-                    self.fail(("backlash", e.name), f"backlash {e.name} closes a loop with "
-                              "clutches or other backlash; not supported")
+                    self.fail((e.kind, e.name), f"{_SINGULAR[e.kind]} {e.name} closes a loop "
+                              "with clutches, backlash or stops; not supported")
                     continue
-                fields = {k: self.src(("backlash", e.name, k), v) for k, v in e.fields.items()
+                fields = {k: self.src((e.kind, e.name, k), v) for k, v in e.fields.items()
                           if k != "between"}
                 fields.update(angle=Src(f"{e.name}_phi_rel", e.line),
                               speed=Src(f"{e.name}_w_rel", e.line),
                               torque=Src(f"{e.name}_tau", e.line))
-                elements.append(ElementSpec(e.name, "backlash", e.line, fields))
-            elif e.kind == "stops":
-                if e not in tree:
-                    self.fail(("stops", e.name), f"stop {e.name} closes a loop with clutches, "
-                              "backlash or other stops; not supported")
-                    continue
-                fields = {k: self.src(("stops", e.name, k), v) for k, v in e.fields.items()
-                          if k != "between"}
-                fields.update(angle=Src(f"{e.name}_phi_rel", e.line),
-                              speed=Src(f"{e.name}_w_rel", e.line),
-                              torque=Src(f"{e.name}_tau", e.line))
-                elements.append(ElementSpec(e.name, "impact", e.line, fields))
+                elements.append(ElementSpec(e.name, "backlash" if e.kind == "backlash"
+                                            else "impact", e.line, fields))
             if e.kind in ("clutches", "backlash"):
                 outputs[f"{e.name}_tau"] = Src(f"{e.name}_tau", e.line)
                 units[f"{e.name}_tau"] = "N m"
