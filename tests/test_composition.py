@@ -551,3 +551,14 @@ def test_modes_named_before_a_run_reaches_them_are_generated_on_demand() -> None
     assert pwsys.simulate(model, 0.1).status == "completed"
     with pytest.raises(pwsys.ParameterError, match="starts in mode 'stuck'"):
         pwsys.simulate(model, 0.1, params={"w0": 1.0})
+
+
+def test_simulate_with_a_solver_choice_runs_a_composed_model(capsys) -> None:
+    """``--method`` chooses the solver of smoothed modes; a composed (linear) model runs
+    as loaded and generates its combinations as before."""
+    from helpers import run_cli
+
+    rc, _, err = run_cli(capsys, "simulate", "coupled_clutches", "--t-end", "1.5",
+                         "--method", "RK45")
+    assert rc == 0, err
+    assert "9 transitions" in err
