@@ -488,18 +488,18 @@ class _Composer:
         for x in self.states:
             src = self.spec.initial_state.get(x)
             try:
-                x0[symbol(x)] = sp.sympify(parse(src.raw, self.params) if src is not None else 0)
+                x0[symbol(x)] = parse(src.raw, self.params) if src is not None else sp.Integer(0)
             except ExpressionError:
                 return  # reported by the compiler
         t = sp.Symbol("t", real=True)
         inputs = {}
         for u in self.inputs:
             try:
-                inputs[symbol(u)] = sp.sympify(parse(self.spec.inputs[u].value.raw, self.params,
-                                                     allow_t=True)).xreplace({t: t0})
+                inputs[symbol(u)] = parse(self.spec.inputs[u].value.raw, self.params,
+                                          allow_t=True).xreplace({t: t0})
             except ExpressionError:
                 return
-        at0 = lambda v: sp.sympify(v).xreplace(x0).xreplace(inputs)  # noqa: E731
+        at0 = lambda v: v.xreplace(x0).xreplace(inputs)  # noqa: E731 - v: a parsed expression
         part = self.parts[e.name]
         if e.kind == "backlash":
             q, b = at0(part["angle"]), at0(part["half"])
@@ -874,7 +874,8 @@ class _Composer:
         """``relation(a, b)``; left as written where it involves the state or the inputs
         (sympy's attempt to decide the sign of a long expression is what costs, and the
         state decides it anyway)."""
-        a, b = sp.sympify(a), sp.sympify(b)
+        # (a and b are parsed or derived expressions, or the number 0: never text)
+        a, b = (v if isinstance(v, sp.Basic) else sp.Integer(v) for v in (a, b))
         if (a.free_symbols | b.free_symbols) & (self.xs | self.us):
             return relation(a, b, evaluate=False)
         return relation(a, b)
