@@ -158,9 +158,17 @@ class Structure:
 
     def names_combination(self, mode: str) -> bool:
         """True if ``mode`` is a composed model's combination of its elements' modes."""
-        parts = mode.split("__") if len(self.element_modes) > 1 else [mode]
-        return bool(self.element_modes) and len(parts) == len(self.element_modes) and all(
-            p in modes for p, modes in zip(parts, self.element_modes, strict=True))
+        return combination_of(mode, self.element_modes) is not None
+
+
+def combination_of(mode: str, element_modes: Sequence[Sequence[str]]) -> tuple[str, ...] | None:
+    """The elements' modes a composed model's mode name stands for (``a__b__c``, one
+    element's mode alone if there is one element), or None if it names none."""
+    parts = tuple(mode.split("__")) if len(element_modes) > 1 else (mode,)
+    if not element_modes or len(parts) != len(element_modes) or any(
+            p not in modes for p, modes in zip(parts, element_modes, strict=True)):
+        return None
+    return parts
 
 
 @dataclass(frozen=True, eq=False)

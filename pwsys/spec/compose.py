@@ -34,6 +34,7 @@ from typing import Any
 
 import sympy as sp
 
+from ..core.numeric import combination_of
 from ..errors import Diagnostic, ModelError
 from .expressions import ExpressionError, parse, symbol
 from .model_spec import ModelSpec, ModeSpec, Src, StateSpec, TransitionSpec
@@ -347,11 +348,7 @@ class _Composer:
 
     def combination_of(self, mode: str) -> tuple[str, ...] | None:
         """The combination a mode name stands for, or None if it names none."""
-        parts = tuple(mode.split("__")) if len(self.elements) > 1 else (mode,)
-        if len(parts) != len(self.elements) or any(
-                m not in e.modes() for e, m in zip(self.elements, parts, strict=True)):
-            return None
-        return parts
+        return combination_of(mode, [e.modes() for e in self.elements])
 
     def reach(self, mode: str) -> ModelSpec:
         """The model with combination ``mode`` generated, whether or not a transition leads
@@ -718,8 +715,7 @@ class _Composer:
             for j, e in enumerate(el):
                 if e.kind == "clutch" and target[j] == "stuck" and combo[j] != "stuck":
                     reset[self.parts[e.name]["slip"].name] = Src(0, line)
-            rank = 64 * changes(target) + sum(1 for j, e in enumerate(el) if e.kind == "clutch"
-                                              and target[j] != "stuck")
+            rank = self.preference(combo, target)
             for conds, words in self.consistency(combo, i, target):
                 out.append((target, Src(sp.And(*conds, evaluate=False), line) if conds else None,
                             reset, rank, " and ".join(words) or None))
@@ -785,17 +781,25 @@ class _Composer:
             kept = self.decided(conds)
             if kept is None:
                 continue
-            rank = 64 * sum(a != b for a, b in zip(target_t, combo, strict=True))
+            rank = self.preference(combo, target_t)
             words = [f"{self.elements[j].name} slipping {target_t[j]} after the impact"
-                     for j in jumping] + [
-                f"{self.elements[broken].name} accelerating {target_t[broken]} after the "
-                "impact" for _ in [broken] if broken is not None] + [
-                f"{o.name}'s torque within its static limit after the impact"
-                for j, o in enumerate(self.elements)
-                if o.kind == "clutch" and target_t[j] == "stuck"]
+                     for j in jumping]
+            if broken is not None:
+                words.append(f"{self.elements[broken].name} accelerating {target_t[broken]} "
+                             "after the impact")
+            words += [f"{o.name}'s torque within its static limit after the impact"
+                      for j, o in enumerate(self.elements)
+                      if o.kind == "clutch" and target_t[j] == "stuck"]
             out.append((target_t, Src(sp.And(*kept, evaluate=False), line) if kept else None,
                         dict(reset), rank, " and ".join(words) if kept else None))
         return out
+
+    def preference(self, combo: tuple[str, ...], target: tuple[str, ...]) -> int:
+        """The preference class of continuing from ``combo`` in ``target``: fewer elements
+        changing, then more clutches stuck (lower is preferred; equal is a tie)."""
+        changes = sum(a != b for a, b in zip(target, combo, strict=True))
+        return 64 * changes + sum(1 for j, e in enumerate(self.elements)
+                                  if e.kind == "clutch" and target[j] != "stuck")
 
     def consistency(self, combo: tuple[str, ...], i: int, target: tuple[str, ...]
                     ) -> list[tuple[list[Any], list[str]]]:
