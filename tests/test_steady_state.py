@@ -30,6 +30,7 @@ import reference as ref
 from helpers import MODELS, load_model
 from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
+from scipy.optimize import minimize_scalar
 
 import pwsys
 
@@ -429,3 +430,37 @@ def test_orbit_document() -> None:
                        [tr.t for tr in orbit.transitions])
     assert orbit.segments and orbit.segments[0].t0 == orbit.t0
     assert orbit.segments[-1].t1 == pytest.approx(orbit.t0 + orbit.period, abs=1e-12)
+
+
+def test_an_orbit_with_more_transitions_than_one_kernel_call_records() -> None:
+    """Two forcing harmonics, w and 301 w, on a linear oscillator whose two identical
+    modes switch at every zero of x: about 600 transitions per period, more than a
+    kernel call's buffers hold, so Newton's maps pause and go on. The orbit is the
+    linear closed form ``x = Re sum F_j e^{i w_j t} / (k - m w_j^2 + i c w_j)``."""
+    path = MODELS.parent / "tests" / "good_models" / "two_tone.yaml"
+    model = pwsys.load(path)
+    orbit = pwsys.steady_state(model)
+    assert orbit.converged and orbit.method == "shooting", orbit.message
+    k, c, mass = 100.0, 1.0, 1.0
+    amp = [(1.0, 1.0), (301.0, 3000.0)]
+
+    def closed(t):
+        z = sum(F * np.exp(1j * w * t) / (k - mass * w**2 + 1j * c * w) for w, F in amp)
+        dz = sum(1j * w * F * np.exp(1j * w * t) / (k - mass * w**2 + 1j * c * w)
+                 for w, F in amp)
+        return z.real, dz.real
+
+    x0, v0 = closed(orbit.t0)
+    np.testing.assert_allclose(orbit.x0, [x0, v0], rtol=0, atol=1e-10 * 0.05)
+    t = orbit.t0 + np.linspace(0.0, 2 * np.pi, 2_000_001)
+    x, _ = closed(t)
+    crossings = int(np.count_nonzero(np.diff(np.sign(x)) != 0))
+    assert crossings > 512
+    assert orbit.transitions_per_period == crossings
+    dt = t[1] - t[0]
+    for sign, stat in ((1.0, orbit.outputs["x"].max), (-1.0, orbit.outputs["x"].min)):
+        i = int(np.argmax(sign * x))  # the best sample, refined on the closed form
+        best = minimize_scalar(lambda s, g=sign: -g * closed(s)[0],
+                               bounds=(t[i] - dt, t[i] + dt), method="bounded",
+                               options={"xatol": 1e-13})
+        assert abs(stat - closed(best.x)[0]) <= 1e-12, (stat, closed(best.x)[0])

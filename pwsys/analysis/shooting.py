@@ -24,10 +24,11 @@ from typing import Protocol
 import numpy as np
 from numba import njit
 
-from ..core.engine import Runner, RunRecord
+from ..core.engine import Runner, RunRecord, buffers
 from ..core.kernel.linalg import solve
+from ..core.kernel.run import COMPLETED, MODE, run
 from ..core.numeric import NumericModel
-from ..core.options import SimOptions
+from ..core.options import NEWTON_CAPACITY, STEP_BUDGET, SimOptions
 from ..core.smooth import integrate, solver_options
 
 
@@ -139,6 +140,88 @@ def newton_step(J, x, x_end, act, cyclic, out):
     return res, finite
 
 
+# What Newton makes of one map (newton_advance).
+STEP, RESTART, CONVERGED, STALLED, SINGULAR, HANDOVER = range(6)
+
+
+@njit(cache=True)
+def newton_advance(J, have_jacobian, x, mode, x_end, mode_end, act, cyclic, tol, history,
+                   n_hist, nxt):
+    """The one Newton rule: what to do after the map of ``(x, mode)`` ended at
+    ``(x_end, mode_end)`` with Jacobian ``J``.
+
+    Returns ``(verdict, residual, n_hist)``. :data:`CONVERGED`: ``x`` is the orbit's
+    start. :data:`RESTART`: the map ended in another mode (the orbit's phase ``t0`` lies
+    there): go on from the mapped point, in ``nxt``. :data:`STEP`: go on from the Newton
+    step's start, in ``nxt``. :data:`STALLED`: the residual has not halved in three
+    iterations; :data:`SINGULAR`: the step is not finite, or there is no Jacobian.
+    ``history[:n_hist]`` holds the residuals so far (it gains this one).
+    """
+    res, finite = newton_step(J, x, x_end, act, cyclic, nxt)
+    if mode_end != mode:
+        for i in range(x.shape[0]):
+            nxt[i] = x_end[i]
+        history[n_hist] = res
+        return RESTART, res, n_hist + 1
+    if res <= tol:
+        return CONVERGED, res, n_hist
+    history[n_hist] = res
+    n_hist += 1
+    if n_hist >= 4:
+        best = history[0]
+        for q in range(1, n_hist - 3):
+            best = min(best, history[q])
+        if res > 0.5 * best:
+            return STALLED, res, n_hist
+    if not finite or not have_jacobian:
+        return SINGULAR, res, n_hist
+    return STEP, res, n_hist
+
+
+@njit(cache=True)
+def exact_newton(pm, rs, moving, cyclic, t0, span, x, mode, tol, max_iter, max_events,
+                 max_iterations, zeno_events, zeno_window, step_budget, rec, counts, nxt,
+                 history, info):
+    """Newton on the exact period map over ``span`` from ``(x, mode)``, compiled: each
+    iteration one kernel run with its sensitivity, then :func:`newton_advance`.
+
+    Returns the last verdict; ``x`` holds the start last mapped (the orbit's at
+    :data:`CONVERGED`) and ``rec``/``counts``/``rs`` that map's run. A map that does not
+    complete in one kernel call (full buffers, the step budget, an event loop, ...) is
+    :data:`HANDOVER`: ``x`` is the start it was run from, to be mapped again from
+    Python (:class:`~pwsys.core.engine.Runner` grows buffers, reads the clock, says what
+    happened). ``info`` = (iteration, residual, mode, history length).
+    """
+    nn = x.shape[0]
+    n_hist = int(info[3])
+    res = np.inf
+    verdict = STEP
+    first = int(info[0])
+    for it in range(first, max_iter + 1):
+        info[0] = it
+        status = run(pm, rs, True, t0, x, mode, t0 + span, True, max_events, max_iterations,
+                     zeno_events, zeno_window, step_budget, rec, counts)
+        if status != COMPLETED:
+            verdict = HANDOVER
+            break
+        ns, nt = counts[0], counts[1]
+        act = active_states(moving, cyclic, rec[1][:ns], rec[6][:nt], rec[7][:nt], nn)
+        end_mode = rs[4][MODE]
+        verdict, res, n_hist = newton_advance(rs[1][:nn, :nn], True, x, mode, rs[0][:nn],
+                                              end_mode, act, cyclic, tol, history, n_hist,
+                                              nxt)
+        if verdict == RESTART:
+            mode = end_mode
+        elif verdict != STEP:
+            break
+        for i in range(nn):
+            x[i] = nxt[i]
+    info[1] = res
+    info[2] = mode
+    info[3] = n_hist
+    return verdict
+
+
 class KernelMap:
     """The exact period map of one parameter set."""
 
@@ -151,6 +234,9 @@ class KernelMap:
         self.moving = moving_states(model)
         self.cyclic = model.structure.cyclic
         self.maps = 0
+        # Work arrays of the compiled Newton (exact_newton), reused point after point.
+        self.rec = buffers(NEWTON_CAPACITY, model.structure.N)
+        self.info = np.zeros(4)
 
     def bound(self, deadline: tuple[float, str] | None) -> None:
         self.runner.deadline = deadline
@@ -166,12 +252,40 @@ class KernelMap:
                  ) -> PeriodImage:
         self.maps += 1
         rec = self.runner.run(self.t0, self.t0 + n * self.T, x, mode, sensitivity=sensitivity)
+        return self._image(rec)
+
+    def _image(self, rec: RunRecord) -> PeriodImage:
         nn = self.cyclic.shape[0]
         act = active_states(self.moving, self.cyclic, rec.seg_mode, rec.tr_zb, rec.tr_za, nn)
         J = None if rec.jacobian is None else rec.jacobian[:nn, :nn]
         # (the end state: a view of the record's own copy of it)
         return PeriodImage(rec.final_z[:nn], rec.final_mode, J, act, rec,
                            "" if rec.status == "completed" else rec.message)
+
+    def iterate(self, x: np.ndarray, mode: int, n: int, tol: float, max_iter: int,
+                nxt: np.ndarray, history: np.ndarray
+                ) -> tuple[int, int, float, int, int, PeriodImage | None]:
+        """Newton's iterations from ``(x, mode)`` compiled (:func:`exact_newton`, the same
+        rule as :func:`newton`'s loop); ``x`` is updated in place.
+
+        Returns ``(verdict, iteration, residual, mode, history length, image)``, the
+        image of the converged map (else None). At :data:`HANDOVER` Newton goes on from
+        iteration ``iteration`` at ``(x, mode)`` through the Python loop."""
+        r = self.runner
+        opts = r.options
+        info = self.info
+        info[0], info[1], info[2], info[3] = 1.0, np.inf, mode, 0.0
+        verdict = exact_newton(r.pm, r.state, self.moving, self.cyclic, float(self.t0),
+                               n * float(self.T), x, int(mode), float(tol), int(max_iter),
+                               opts.max_events, opts.max_iterations, opts.zeno_events,
+                               float(r.zeno_window), STEP_BUDGET, self.rec, r.counts, nxt,
+                               history, info)
+        it, res, mode, n_hist = info.tolist()
+        self.maps += int(it)
+        image = None
+        if verdict == CONVERGED:
+            image = self._image(r.adopt(self.t0, self.rec, True))
+        return verdict, int(it), res, int(mode), int(n_hist), image
 
 
 class SmoothMap:
@@ -256,30 +370,35 @@ def newton(pmap: PeriodMap, x: np.ndarray, mode: int, n: int, tol: float, max_it
 
     A map that ends in another mode restarts from its end point (the orbit's
     phase ``t0`` lies in that mode); the iteration stops as not converging when
-    the residual has not halved in three iterations.
+    the residual has not halved in three iterations (:func:`newton_advance`, the one
+    rule). On the exact map the iterations run compiled (:meth:`KernelMap.iterate`)
+    and come back here only for a map the kernel does not complete in one call.
     """
     x = np.array(x, dtype=float)
     nxt = np.empty_like(x)
-    history: list[float] = []
+    history = np.empty(max_iter + 1)
+    n_hist = 0
+    first = 1
     image = None
     res = float("inf")
-    for it in range(1, max_iter + 1):
+    if isinstance(pmap, KernelMap):
+        verdict, it, res, mode, n_hist, image = pmap.iterate(x, mode, n, tol, max_iter, nxt,
+                                                             history)
+        if verdict != HANDOVER:
+            return NewtonResult(verdict == CONVERGED, x, mode, image, it, res)
+        first = it
+    for it in range(first, max_iter + 1):
         image = pmap(x, mode, n)
         if not image.ok:
             return NewtonResult(False, x, mode, image, it, float("inf"))
-        res, finite = newton_step(_jacobian(image), x, image.x, image.active, cyclic, nxt)
-        if image.mode != mode:
-            # The orbit's phase t0 lies in another mode: restart from the mapped point.
-            x, mode = image.x.copy(), image.mode
-            history.append(res)
-            continue
-        if res <= tol:
+        verdict, res, n_hist = newton_advance(
+            _jacobian(image), image.jacobian is not None, x, mode, image.x, image.mode,
+            image.active, cyclic, tol, history, n_hist, nxt)
+        if verdict == CONVERGED:
             return NewtonResult(True, x, mode, image, it, res)
-        history.append(res)
-        if len(history) >= 4 and res > 0.5 * min(history[:-3]):
-            return NewtonResult(False, x, mode, image, it, res)  # not converging
-        if not finite or image.jacobian is None:
+        if verdict != STEP and verdict != RESTART:
             return NewtonResult(False, x, mode, image, it, res)
+        mode = image.mode
         x, nxt = nxt, x
     return NewtonResult(False, x, mode, image, max_iter, res)
 

@@ -243,14 +243,29 @@ class Runner:
                 cap = min(4 * cap, self.capacity)
         arrays = parts[0] if len(parts) == 1 else tuple(
             np.concatenate([p[i] for p in parts]) for i in range(9))
-        out = RunRecord(self.model, args[0], "completed", "", rs[5].item(kernel.TIME),
-                        rs[0].copy(), rs[4].item(kernel.MODE), *arrays,
-                        rs[1].copy() if sensitivity else None)
+        out = self._record(args[0], arrays, sensitivity)
         if timed_out or status != kernel.COMPLETED:
             out.status, out.message = _verdict(out, status, timed_out, rs, opts, window)
             if timed_out and shared:
                 out.message = f"stopped at t={out.final_time:.12g}: {self.deadline[1]}"
         return out
+
+
+    def adopt(self, t0: float, rec: tuple[np.ndarray, ...], sensitivity: bool) -> RunRecord:
+        """The record of a run from ``t0`` that the kernel completed in one call from this
+        runner's state into the buffers ``rec`` (e.g. a compiled Newton's last map),
+        copied out of them (buffers that serve run after run)."""
+        ns, nt = self.counts.tolist()
+        return self._record(float(t0), (rec[0][:ns].copy(), rec[1][:ns].copy(),
+                                        rec[2][:ns].copy(), *(a[:nt].copy() for a in rec[3:])),
+                            sensitivity)
+
+    def _record(self, t0: float, arrays: tuple[np.ndarray, ...], sensitivity: bool
+                ) -> RunRecord:
+        rs = self.state
+        return RunRecord(self.model, t0, "completed", "", rs[5].item(kernel.TIME),
+                         rs[0].copy(), rs[4].item(kernel.MODE), *arrays,
+                         rs[1].copy() if sensitivity else None)
 
 
 def buffers(cap: int, N: int) -> tuple[np.ndarray, ...]:

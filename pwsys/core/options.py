@@ -8,6 +8,7 @@ from dataclasses import dataclass
 MAX_SAMPLES = 5e7  # most output samples a run may ask for
 CAP_TRANSITIONS = 4096  # transitions the kernel records per call (more: it pauses)
 FIRST_CAPACITY = 32  # ... in the first call of a run (its buffers grow from there)
+NEWTON_CAPACITY = 512  # ... in a compiled Newton's period maps (more: Newton goes on in Python)
 ZENO_WINDOW = 1e-9  # Zeno window over the model's time scale (forcing period, >= 1 s)
 MAX_EVENTS = 200_000  # transitions of a run or period map: ~7 s, 0.45 GB of a 1 µs relay
 STEP_BUDGET = 200_000  # search steps per kernel call (the wall clock is read between calls)
