@@ -119,13 +119,20 @@ def test_continuation_refuses_what_it_cannot_do(impact):
 
 def test_a_model_packed_for_period_maps_only_has_no_usable_outputs(impact):
     """The continuation packs most parameter values without outputs: such a model runs
-    exactly like the complete one, and its statistics are NaN, never numbers."""
+    exactly like the complete one, and its outputs and inputs are NaN, never numbers."""
     base = impact.numeric({"omega": 1.0})
     full = impact.numeric({"omega": 1.1})
     maps_only = impact.numeric({"omega": 1.1}, like=base, signals=False)
-    for name in ("M", "guards", "resets", "cond_rows", "omegas", "x0", "input_rows"):
+    for name in ("M", "guards", "resets", "cond_rows", "omegas", "x0"):
         assert np.array_equal(getattr(full, name), getattr(maps_only, name))
     assert np.isnan(maps_only.signal_rows).all() and np.isnan(maps_only.signal_quads).all()
+    assert np.isnan(maps_only.input_rows).all()
+    # Updated from another set, only what reads the changed parameter is evaluated: the
+    # complete model made so equals the one made from scratch.
+    updated = impact.numeric({"omega": 1.1}, like=base)
+    for name in ("parameters", "M", "guards", "resets", "cond_rows", "omegas", "x0",
+                 "input_rows", "signal_rows", "signal_quads"):
+        assert np.array_equal(getattr(full, name), getattr(updated, name)), name
     a = pwsys.simulate(full, 20.0)
     b = pwsys.simulate(maps_only, 20.0)
     assert [t.t for t in a.transitions] == [t.t for t in b.transitions]

@@ -181,7 +181,7 @@ def newton_advance(J, have_jacobian, x, mode, x_end, mode_end, act, cyclic, tol,
 @njit(cache=True)
 def exact_newton(pm, rs, moving, cyclic, t0, span, x, mode, tol, max_iter, max_events,
                  max_iterations, zeno_events, zeno_window, step_budget, rec, counts, nxt,
-                 history, info):
+                 history, act_out, info):
     """Newton on the exact period map over ``span`` from ``(x, mode)``, compiled: each
     iteration one kernel run with its sensitivity, then :func:`newton_advance`.
 
@@ -190,7 +190,8 @@ def exact_newton(pm, rs, moving, cyclic, t0, span, x, mode, tol, max_iter, max_e
     complete in one kernel call (full buffers, the step budget, an event loop, ...) is
     :data:`HANDOVER`: ``x`` is the start it was run from, to be mapped again from
     Python (:class:`~pwsys.core.engine.Runner` grows buffers, reads the clock, says what
-    happened). ``info`` = (iteration, residual, mode, history length).
+    happened). ``act_out``: the active states of the last map. ``info`` = (iteration,
+    residual, mode, history length).
     """
     nn = x.shape[0]
     n_hist = int(info[3])
@@ -207,6 +208,8 @@ def exact_newton(pm, rs, moving, cyclic, t0, span, x, mode, tol, max_iter, max_e
         ns, nt = counts[0], counts[1]
         act = active_states(moving, cyclic, rec[1][:ns], rec[6][:nt], rec[7][:nt], nn)
         end_mode = rs[4][MODE]
+        for i in range(nn):
+            act_out[i] = act[i]
         verdict, res, n_hist = newton_advance(rs[1][:nn, :nn], True, x, mode, rs[0][:nn],
                                               end_mode, act, cyclic, tol, history, n_hist,
                                               nxt)
@@ -254,9 +257,11 @@ class KernelMap:
         rec = self.runner.run(self.t0, self.t0 + n * self.T, x, mode, sensitivity=sensitivity)
         return self._image(rec)
 
-    def _image(self, rec: RunRecord) -> PeriodImage:
+    def _image(self, rec: RunRecord, act: np.ndarray | None = None) -> PeriodImage:
         nn = self.cyclic.shape[0]
-        act = active_states(self.moving, self.cyclic, rec.seg_mode, rec.tr_zb, rec.tr_za, nn)
+        if act is None:
+            act = active_states(self.moving, self.cyclic, rec.seg_mode, rec.tr_zb, rec.tr_za,
+                                nn)
         J = None if rec.jacobian is None else rec.jacobian[:nn, :nn]
         # (the end state: a view of the record's own copy of it)
         return PeriodImage(rec.final_z[:nn], rec.final_mode, J, act, rec,
@@ -275,16 +280,17 @@ class KernelMap:
         opts = r.options
         info = self.info
         info[0], info[1], info[2], info[3] = 1.0, np.inf, mode, 0.0
+        act = np.zeros(len(x), dtype=np.bool_)
         verdict = exact_newton(r.pm, r.state, self.moving, self.cyclic, float(self.t0),
                                n * float(self.T), x, int(mode), float(tol), int(max_iter),
                                opts.max_events, opts.max_iterations, opts.zeno_events,
                                float(r.zeno_window), STEP_BUDGET, self.rec, r.counts, nxt,
-                               history, info)
+                               history, act, info)
         it, res, mode, n_hist = info.tolist()
         self.maps += int(it)
         image = None
         if verdict == CONVERGED:
-            image = self._image(r.adopt(self.t0, self.rec, True))
+            image = self._image(r.adopt(self.t0, self.rec, True), act)
         return verdict, int(it), res, int(mode), int(n_hist), image
 
 

@@ -39,8 +39,8 @@ OPS = frozenset({"c", "v", "add", "mul", "pow"}) | frozenset(_FOLDS) | frozenset
 class Program:
     """A numeric expression ``f(env)`` of variables ``env[i]`` (picklable).
 
-    ``env`` is indexable: a 1-D vector, or an array whose first axis runs over
-    the variables (then ``f`` is vectorised over the remaining axes).
+    ``env`` is indexable: a 1-D vector or a list of numbers, or an array whose first axis
+    runs over the variables (then ``f`` is vectorised over the remaining axes).
     """
 
     __slots__ = ("tree", "_fn", "_vars")
@@ -107,7 +107,9 @@ def _check(tree: Tree) -> None:
 def _build(node: Tree) -> Callable[[Any], Any]:  # noqa: C901 - one case per node kind
     op = node[0]
     if op == "c":
-        c = node[1]
+        # (an integer as a float: the same value in every operation, and no integer power
+        # of integers, which numpy refuses for negative exponents, when ``v`` holds floats)
+        c = node[1] if isinstance(node[1], bool) else float(node[1])
         return lambda v: c
     if op == "v":
         i = node[1]

@@ -88,6 +88,13 @@ class _Errors:
             raise ModelError(self.items)
 
 
+def _env(P: np.ndarray) -> Any:
+    """What the parameter closures read for the columns ``P`` (n_params, K): for one set
+    its values as plain floats (the same operations, without numpy's per-call cost on
+    arrays of one element), else the table."""
+    return P[:, 0].tolist() if P.shape[1] == 1 else P
+
+
 def _variables(fns: Any) -> frozenset[int]:
     """The parameters (indices) some of the programs ``fns`` read."""
     out: set[int] = set()
@@ -109,8 +116,9 @@ class _Rows:
     def evaluate_batch(self, P: np.ndarray, N: int) -> np.ndarray:
         """Rows for many parameter sets: ``P`` is (n_params, K); returns (K, N)."""
         out = np.zeros((P.shape[1], N))
+        env = _env(P)
         for j, fn in self.entries:
-            out[:, j] = fn(P)
+            out[:, j] = fn(env)
         return out
 
 
@@ -127,8 +135,9 @@ class _Quad:
     def evaluate_batch(self, P: np.ndarray, N: int) -> np.ndarray:
         """Forms for many parameter sets: ``P`` is (n_params, K); returns (K, N, N)."""
         Q = np.zeros((P.shape[1], N, N))
+        env = _env(P)
         for i, j, fn in self.entries:
-            c = fn(P)
+            c = fn(env)
             if i == j:
                 Q[:, i, i] += c
             else:
@@ -186,6 +195,9 @@ class CompiledModel:
     _initial_mode: int = 0
     _param_fns: dict[str, Callable[[Any], Any]] = field(repr=False, default_factory=dict)
     _structure: Structure | None = field(repr=False, default=None)
+    # What depends on which parameters (numeric(like=...)'s update plans, the bounds):
+    # derived from the compiled forms, made anew when the model grows.
+    _plans: dict[Any, Any] = field(repr=False, default_factory=dict)
 
     @property
     def name(self) -> str:
@@ -290,17 +302,26 @@ class CompiledModel:
                 except ParameterError as exc:
                     errors[k] = str(exc)
             return P, errors
-        for name in self._param_order:  # numbers break no dependency: the order still holds
-            i = names.index(name)
-            if name in keys:
-                P[i] = [float(o[name]) for o in overrides]
-                continue
-            fn = self._param_fns.get(name)
-            if fn is None:
-                env = {symbol(n): j for j, n in enumerate(names)}
-                fn = self._param_fns[name] = numeric(self._param_exprs[name], env)
-            with np.errstate(all="ignore"):
-                P[i] = np.broadcast_to(np.asarray(fn(P), dtype=float), K)
+        one = K == 1  # (then the closures read plain floats, kept in step with P)
+        env = P[:, 0].tolist() if one else P
+        with np.errstate(all="ignore"):
+            for name in self._param_order:  # numbers break no dependency: the order holds
+                i = names.index(name)
+                if name in keys:
+                    P[i] = [float(o[name]) for o in overrides]
+                else:
+                    fn = self._param_fns.get(name)
+                    if fn is None:
+                        order = {symbol(n): j for j, n in enumerate(names)}
+                        fn = self._param_fns[name] = numeric(self._param_exprs[name], order)
+                    P[i] = fn(env)  # (a number or one value per set)
+                if one:
+                    env[i] = float(P[i, 0])
+        lo, hi, positive = self._bounds()
+        with np.errstate(invalid="ignore"):
+            fine = np.isfinite(P) & (P >= lo) & (P <= hi) & ((P > 0) | ~positive)
+        if fine.all():  # (the usual case: no set breaks a bound; else say which and why)
+            return P, errors
         for i, name in enumerate(names):
             spec = self.spec.parameters[name]
             v = P[i]
@@ -319,6 +340,20 @@ class CompiledModel:
                         errors[k] = f"parameter {name} = {v[k]:g} {what}"
         P[:, [k for k in range(K) if errors[k] is not None]] = np.nan
         return P, errors
+
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per parameter (a column each): its minimum, maximum and whether it must be
+        positive (-inf, inf and False where none is declared)."""
+        b = self._plans.get("bounds")
+        if b is None:
+            specs = [self.spec.parameters[n] for n in self.parameter_names]
+            b = self._plans["bounds"] = (
+                np.array([-np.inf if p.min is None else p.min for p in specs],
+                         dtype=float).reshape(-1, 1),
+                np.array([np.inf if p.max is None else p.max for p in specs],
+                         dtype=float).reshape(-1, 1),
+                np.array([bool(p.positive) for p in specs], dtype=bool).reshape(-1, 1))
+        return b
 
     def _check_initial_modes(self, P: np.ndarray, errors: list[str | None]) -> None:
         """A composed model's initial combination, derived from the initial state for the
@@ -426,9 +461,9 @@ class CompiledModel:
         ``like``, a numeric model of this model, is where the entries that do not read
         a parameter whose value differs from ``like``'s are taken from (a continuation
         moves one parameter at a time: only what depends on it is evaluated again).
-        With ``signals=False`` (and ``like``) the outputs' rows and forms are not made and
-        hold NaN: a model for period maps only (runs never read them), whose statistics
-        could not pass for numbers.
+        With ``signals=False`` (and ``like``) the outputs' and inputs' rows and forms are not
+        made and hold NaN: a model for period maps only (runs never read them), whose
+        statistics could not pass for numbers.
 
         Raises
         ------
@@ -457,92 +492,169 @@ class CompiledModel:
         """The arrays of parameter columns ``P`` (from :meth:`parameter_table`); sets found
         unusable here (a flow or initial state that is not finite) get their error.
 
-        With ``base`` (one set of this model), a form that reads none of the parameters
-        ``changed`` is copied from it instead of evaluated."""
+        With ``base`` (one set of this model), only the forms that read a parameter in
+        ``changed`` are evaluated; the rest is copied from it (:meth:`_update`; a base
+        without outputs serves only a model without them)."""
+        if base is not None and not (signals and np.isnan(base.signal_rows).any()):
+            return self._update(P, errors, base, changed, signals)
         st = self.structure
         K = P.shape[1]
         n, N = st.n, st.N
         nm = st.n_modes
         gm = max(1, int(st.n_guards.max()) if nm else 1)
         n_sig = len(st.signal_names)
-
-        def kept(form: Any) -> bool:
-            if base is None:
-                return False
-            reads = form.variables if hasattr(form, "variables") else frozenset()
-            return not (reads & changed)
-
         with np.errstate(all="ignore"):
             om = np.zeros((K, len(self._omegas)))
             for j, fn in enumerate(self._omegas):
-                om[:, j] = base.omegas[:, j] if kept(fn) else fn(P)
-            M = base.M.copy() if base is not None else np.zeros((K, nm, N, N))
-            G = base.guards.copy() if base is not None else np.zeros((K, nm, gm, N))
-            rows = base.signal_rows.copy() if base is not None else np.zeros((K, nm, n_sig, N))
-            quads = base.signal_quads.copy() if base is not None else \
-                np.zeros((K, nm, n_sig, N, N))
-            if not signals:
-                rows[:] = np.nan
-                quads[:] = np.nan
+                om[:, j] = fn(_env(P))
+            M = np.zeros((K, nm, N, N))
+            G = np.zeros((K, nm, gm, N))
+            rows = np.zeros((K, nm, n_sig, N))
+            quads = np.zeros((K, nm, n_sig, N, N))
             resets, conds = [], []
             for mi, md in enumerate(self._modes):
                 for i, r in enumerate(md.flow):
-                    if not kept(r):
-                        M[:, mi, i] = r.evaluate_batch(P, N)
+                    M[:, mi, i] = r.evaluate_batch(P, N)
                 for j in range(om.shape[1]):
                     s_, c_ = n + 1 + 2 * j, n + 2 + 2 * j
                     M[:, mi, s_, c_] = om[:, j]
                     M[:, mi, c_, s_] = -om[:, j]
                 for j, (r, _) in enumerate(md.guards):
-                    if not kept(r):
-                        G[:, mi, j] = r.evaluate_batch(P, N)
-                if base is None:
-                    rows[:, mi, :n] = np.eye(n, N)
-                for k, o in enumerate(md.outputs if signals else ()):
+                    G[:, mi, j] = r.evaluate_batch(P, N)
+                rows[:, mi, :n] = np.eye(n, N)
+                for k, o in enumerate(md.outputs):
                     if isinstance(o, _Rows):
-                        if not kept(o):
-                            rows[:, mi, n + k] = o.evaluate_batch(P, N)
-                    elif k in md.quads and not kept(md.quads[k]):
+                        rows[:, mi, n + k] = o.evaluate_batch(P, N)
+                    elif k in md.quads:
                         quads[:, mi, n + k] = md.quads[k].evaluate_batch(P, N)
                 for r in md.rules:
-                    reset = r["reset"] or {}
-                    if base is not None and not any(not kept(rr) for rr in reset.values()):
-                        R = base.resets[:, len(resets)]
-                    else:
-                        R = np.broadcast_to(np.eye(N), (K, N, N)).copy()
-                        for i, rr in reset.items():
-                            R[:, i] = rr.evaluate_batch(P, N)
+                    R = np.broadcast_to(np.eye(N), (K, N, N)).copy()
+                    for i, rr in (r["reset"] or {}).items():
+                        R[:, i] = rr.evaluate_batch(P, N)
                     resets.append(R)
                     form = r.get("condition_form")
                     if form is not None:
-                        for f, _ in form.parts:
-                            conds.append(base.cond_rows[:, len(conds)] if kept(f)
-                                         else f.evaluate_batch(P, N))
-            inputs = base.input_rows.copy() if base is not None else \
-                np.zeros((K, len(self._inputs), N))
+                        conds.extend(f.evaluate_batch(P, N) for f, _ in form.parts)
+            inputs = np.zeros((K, len(self._inputs), N))
             for i, r in enumerate(self._inputs):
-                if not kept(r):
-                    inputs[:, i] = r.evaluate_batch(P, N)
+                inputs[:, i] = r.evaluate_batch(P, N)
             x0 = np.zeros((K, n))
             for i, fn in enumerate(self._initial_state):
-                x0[:, i] = base.x0[:, i] if kept(fn) else \
-                    np.broadcast_to(np.asarray(fn(P), dtype=float), K)
+                x0[:, i] = np.broadcast_to(np.asarray(fn(_env(P)), dtype=float), K)
+        return self._finish(P, errors, M, G,
+                            np.stack(resets, axis=1) if resets else np.zeros((K, 0, N, N)),
+                            np.stack(conds, axis=1) if conds else np.zeros((K, 0, N)), rows,
+                            quads, inputs, om, x0)
+
+    def _finish(self, P: np.ndarray, errors: list[str | None], *arrays: np.ndarray
+                ) -> NumericModel:
+        """The numeric model of the arrays (in NumericModel's order after the parameters);
+        sets whose flow or initial state is not finite get their error."""
+        st = self.structure
+        M, x0 = arrays[0], arrays[-1]
         bad_flow = ~np.isfinite(M).all(axis=(2, 3))
         bad_x0 = ~np.isfinite(x0).all(axis=1)
-        for k in np.flatnonzero(bad_flow.any(axis=1) | bad_x0).tolist():
-            if errors[k] is not None:
-                continue
-            if bad_flow[k].any():
-                name = st.mode_names[int(np.argmax(bad_flow[k]))]
-                errors[k] = (f"mode {name}: the flow is not finite for these parameters (a "
-                             "division by zero?)")
+        if bad_flow.any() or bad_x0.any():
+            for k in np.flatnonzero(bad_flow.any(axis=1) | bad_x0).tolist():
+                if errors[k] is not None:
+                    continue
+                if bad_flow[k].any():
+                    name = st.mode_names[int(np.argmax(bad_flow[k]))]
+                    errors[k] = (f"mode {name}: the flow is not finite for these parameters "
+                                 "(a division by zero?)")
+                else:
+                    errors[k] = "the initial state is not finite for these parameters"
+        return NumericModel(st, np.ascontiguousarray(P.T), *arrays)
+
+    def _update(self, P: np.ndarray, errors: list[str | None], base: NumericModel,
+                changed: frozenset[int], signals: bool) -> NumericModel:
+        """:meth:`_pack_table` from ``base``: its arrays, with only the entries that read a
+        parameter in ``changed`` evaluated again (:meth:`_plan`)."""
+        plan = self._plan(changed)
+        st = self.structure
+        n, N = st.n, st.N
+        K = P.shape[1]
+        with np.errstate(all="ignore"):
+            om = base.omegas.copy()
+            for j, fn in plan["omegas"]:
+                om[:, j] = fn(_env(P))
+            M = base.M.copy()
+            for mi, i, r in plan["flow"]:
+                M[:, mi, i] = r.evaluate_batch(P, N)
+            for j, _ in plan["omegas"]:
+                s_, c_ = n + 1 + 2 * j, n + 2 + 2 * j
+                M[:, :, s_, c_] = om[:, j, None]
+                M[:, :, c_, s_] = -om[:, j, None]
+            G = base.guards.copy()
+            for mi, j, r in plan["guards"]:
+                G[:, mi, j] = r.evaluate_batch(P, N)
+            if signals:
+                rows, quads = base.signal_rows.copy(), base.signal_quads.copy()
+                for mi, k, o in plan["rows"]:
+                    rows[:, mi, n + k] = o.evaluate_batch(P, N)
+                for mi, k, q in plan["quads"]:
+                    quads[:, mi, n + k] = q.evaluate_batch(P, N)
             else:
-                errors[k] = "the initial state is not finite for these parameters"
-        return NumericModel(
-            st, np.ascontiguousarray(P.T), M, G,
-            np.stack(resets, axis=1) if resets else np.zeros((K, 0, N, N)),
-            np.stack(conds, axis=1) if conds else np.zeros((K, 0, N)), rows, quads, inputs,
-            om, x0)
+                rows = np.full_like(base.signal_rows, np.nan)
+                quads = np.full_like(base.signal_quads, np.nan)
+            resets = base.resets.copy()
+            for r_i, i, rr in plan["resets"]:
+                resets[:, r_i, i] = rr.evaluate_batch(P, N)
+            conds = base.cond_rows.copy()
+            for c_i, f in plan["conds"]:
+                conds[:, c_i] = f.evaluate_batch(P, N)
+            if signals:
+                inputs = base.input_rows.copy()
+                for i, r in plan["inputs"]:
+                    inputs[:, i] = r.evaluate_batch(P, N)
+            else:
+                inputs = np.full_like(base.input_rows, np.nan)
+            x0 = base.x0.copy()
+            for i, fn in plan["x0"]:
+                x0[:, i] = np.broadcast_to(np.asarray(fn(_env(P)), dtype=float), K)
+        return self._finish(P, errors, M, G, resets, conds, rows, quads, inputs, om, x0)
+
+    def _plan(self, changed: frozenset[int]) -> dict[str, list]:
+        """Where the forms that read a parameter in ``changed`` go in the arrays: the
+        entries :meth:`_update` evaluates again (made once per set of parameters; a
+        continuation moves one)."""
+        key = ("update", changed)
+        plan = self._plans.get(key)
+        if plan is not None:
+            return plan
+
+        def reads(form: Any) -> bool:
+            return bool(getattr(form, "variables", frozenset()) & changed)
+
+        plan = {k: [] for k in ("omegas", "flow", "guards", "rows", "quads", "resets",
+                                "conds", "inputs", "x0")}
+        plan["omegas"] = [(j, fn) for j, fn in enumerate(self._omegas) if reads(fn)]
+        n_resets = n_conds = 0
+        for mi, md in enumerate(self._modes):
+            plan["flow"] += [(mi, i, r) for i, r in enumerate(md.flow) if reads(r)]
+            plan["guards"] += [(mi, j, r) for j, (r, _) in enumerate(md.guards) if reads(r)]
+            for k, o in enumerate(md.outputs):
+                if isinstance(o, _Rows):
+                    if reads(o):
+                        plan["rows"].append((mi, k, o))
+                elif k in md.quads and reads(md.quads[k]):
+                    plan["quads"].append((mi, k, md.quads[k]))
+            for r in md.rules:
+                plan["resets"] += [(n_resets, i, rr) for i, rr in (r["reset"] or {}).items()
+                                   if reads(rr)]
+                n_resets += 1
+                form = r.get("condition_form")
+                if form is not None:
+                    for f, _ in form.parts:
+                        if reads(f):
+                            plan["conds"].append((n_conds, f))
+                        n_conds += 1
+        plan["inputs"] = [(i, r) for i, r in enumerate(self._inputs) if reads(r)]
+        plan["x0"] = [(i, fn) for i, fn in enumerate(self._initial_state) if reads(fn)]
+        if len(self._plans) > 64:  # (a few sets of parameters in practice)
+            self._plans.clear()
+        self._plans[key] = plan
+        return plan
 
     @property
     def fingerprint(self) -> str:
