@@ -17,6 +17,7 @@ another model, other fixed parameters, other values or another engine.
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -79,6 +80,48 @@ def test_a_built_model_sweeps(model, serial) -> None:
 @pytest.mark.subprocess
 def test_local_processes_give_the_same_sweep(model, serial) -> None:
     parallel = pwsys.sweep(model, "F", VALUES, params=FIXED, chunk=CHUNK, workers=2)
+    assert parallel.as_dict() == serial.as_dict()
+
+
+@pytest.mark.subprocess
+def test_a_regime_map_on_local_processes_is_the_serial_one(model) -> None:
+    """The rows of a map share one set of workers, side by side: the same map, and the
+    progress counts every point once, up to the total."""
+    grid = (VALUES[::3], [1.5, 2.0, 3.0])
+    serial = pwsys.regimes(model, "F", *grid[:1], "Fs", grid[1], params={"w": 8.0})
+    seen: list[tuple[int, int]] = []
+    parallel = pwsys.regimes(model, "F", *grid[:1], "Fs", grid[1], params={"w": 8.0},
+                             workers=2, progress=lambda d, t: seen.append((d, t)))
+    assert parallel.as_dict() == serial.as_dict()
+    assert len(serial.regimes) >= 2
+    assert seen[-1] == (12, 12) and all(d <= t for d, t in seen)
+
+
+_REAL_RUN_CHUNK = None
+_DIED: list = []
+
+
+def dies_once(*a, **k):
+    """``run_chunk`` whose first call in a worker of the first pool kills that worker
+    (module level: the pool pickles it by name; forked workers see these globals)."""
+    if not _DIED[0].exists():
+        _DIED[0].write_text("x")
+        os._exit(1)
+    return _REAL_RUN_CHUNK(*a, **k)
+
+
+@pytest.mark.subprocess
+def test_a_regime_map_survives_a_worker_that_dies(model, tmp_path, monkeypatch) -> None:
+    import pwsys.analysis.sweep as sweep_mod
+
+    global _REAL_RUN_CHUNK
+    grid = (VALUES[::3], [1.5, 2.0, 3.0])
+    serial = pwsys.regimes(model, "F", *grid[:1], "Fs", grid[1], params={"w": 8.0})
+    _REAL_RUN_CHUNK, _DIED[:] = sweep_mod.run_chunk, [tmp_path / "died"]
+    monkeypatch.setattr(sweep_mod, "run_chunk", dies_once)
+    parallel = pwsys.regimes(model, "F", *grid[:1], "Fs", grid[1], params={"w": 8.0},
+                             workers=2)
+    assert _DIED[0].exists()
     assert parallel.as_dict() == serial.as_dict()
 
 

@@ -11,6 +11,7 @@ orbit and failed points have classes of their own.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import threading
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -21,9 +22,10 @@ from ..core.numeric import ModelLike, explores
 from ..core.options import N_MAX, OTHER_STARTS, TOL
 from ..errors import ParameterError
 from .continuation import canonical
-from .sweep import SweepPoint, sweep
+from .sweep import NOT_COMPUTED, SweepPoint, SweepResult, sweep, worker_pool
 
 NOT_PERIODIC, FAILED = "not periodic", "failed"
+ROWS_AT_ONCE = 8  # rows whose chunks are queued on the workers at once
 
 
 @dataclass
@@ -144,19 +146,56 @@ def regimes(model: ModelLike, parameter: str, values: Sequence[float], parameter
     stable = np.zeros_like(grid, dtype=bool)
     trans = np.full(grid.shape, np.nan)
     total = len(rows) * len(vals)
-    name = ""
-    points = []
-    for i, q in enumerate(rows):
-        offset = i * len(vals)
-        res = sweep(model, parameter, vals, params={**fixed, parameter2: q}, workers=workers,
-                    executor=executor, n_max=n_max, tol=tol, starts=starts,
-                    progress=None if progress is None else
-                    (lambda d, t, o=offset: progress(o + d, total)))
-        name = res.model
-        points.append(res.points)
+    done = [0] * len(rows)
+    lock = threading.Lock()
+
+    def row(i: int, pool: cf.Executor | None, processes: int) -> SweepResult:
+        def tick(d: int, _total: int) -> None:
+            with lock:
+                done[i] = d
+                progress(sum(done), total)
+
+        return sweep(model, parameter, vals, params={**fixed, parameter2: rows[i]},
+                     workers=processes, executor=pool, n_max=n_max, tol=tol, starts=starts,
+                     progress=None if progress is None else tick)
+
+    def shared(i: int, pool: cf.Executor) -> SweepResult | None:
+        try:
+            return row(i, pool, workers)
+        except cf.process.BrokenProcessPool:
+            return None  # (done again below)
+
+    results: list[SweepResult | None]
+    if executor is None and workers <= 1:
+        results = [row(i, None, 1) for i in range(len(rows))]
+    else:
+        # One set of workers for the whole map, fed by the rows side by side (threads that
+        # only wait on it): a row's few chunks alone would leave workers idle, and pools
+        # started row after row cost more than the points.
+        own = worker_pool(workers) if executor is None else None
+        feed = cf.ThreadPoolExecutor(max_workers=min(len(rows), ROWS_AT_ONCE))
+        try:
+            results = list(feed.map(lambda i: shared(i, own or executor), range(len(rows))))
+        except BaseException:  # (an interrupt: stop the rows without waiting for them)
+            feed.shutdown(wait=False, cancel_futures=True)
+            if own is not None:
+                own.shutdown(wait=False, cancel_futures=True)
+            raise
+        feed.shutdown(wait=True)
+        if own is not None:
+            own.shutdown(wait=True)
+            # A worker that died broke the shared pool: its rows again, each with a pool of
+            # its own (where a chunk that kills its process twice is "not computed").
+            for i, res in enumerate(results):
+                if res is None or any(p.method == NOT_COMPUTED for p in res.points):
+                    results[i] = row(i, None, workers)
+        elif any(res is None for res in results):
+            raise cf.process.BrokenProcessPool("the executor's workers were lost")
+    name = results[-1].model
+    points = [res.points for res in results]
     mode_names = model.mode_names  # after the sweeps (a composed model grows in them)
-    for i, row in enumerate(points):
-        for j, p in enumerate(row):
+    for i, line in enumerate(points):
+        for j, p in enumerate(line):
             key, label, n = label_of(p, mode_names)
             reg = classes.get(key)
             if reg is None:

@@ -408,7 +408,7 @@ def _run_parallel(task: Callable[[int], tuple], parts: list[tuple[int, int]], va
     own = None
     ex = executor
     if ex is None:
-        own = ex = _pool(min(workers, len(todo)))  # no more processes than chunks
+        own = ex = worker_pool(min(workers, len(todo)))  # no more processes than chunks
     left = list(todo)
     try:
         futures = {ex.submit(run_chunk, *task(k)): k for k in todo}
@@ -446,7 +446,7 @@ def _run_isolated(task: Callable[[int], tuple], parts: list[tuple[int, int]], va
         while pending or running:
             while pending and len(running) < workers:
                 k = pending.pop(0)
-                pool = _pool(1)
+                pool = worker_pool(1)
                 running[pool.submit(run_chunk, *task(k))] = (k, pool)
             done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
             for fut in done:
@@ -462,7 +462,8 @@ def _run_isolated(task: Callable[[int], tuple], parts: list[tuple[int, int]], va
             pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _pool(workers: int) -> cf.ProcessPoolExecutor:
+def worker_pool(workers: int) -> cf.ProcessPoolExecutor:
+    """Local worker processes for sweep chunks (they die with this process)."""
     return cf.ProcessPoolExecutor(max_workers=max(1, workers), initializer=_worker_init,
                                   initargs=(os.getpid(),))
 
