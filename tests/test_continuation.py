@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.optimize import minimize_scalar
 
 import pwsys
 
@@ -95,6 +96,56 @@ def test_branch_switching_at_the_period_doubling(impact, above):
     assert len(single.transitions) >= 1
     gap = abs(single.final_state - np.array(first.x0)).max()
     assert gap > 1e-6
+
+
+def _impacting_run(x0, t0, span, omega, m=1.0, c=0.1, k=1.0, A=0.5, d=1.0, e=0.8):
+    """An independent run of the impact oscillator (solve_ivp at rtol 1e-12, impacts as
+    terminal events with Newton's law): the end state, the impact times and the largest
+    x between impacts (dense output, refined on a fine grid)."""
+    from scipy.integrate import solve_ivp
+
+    def rhs(t, y):
+        return [y[1], (A * np.cos(omega * t) - c * y[1] - k * y[0]) / m]
+
+    def wall(t, y):
+        return y[0] - d
+    wall.terminal, wall.direction = True, 1
+    t, y, impacts, peaks = t0, np.array(x0, dtype=float), [], [-np.inf]
+    while t < t0 + span:
+        sol = solve_ivp(rhs, (t, t0 + span), y, rtol=1e-12, atol=1e-14, events=wall,
+                        dense_output=True)
+        grid = np.linspace(t, sol.t[-1], 200_001)
+        xs = sol.sol(grid)[0]
+        inner = np.flatnonzero((grid > t + 1e-3) & (grid < sol.t[-1] - 1e-3))
+        if inner.size:
+            i = inner[np.argmax(xs[inner])]
+            top = minimize_scalar(lambda s, f=sol.sol: -f(s)[0], method="bounded",
+                                  bounds=(grid[i - 1], grid[i + 1]),
+                                  options={"xatol": 1e-12})
+            peaks.append(-top.fun)
+        t, y = sol.t[-1], sol.y[:, -1].copy()
+        if sol.status == 1:
+            impacts.append(t)
+            y[1] = -e * y[1]
+    return y, impacts, max(peaks)
+
+
+def test_the_doubled_branch_ends_at_the_grazing_of_its_second_peak(above):
+    """Past the doubling the period-2 orbit loses one of its two impacts (a grazing) and
+    turns; on it the peak without impact rises to the stop, and the branch ends at that
+    grazing point, located, not as a step that failed. Checked by an independent run
+    from the located orbit: periodic, one impact per two periods, the other peak at the
+    stop."""
+    doubled = next(b for b in above.branches if b.periods == 2)
+    ends = [s for s in above.special_points if s.type == "grazing" and s.branch == doubled.id]
+    assert len(ends) == 2, [s.as_dict() for s in above.special_points]
+    last = max(ends, key=lambda s: s.index)
+    assert "x - d" in last.detail and "grazing point" in doubled.message
+    assert abs(last.value - doubled.points[-1].value) <= 1e-6
+    end, impacts, peak = _impacting_run(last.x0, last.t0, last.period, last.value)
+    assert len(impacts) == 1
+    np.testing.assert_allclose(end, last.x0, rtol=0, atol=1e-8)
+    assert abs(peak - 1.0) <= 1e-9
 
 
 def test_the_stable_branch_is_what_steady_states_find(impact, above):

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core import kernel
 from ..core.numeric import FALLING, RISING, ModelLike, NumericModel, explores
 from ..core.options import MAX_EVENTS, N_MAX, TOL, SimOptions
 from ..errors import ParameterError, SimulationError
@@ -48,6 +49,8 @@ MAX_CORRECTOR = 12  # Newton iterations of one corrector
 LOCATE_TOL = 1e-12  # special points are located to this fraction of a step
 GRAZING_RATE = 1e-3  # a crossing this slow (relative) is a guard touching the orbit
 NEAR_GRAZING = 1e-5  # a branch ending this close (relative) to a guard ends at grazing
+GRAZING_MARGIN = 1e-12  # a grazing point reached by extrapolation: this far from the guard
+TOUCH_SAMPLES = 2000  # per forcing period: where an orbit nears a guard it also crosses
 FD_STEP = 1e-7  # relative step of the parameter derivative
 TURN = 0.8  # least cosine between consecutive tangents of an accepted step
 REACH = 0.5  # farthest a corrected point may lie from its predictor, in steps
@@ -768,27 +771,85 @@ class _Tracer:
     def closest_guard(self, p: _Point) -> tuple[float, str, tuple[int, int, int]]:
         """The guard the orbit comes closest to without crossing it: ``(psi, name, key)``,
         ``psi`` its distance to zero relative to its range on the orbit (negative: not
-        reached; zero at grazing)."""
+        reached; zero at grazing).
+
+        A guard the orbit crosses counts too, where it comes close elsewhere (the second
+        peak of a period-2 impacting orbit): its nearest approach away from its
+        crossings (:meth:`_near_touch`)."""
         rec = p.image.record
         st = rec.model.structure
-        span = self.prob.n * rec.model.forcing_period()
-        ext = guard_extrema(rec.model, rec.seg_t, rec.seg_mode, rec.seg_z, rec.t0,
-                            rec.t0 + span)
+        t1 = rec.t0 + self.prob.n * rec.model.forcing_period()
+        ext = guard_extrema(rec.model, rec.seg_t, rec.seg_mode, rec.seg_z, rec.t0, t1)
         crossed = {(int(st.rule_source[r]), int(st.rule_guard[r])) for r in rec.tr_rule}
         best = (-np.inf, "", (-1, -1, 0))
         for r in range(len(st.rule_source)):
             m, g, d = int(st.rule_source[r]), int(st.rule_guard[r]), int(st.rule_direction[r])
-            if (m, g) in crossed or g >= st.n_guards[m] or not np.isfinite(ext[m, g, 0]):
+            if g >= st.n_guards[m] or not np.isfinite(ext[m, g, 0]):
                 continue
             top, bot = ext[m, g]
             size = max(abs(top), abs(bot), top - bot) + 1e-300
-            if d == RISING or (d != FALLING and top < 0):
-                psi = top / size
+            rising = d == RISING or (d != FALLING and top < 0)
+            if (m, g) in crossed:
+                near = self._near_touch(rec, t1, m, g, 1.0 if rising else -1.0)
+                if near is None:
+                    continue
+                psi = near / size
             else:
-                psi = -bot / size
+                psi = top / size if rising else -bot / size
             if psi > best[0]:
                 best = (float(psi), f"{st.mode_names[m]}: {st.guard_text[m][g]}", (m, g, d))
         return best
+
+    @staticmethod
+    def _near_touch(rec: Any, t1: float, m: int, g: int, side: float) -> float | None:
+        """The guard ``g`` of mode ``m`` at its nearest approach to zero from below
+        (``side`` 1; from above: -1) away from where the orbit crosses it, or None.
+
+        On exact samples of the orbit (:data:`TOUCH_SAMPLES` per forcing period): the
+        rise of ``side * g`` into each crossing is not an approach, back to the minimum
+        before it; of the other samples in mode ``m`` the highest is refined exactly on
+        its neighbours' interval (its extremum there, :func:`guard_extrema`), which holds
+        no transition."""
+        model = rec.model
+        per = model.forcing_period()
+        count = max(16, int(np.ceil((t1 - rec.t0) / per * TOUCH_SAMPLES)))
+        t = rec.t0 + (t1 - rec.t0) * np.arange(count) / count
+        seg = np.clip(np.searchsorted(rec.seg_t[:, 1], t, side="right"), 0,
+                      len(rec.seg_mode) - 1)
+        Z = np.empty((count, model.N))
+        pm = kernel.pack_of(model, 0)
+        done = kernel.sample_states(pm, np.ascontiguousarray(rec.seg_t),
+                                    np.ascontiguousarray(rec.seg_mode),
+                                    np.ascontiguousarray(rec.seg_z), len(rec.seg_mode), t, 0, Z)
+        if done < count:
+            return None
+        y = side * (Z @ model.guards[0, m, g])
+        mine = rec.seg_mode[seg] == m
+        st = model.structure
+        # Samples in the rise into a crossing of this guard and in the fall after it
+        # (back from the crossing while the guard falls, on from it while it falls;
+        # cyclically: the orbit is periodic).
+        out = ~mine
+        for tc, r in zip(rec.tr_t.tolist(), rec.tr_rule.tolist(), strict=True):
+            if int(st.rule_source[r]) != m or int(st.rule_guard[r]) != g:
+                continue
+            after = int(np.searchsorted(t, tc, side="right"))
+            for i, step in (((after - 1) % count, -1), (after % count, 1)):
+                for _ in range(count):
+                    out[i] = True
+                    j = (i + step) % count
+                    if not y[j] < y[i]:
+                        break
+                    i = j
+        free = np.flatnonzero(~out)
+        if not free.size:
+            return None
+        i = int(free[np.argmax(y[free])])
+        lo, hi = t[i - 1] if i else t[i], t[i + 1] if i + 1 < count else t1
+        if np.any((rec.tr_t > lo) & (rec.tr_t < hi)):
+            return float(y[i])
+        ext = guard_extrema(model, rec.seg_t, rec.seg_mode, rec.seg_z, lo, hi)[m, g]
+        return float(ext[0] if side > 0 else -ext[1])
 
     def slowest_crossing(self, p: _Point) -> tuple[float, str]:
         """The orbit's transition crossing its guard most slowly, and the guard: its rate
@@ -917,7 +978,32 @@ class _Tracer:
             s0, psi0, s1, psi1, best = s1, psi1, s, psi[0], p
             if abs(psi1) <= LOCATE_TOL or abs(s1 - s0) <= LOCATE_TOL * abs(self.step):
                 break
+        if abs(psi1) > GRAZING_MARGIN:
+            best = self._graze_by_extrapolation(best, prev, key) or best
         return name, best
+
+    def _graze_by_extrapolation(self, b: _Point, a: _Point, key: tuple[int, int, int]
+                                ) -> _Point | None:
+        """The orbit at the guard distance ``-GRAZING_MARGIN``, from the last two orbits
+        ``a``, ``b`` before a grazing point that corrector steps cannot reach (near the
+        tangency Newton's iterates cross the guard, where the map's Jacobian is
+        unbounded): the parameter and the state extrapolated linearly in the distance,
+        which is smooth on this side, then Newton at that parameter (its start is already
+        within rounding of the orbit)."""
+        psi_b, psi_a = self.closest_guard(b)[0], self.closest_guard(a)[0]
+        if not psi_a < psi_b < 0 or b.mode != a.mode:
+            return None
+        r = (-GRAZING_MARGIN - psi_b) / (psi_b - psi_a)
+        self.prob.t0 = b.t0
+        try:
+            p = self.correct_at(b.x + r * (b.x - a.x), b.mode, b.lam + r * (b.lam - a.lam))
+        except (SimulationError, ParameterError):
+            return None
+        psi = self.closest_guard(p)
+        if psi[2] != key or not psi_b < psi[0] <= 0:
+            return None
+        p.tau = b.tau
+        return p
 
     def doubling_start(self, pd: _Point) -> _Point | None:
         """The first orbit of the doubled branch born at the period doubling ``pd`` (a point
