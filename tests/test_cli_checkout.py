@@ -58,4 +58,5 @@ def test_bench_quick_from_a_checkout(checkout: Path, tmp_path: Path) -> None:
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     doc = json.loads(js.read_text())
     assert doc["machine"]["cores"] >= 1
+    assert doc["machine"]["date"].endswith("+00:00")  # when it ran, in UTC
     assert "Traceback" not in res.stderr
