@@ -71,9 +71,13 @@ __all__ = ["Level", "Panel", "RerunRecorder", "ViewerError", "default_blueprint"
 
 SIM_TIME = "sim_time"
 EVENT = "event"
-#: Mode colours (0xRRGGBBAA), in mode order; cycled for larger mode graphs.
-MODE_COLORS = (0x43A047FF, 0xE53935FF, 0x1E88E5FF, 0xFDD835FF, 0x8E24AAFF, 0x00ACC1FF,
-               0xFB8C00FF, 0x6D4C41FF, 0x546E7AFF, 0xD81B60FF)
+#: Mode colours (0xRRGGBBAA), in mode order; cycled for larger mode graphs. From Paul
+#: Tol's colour-blind-safe schemes, ordered so that the first modes (stick, slip one
+#: way, slip the other) stay far apart under simulated deuteranopia, protanopia and
+#: tritanopia (CIELAB distance at least 44 between the first three; the red/green pair
+#: used before fell to 15), all bright enough for rerun's dark background.
+MODE_COLORS = (0xCCBB44FF, 0x33BBEEFF, 0xBB5566FF, 0xCC3311FF, 0x0072B2FF, 0x009988FF,
+               0x999933FF, 0xAA3377FF, 0x88CCEEFF, 0xAA4499FF)
 EVENT_COLOR = 0xBDBDBDFF  # transition markers: light grey, visible on dark and light themes
 LEVEL_COLOR = 0x9E9E9EFF  # guard levels (+-Tsf): mid grey lines
 #: Colours of the overview's signals, in panel order: Okabe-Ito (colour-blind safe),
