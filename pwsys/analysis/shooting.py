@@ -198,9 +198,13 @@ def exact_newton(pm, rs, moving, cyclic, t0, span, x, mode, tol, max_iter, max_e
     res = np.inf
     verdict = STEP
     first = int(info[0])
+    # A bool value, not the literal True, and a contiguous Jacobian: the arguments Python
+    # passes, so that run and newton_advance load their compiled code, not compile a
+    # second specialization (seconds of a cold compile each).
+    yes = nn >= 0
     for it in range(first, max_iter + 1):
         info[0] = it
-        status = run(pm, rs, True, t0, x, mode, t0 + span, True, max_events, max_iterations,
+        status = run(pm, rs, yes, t0, x, mode, t0 + span, yes, max_events, max_iterations,
                      zeno_events, zeno_window, step_budget, rec, counts)
         if status != COMPLETED:
             verdict = HANDOVER
@@ -210,9 +214,9 @@ def exact_newton(pm, rs, moving, cyclic, t0, span, x, mode, tol, max_iter, max_e
         end_mode = rs[4][MODE]
         for i in range(nn):
             act_out[i] = act[i]
-        verdict, res, n_hist = newton_advance(rs[1][:nn, :nn], True, x, mode, rs[0][:nn],
-                                              end_mode, act, cyclic, tol, history, n_hist,
-                                              nxt)
+        verdict, res, n_hist = newton_advance(np.ascontiguousarray(rs[1][:nn, :nn]), yes, x,
+                                              mode, rs[0][:nn], end_mode, act, cyclic, tol,
+                                              history, n_hist, nxt)
         if verdict == RESTART:
             mode = end_mode
         elif verdict != STEP:
