@@ -240,7 +240,6 @@ class KernelMap:
         self.runner = Runner(model, options)
         self.moving = moving_states(model)
         self.cyclic = model.structure.cyclic
-        self.maps = 0
         # Work arrays of the compiled Newton (exact_newton), reused point after point.
         self.rec = buffers(NEWTON_CAPACITY, model.structure.N)
         self.info = np.zeros(4)
@@ -257,7 +256,6 @@ class KernelMap:
 
     def __call__(self, x: np.ndarray, mode: int, n: int, sensitivity: bool = True
                  ) -> PeriodImage:
-        self.maps += 1
         rec = self.runner.run(self.t0, self.t0 + n * self.T, x, mode, sensitivity=sensitivity)
         return self._image(rec)
 
@@ -291,7 +289,6 @@ class KernelMap:
                                float(r.zeno_window), STEP_BUDGET, self.rec, r.counts, nxt,
                                history, act, info)
         it, res, mode, n_hist = info.tolist()
-        self.maps += int(it)
         image = None
         if verdict == CONVERGED:
             image = self._image(r.adopt(self.t0, self.rec, True), act)
@@ -316,14 +313,12 @@ class SmoothMap:
         self.opts = {"rtol": self.rtol, "atol": min(float(base.get("atol", 1e-10)), 1e-12)}
         self.tol_floor = 1e3 * self.rtol
         self.act = moving_states(model)[model.structure.initial_mode] & ~model.structure.cyclic
-        self.maps = 0
         self.deadline: tuple[float, str] | None = None
 
     def bound(self, deadline: tuple[float, str] | None) -> None:
         self.deadline = deadline
 
     def end(self, x: np.ndarray, mode: int, n: int) -> tuple[np.ndarray, str]:
-        self.maps += 1
         left = None if self.deadline is None else self.deadline[0] - time.monotonic()
         if left is not None and left <= 0:
             return np.asarray(x, dtype=float), self.deadline[1]
