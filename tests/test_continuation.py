@@ -178,13 +178,40 @@ def test_a_model_packed_for_period_maps_only_has_no_usable_outputs(impact):
         assert np.array_equal(getattr(full, name), getattr(maps_only, name))
     assert np.isnan(maps_only.signal_rows).all() and np.isnan(maps_only.signal_quads).all()
     assert np.isnan(maps_only.input_rows).all()
-    # Updated from another set, only what reads the changed parameter is evaluated: the
-    # complete model made so equals the one made from scratch.
-    updated = impact.numeric({"omega": 1.1}, like=base)
-    for name in ("parameters", "M", "guards", "resets", "cond_rows", "omegas", "x0",
-                 "input_rows", "signal_rows", "signal_quads"):
-        assert np.array_equal(getattr(full, name), getattr(updated, name)), name
     a = pwsys.simulate(full, 20.0)
     b = pwsys.simulate(maps_only, 20.0)
     assert [t.t for t in a.transitions] == [t.t for t in b.transitions]
     assert np.isnan(b["gap"]).all()
+
+
+@pytest.mark.parametrize(("name", "base", "new"), [
+    ("impact", {"omega": 1.0}, {"omega": 1.1}),
+    ("driveline", {"f": 5.0}, {"f": 5.3}),
+    ("driveline", {"f": 5.0, "I2": 0.02}, {"f": 5.0, "I2": 0.031, "Tsf": 275.0}),
+    ("driveline", {"f": 5.0}, {"f": 5.0, "I2": "0.1*I1"}),
+    ("bilinear", {"f": 7.0}, {"f": 9.5, "C": 2.0}),
+    ("driveline", {"f": 5.0, "Tp": 400.0}, {"f": 5.3, "Tp": 400.0}),
+])
+def test_a_model_updated_from_another_set_is_the_one_made_from_scratch(name, base, new):
+    """Updated from another set, only what reads a changed parameter is evaluated again,
+    on the other values folded in: every array equals the one made from scratch, bit
+    for bit (outputs, quadratic forms and inputs included)."""
+    model = pwsys.load(MODELS / f"{name}.yaml")
+    full = model.numeric(new)
+    updated = model.numeric(new, like=model.numeric(base))
+    for array in ("parameters", "M", "guards", "resets", "cond_rows", "omegas", "x0",
+                  "input_rows", "signal_rows", "signal_quads"):
+        a, b = getattr(full, array), getattr(updated, array)
+        assert a.shape == b.shape and a.tobytes() == b.tobytes(), array
+
+
+def test_updates_from_bases_that_differ_elsewhere_are_each_right():
+    """The same parameter moved from two bases whose other values differ: each update
+    is folded on its own base's values (not on the first base's)."""
+    model = pwsys.load(MODELS / "driveline.yaml")
+    for tp in (400.0, 300.0, 400.0):
+        base = model.numeric({"f": 5.0, "Tp": tp, "Tm": tp / 4})
+        new = {"f": 5.3, "Tp": tp, "Tm": tp / 4}
+        full, updated = model.numeric(new), model.numeric(new, like=base)
+        for array in ("M", "input_rows", "signal_quads", "x0"):
+            assert getattr(full, array).tobytes() == getattr(updated, array).tobytes(), (tp, array)

@@ -69,6 +69,13 @@ class Program:
     def __repr__(self) -> str:
         return f"Program({self.tree!r})"
 
+    def folded(self, env: Any, keep: frozenset[int]) -> Program:
+        """This expression with every subexpression that reads no variable in ``keep``
+        replaced by its value at ``env`` (a list of numbers). The rest keeps its
+        operations in their order, so for any ``env`` that agrees with this one outside
+        ``keep`` the value is the same to the bit, with fewer operations."""
+        return Program(_fold_tree(self.tree, env, keep)[0])
+
     @property
     def variables(self) -> frozenset[int]:
         """Indices of the variables the expression reads."""
@@ -83,6 +90,20 @@ class Program:
                     stack.extend(node[1:])
             self._vars = frozenset(out)
         return self._vars
+
+
+def _fold_tree(node: Tree, env: Any, keep: frozenset[int]) -> tuple[Tree, bool]:
+    """``node`` folded (see :meth:`Program.folded`) and whether it reads ``keep``."""
+    op = node[0]
+    if op == "c":
+        return node, False
+    if op == "v":
+        return node, node[1] in keep
+    parts = [_fold_tree(a, env, keep) for a in node[1:]]
+    if any(reads for _, reads in parts):
+        return (op, *(a for a, _ in parts)), True
+    value = _build(node)(env)  # the node's own operations, as a run would do them
+    return ("c", bool(value) if isinstance(value, bool | np.bool_) else float(value)), False
 
 
 def _check(tree: Tree) -> None:

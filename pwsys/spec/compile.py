@@ -36,6 +36,7 @@ from ..core.numeric import (
     NumericModel,
     Structure,
 )
+from ..core.program import Program
 from ..errors import Diagnostic, ModelError, ParameterError, PwsysError
 from .expand import CACHED, MAX_DEGREE, degree, expand_in
 from .expressions import RESERVED, ExpressionError, numeric, parse, symbol
@@ -117,8 +118,9 @@ class _Rows:
         """Rows for many parameter sets: ``P`` is (n_params, K); returns (K, N)."""
         out = np.zeros((P.shape[1], N))
         env = _env(P)
+        row = out[0] if P.shape[1] == 1 else out.T  # (one set: plain item assignments)
         for j, fn in self.entries:
-            out[:, j] = fn(env)
+            row[j] = fn(env)
         return out
 
 
@@ -136,13 +138,14 @@ class _Quad:
         """Forms for many parameter sets: ``P`` is (n_params, K); returns (K, N, N)."""
         Q = np.zeros((P.shape[1], N, N))
         env = _env(P)
+        q = Q[0] if P.shape[1] == 1 else Q.transpose(1, 2, 0)  # (as in _Rows)
         for i, j, fn in self.entries:
             c = fn(env)
             if i == j:
-                Q[:, i, i] += c
+                q[i, i] += c
             else:
-                Q[:, i, j] += c / 2
-                Q[:, j, i] += c / 2
+                q[i, j] += c / 2
+                q[j, i] += c / 2
         return Q
 
 
@@ -570,7 +573,7 @@ class CompiledModel:
                 changed: frozenset[int], signals: bool) -> NumericModel:
         """:meth:`_pack_table` from ``base``: its arrays, with only the entries that read a
         parameter in ``changed`` evaluated again (:meth:`_plan`)."""
-        plan = self._plan(changed)
+        plan = self._plan(changed, base)
         st = self.structure
         n, N = st.n, st.N
         K = P.shape[1]
@@ -614,17 +617,30 @@ class CompiledModel:
                 x0[:, i] = np.broadcast_to(np.asarray(fn(_env(P)), dtype=float), K)
         return self._finish(P, errors, M, G, resets, conds, rows, quads, inputs, om, x0)
 
-    def _plan(self, changed: frozenset[int]) -> dict[str, list]:
+    def _plan(self, changed: frozenset[int], base: NumericModel) -> dict[str, list]:
         """Where the forms that read a parameter in ``changed`` go in the arrays: the
-        entries :meth:`_update` evaluates again (made once per set of parameters; a
-        continuation moves one)."""
-        key = ("update", changed)
+        entries :meth:`_update` evaluates again, each folded on ``base``'s other
+        parameter values (what reads none of ``changed`` computed once: the same values,
+        fewer operations). Made once per set of changed parameters and base values (a
+        continuation moves one parameter from one base)."""
+        key = ("update", changed, base.parameters[0].tobytes())
         plan = self._plans.get(key)
         if plan is not None:
             return plan
+        env = base.parameters[0].tolist()
 
         def reads(form: Any) -> bool:
             return bool(getattr(form, "variables", frozenset()) & changed)
+
+        def fold(fn: Any) -> Any:
+            return fn.folded(env, changed) if isinstance(fn, Program) else fn
+
+        def folded(form: Any) -> Any:
+            if isinstance(form, _Rows):
+                return _Rows([(j, fold(fn)) for j, fn in form.entries])
+            if isinstance(form, _Quad):
+                return _Quad([(i, j, fold(fn)) for i, j, fn in form.entries])
+            return fold(form)
 
         plan = {k: [] for k in ("omegas", "flow", "guards", "rows", "quads", "resets",
                                 "conds", "inputs", "x0")}
@@ -651,6 +667,7 @@ class CompiledModel:
                         n_conds += 1
         plan["inputs"] = [(i, r) for i, r in enumerate(self._inputs) if reads(r)]
         plan["x0"] = [(i, fn) for i, fn in enumerate(self._initial_state) if reads(fn)]
+        plan = {k: [(*where, folded(form)) for *where, form in v] for k, v in plan.items()}
         if len(self._plans) > 64:  # (a few sets of parameters in practice)
             self._plans.clear()
         self._plans[key] = plan
