@@ -32,13 +32,12 @@ from typing import Any
 
 import numpy as np
 
-from ..core import kernel
 from ..core.numeric import FALLING, RISING, ModelLike, NumericModel, explores
 from ..core.options import MAX_EVENTS, N_MAX, TOL, SimOptions
 from ..errors import ParameterError, SimulationError
 from .orbit import PeriodicOrbit
 from .shooting import KernelMap, PeriodImage, floquet, residual
-from .stats import guard_extrema
+from .stats import guard_extrema, segment_states
 from .steady import build_orbit, period_map, steady_state
 from .sweep import SweepPoint
 
@@ -814,17 +813,9 @@ class _Tracer:
         per = model.forcing_period()
         count = max(16, int(np.ceil((t1 - rec.t0) / per * TOUCH_SAMPLES)))
         t = rec.t0 + (t1 - rec.t0) * np.arange(count) / count
-        seg = np.clip(np.searchsorted(rec.seg_t[:, 1], t, side="right"), 0,
-                      len(rec.seg_mode) - 1)
-        Z = np.empty((count, model.N))
-        pm = kernel.pack_of(model, 0)
-        done = kernel.sample_states(pm, np.ascontiguousarray(rec.seg_t),
-                                    np.ascontiguousarray(rec.seg_mode),
-                                    np.ascontiguousarray(rec.seg_z), len(rec.seg_mode), t, 0, Z)
-        if done < count:
-            return None
+        Z, modes = segment_states(model, rec.seg_t, rec.seg_mode, rec.seg_z, t)
         y = side * (Z @ model.guards[0, m, g])
-        mine = rec.seg_mode[seg] == m
+        mine = modes == m
         st = model.structure
         # Samples in the rise into a crossing of this guard and in the fall after it
         # (back from the crossing while the guard falls, on from it while it falls;

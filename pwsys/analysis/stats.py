@@ -656,18 +656,12 @@ def _never_negative(model: NumericModel, table: list[list[float]]) -> list[int]:
     return out
 
 
-def _sampled_general(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,
-                     seg_z: np.ndarray, t0: float, t1: float) -> np.ndarray:
-    """Statistics of every signal from dense exact samples of the segments (4, n_sig)."""
-    from ..core.simulate import sample_times
-
+def segment_states(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,
+                   seg_z: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The exact augmented states at the sorted times ``t`` on a run's segments, and the
+    mode of each (shape ``(len(t), N)`` and ``(len(t),)``); times past the last segment
+    take its end state."""
     pm = kernel.pack_of(model, 0)
-    try:
-        period = model.forcing_period()
-    except Exception:  # noqa: BLE001 - an unforced model: sample the span
-        period = t1 - t0
-    count = max(2, int(np.ceil((t1 - t0) / period * SAMPLES)))
-    t = sample_times(t0, t1, (t1 - t0) / count)
     Z = np.empty((len(t), model.N))
     done = kernel.sample_states(pm, np.ascontiguousarray(seg_t), np.ascontiguousarray(seg_mode),
                                 np.ascontiguousarray(seg_z), len(seg_mode), t, 0, Z)
@@ -678,9 +672,22 @@ def _sampled_general(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarra
                   b - a, end)
         Z[done:] = end
         Z[done:, model.n:] = model.generator(t[done:])
-    modes = np.empty(len(t), dtype=np.int64)
     idx = np.searchsorted(seg_t[:, 1], t, side="right").clip(0, len(seg_mode) - 1)
-    modes[:] = seg_mode[idx]
+    return Z, np.asarray(seg_mode)[idx].astype(np.int64)
+
+
+def _sampled_general(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,
+                     seg_z: np.ndarray, t0: float, t1: float) -> np.ndarray:
+    """Statistics of every signal from dense exact samples of the segments (4, n_sig)."""
+    from ..core.simulate import sample_times
+
+    try:
+        period = model.forcing_period()
+    except Exception:  # noqa: BLE001 - an unforced model: sample the span
+        period = t1 - t0
+    count = max(2, int(np.ceil((t1 - t0) / period * SAMPLES)))
+    t = sample_times(t0, t1, (t1 - t0) / count)
+    Z, modes = segment_states(model, seg_t, seg_mode, seg_z, t)
     Y = np.empty((len(t), len(model.structure.signal_names)))
     for m in np.unique(modes).tolist():
         sel = modes == m

@@ -250,7 +250,6 @@ class Runner:
                 out.message = f"stopped at t={out.final_time:.12g}: {self.deadline[1]}"
         return out
 
-
     def adopt(self, t0: float, rec: tuple[np.ndarray, ...], sensitivity: bool) -> RunRecord:
         """The record of a run from ``t0`` that the kernel completed in one call from this
         runner's state into the buffers ``rec`` (e.g. a compiled Newton's last map),

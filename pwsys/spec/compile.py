@@ -361,16 +361,20 @@ class CompiledModel:
     def _check_initial_modes(self, P: np.ndarray, errors: list[str | None]) -> None:
         """A composed model's initial combination, derived from the initial state for the
         default parameters, must be the one the state gives for every set."""
-        checks = self.spec.initial_checks
-        if not checks or not P.shape[1]:
+        if not self.spec.initial_checks or not P.shape[1]:
             return
-        env = {symbol(n): j for j, n in enumerate(self.parameter_names)}
-        for cond, message in checks:
+        checks = self._plans.get("initial checks")
+        if checks is None:  # (compiled once: every pack checks them)
+            env = {symbol(n): j for j, n in enumerate(self.parameter_names)}
+            checks = self._plans["initial checks"] = [
+                (numeric(cond, env), message) for cond, message in self.spec.initial_checks]
+        for program, message in checks:
             with np.errstate(all="ignore"):
-                ok = np.broadcast_to(np.asarray(numeric(cond, env)(P), dtype=bool), P.shape[1:])
+                ok = np.broadcast_to(np.asarray(program(P), dtype=bool), P.shape[1:])
             for k in np.flatnonzero(~ok):
                 if errors[k] is None:
                     errors[k] = message
+
     @property
     def structure(self) -> Structure:
         """The parameter-free part of the numeric model (built once)."""
@@ -642,9 +646,11 @@ class CompiledModel:
                 return _Quad([(i, j, fold(fn)) for i, j, fn in form.entries])
             return fold(form)
 
-        plan = {k: [] for k in ("omegas", "flow", "guards", "rows", "quads", "resets",
-                                "conds", "inputs", "x0")}
-        plan["omegas"] = [(j, fn) for j, fn in enumerate(self._omegas) if reads(fn)]
+        plan: dict[str, list] = {
+            "omegas": [(j, fn) for j, fn in enumerate(self._omegas) if reads(fn)],
+            "flow": [], "guards": [], "rows": [], "quads": [], "resets": [], "conds": [],
+            "inputs": [(i, r) for i, r in enumerate(self._inputs) if reads(r)],
+            "x0": [(i, fn) for i, fn in enumerate(self._initial_state) if reads(fn)]}
         n_resets = n_conds = 0
         for mi, md in enumerate(self._modes):
             plan["flow"] += [(mi, i, r) for i, r in enumerate(md.flow) if reads(r)]
@@ -665,8 +671,6 @@ class CompiledModel:
                         if reads(f):
                             plan["conds"].append((n_conds, f))
                         n_conds += 1
-        plan["inputs"] = [(i, r) for i, r in enumerate(self._inputs) if reads(r)]
-        plan["x0"] = [(i, fn) for i, fn in enumerate(self._initial_state) if reads(fn)]
         plan = {k: [(*where, folded(form)) for *where, form in v] for k, v in plan.items()}
         if len(self._plans) > 64:  # (a few sets of parameters in practice)
             self._plans.clear()
