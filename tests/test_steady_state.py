@@ -437,18 +437,11 @@ def test_an_orbit_with_more_transitions_than_one_kernel_call_records() -> None:
     modes switch at every zero of x: about 600 transitions per period, more than a
     kernel call's buffers hold, so Newton's maps pause and go on. The orbit is the
     linear closed form ``x = Re sum F_j e^{i w_j t} / (k - m w_j^2 + i c w_j)``."""
-    path = MODELS.parent / "tests" / "good_models" / "two_tone.yaml"
-    model = pwsys.load(path)
-    orbit = pwsys.steady_state(model)
+    orbit = pwsys.steady_state(pwsys.load(TWO_TONE))
     assert orbit.converged and orbit.method == "shooting", orbit.message
-    k, c, mass = 100.0, 1.0, 1.0
-    amp = [(1.0, 1.0), (301.0, 3000.0)]
 
     def closed(t):
-        z = sum(F * np.exp(1j * w * t) / (k - mass * w**2 + 1j * c * w) for w, F in amp)
-        dz = sum(1j * w * F * np.exp(1j * w * t) / (k - mass * w**2 + 1j * c * w)
-                 for w, F in amp)
-        return z.real, dz.real
+        return two_tone(t, 1.0)
 
     x0, v0 = closed(orbit.t0)
     np.testing.assert_allclose(orbit.x0, [x0, v0], rtol=0, atol=1e-10 * 0.05)
@@ -464,3 +457,32 @@ def test_an_orbit_with_more_transitions_than_one_kernel_call_records() -> None:
                                bounds=(t[i] - dt, t[i] + dt), method="bounded",
                                options={"xatol": 1e-13})
         assert abs(stat - closed(best.x)[0]) <= 1e-12, (stat, closed(best.x)[0])
+
+
+TWO_TONE = MODELS.parent / "tests" / "good_models" / "two_tone.yaml"
+
+
+def two_tone(t: np.ndarray | float, F1: float) -> tuple:
+    """The two-tone oscillator's steady state ``(x, v)``: the linear closed form
+    ``x = Re sum F_j e^{i w_j t} / (k - m w_j^2 + i c w_j)``."""
+    k, c, mass = 100.0, 1.0, 1.0
+    amp = [(1.0, F1), (301.0, 3000.0)]
+    z = sum(F * np.exp(1j * w * t) / (k - mass * w**2 + 1j * c * w) for w, F in amp)
+    dz = sum(1j * w * F * np.exp(1j * w * t) / (k - mass * w**2 + 1j * c * w) for w, F in amp)
+    return z.real, dz.real
+
+
+def test_a_sweep_of_orbits_with_more_transitions_than_a_compiled_newton_holds() -> None:
+    """A sweep continues point to point in compiled code while Newton's maps fit its
+    buffers; these orbits (~600 transitions per period) do not, so every point goes on
+    in Python, from the same predicted start. Each is the closed form."""
+    values = [0.5, 1.0, 1.5, 2.0]
+    res = pwsys.sweep(pwsys.load(TWO_TONE), "F1", values)
+    for p, F1 in zip(res.points, values, strict=True):
+        assert p.converged and p.method == "shooting", p.message
+        # Newton's residual is at most tol = 1e-10 of 1 + |x|; the map contracts by
+        # |mu| = exp(-c T / 2m) ~ 0.04, so the start is within ~1.05e-10 of the orbit.
+        np.testing.assert_allclose(p.x0, two_tone(p.t0, F1), rtol=0, atol=1.1e-10)
+        t = p.t0 + np.linspace(0.0, 2 * np.pi, 2_000_001)
+        crossings = int(np.count_nonzero(np.diff(np.sign(two_tone(t, F1)[0])) != 0))
+        assert p.transitions_per_period == crossings > 512

@@ -97,8 +97,7 @@ class PeriodicOrbit:
             return ()
         made = self._sequence
         if made is None or made[0] is not rec:
-            names = rec.model.structure.rule_name
-            made = self._sequence = (rec, tuple([names[r] for r in rec.tr_rule.tolist()]))
+            made = self._sequence = (rec, rule_names(rec.model.structure, rec.tr_rule))
         return made[1]
 
     @property
@@ -117,14 +116,9 @@ class PeriodicOrbit:
 
     def entries_per_period(self, mode: str | None = None) -> float | dict[str, float]:
         """How often per forcing period the orbit enters ``mode`` (all modes: a dict)."""
-        n = self.periods or 1
-        counts = dict.fromkeys(self.mode_fraction, 0)
-        if self.record is not None:
-            st = self.record.model.structure
-            names, target = st.mode_names, st.rule_target.tolist()
-            for r in self.record.tr_rule.tolist():
-                counts[names[target[r]]] += 1
-        per = {k: v / n for k, v in counts.items()}
+        rec = self.record
+        per = entries(None if rec is None else rec.model.structure,
+                      () if rec is None else rec.tr_rule, self.mode_fraction, self.periods or 1)
         return per if mode is None else per.get(mode, 0.0)
 
     def to_pandas(self) -> Any:
@@ -183,3 +177,21 @@ class OrbitGuess:
     x0: np.ndarray
     mode0: str
     periods: int = 1
+
+
+def rule_names(structure: Any, rules: np.ndarray) -> tuple[str, ...]:
+    """The names of the transition rules ``rules`` (an orbit's sequence)."""
+    names = structure.rule_name
+    return tuple([names[r] for r in rules.tolist()])
+
+
+def entries(structure: Any, rules: np.ndarray | tuple, modes: Any, periods: int
+            ) -> dict[str, float]:
+    """How often per forcing period an orbit of ``periods`` periods whose transitions fire
+    ``rules`` enters each of ``modes`` (names)."""
+    counts = dict.fromkeys(modes, 0)
+    if len(rules):
+        names, target = structure.mode_names, structure.rule_target.tolist()
+        for r in rules.tolist():
+            counts[names[target[r]]] += 1
+    return {k: v / periods for k, v in counts.items()}

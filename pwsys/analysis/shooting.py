@@ -28,7 +28,13 @@ from ..core.engine import Runner, RunRecord, buffers
 from ..core.kernel.linalg import solve
 from ..core.kernel.run import COMPLETED, MODE, run
 from ..core.numeric import NumericModel
-from ..core.options import NEWTON_CAPACITY, STEP_BUDGET, SimOptions
+from ..core.options import (
+    FAR_BEYOND,
+    NEWTON_CAPACITY,
+    STEP_BUDGET,
+    UNIT_MULTIPLIER,
+    SimOptions,
+)
 from ..core.smooth import integrate, solver_options
 
 
@@ -61,10 +67,11 @@ class PeriodMap(Protocol):
                  ) -> PeriodImage: ...
 
 
-def moving_states(model: NumericModel) -> np.ndarray:
-    """Per mode, the states its flow changes: shape (n_modes, n), bool (of the first
-    parameter set; derived for all the model's sets at once)."""
-    return model.per_set("moving states", _moving)[0]
+def moving_states(model: NumericModel, k: int | None = 0) -> np.ndarray:
+    """Per mode, the states its flow changes: shape (n_modes, n), bool, of set ``k``
+    (None: of every set, shape (K, n_modes, n); derived for all the sets at once)."""
+    every = model.per_set("moving states", _moving)
+    return every if k is None else every[k]
 
 
 def _moving(model: NumericModel) -> np.ndarray:
@@ -411,17 +418,37 @@ def newton(pmap: PeriodMap, x: np.ndarray, mode: int, n: int, tol: float, max_it
 def floquet(jacobian: np.ndarray | None, active: np.ndarray
             ) -> tuple[np.ndarray, bool | None]:
     """Floquet multipliers (eigenvalues of the active block, largest modulus first) and
-    stability (all inside the unit circle; None without a Jacobian)."""
+    stability (:func:`stable_multipliers`; None without a Jacobian)."""
     if jacobian is None:
         return np.zeros(0, dtype=complex), None
-    mults = _multipliers(np.ascontiguousarray(jacobian), active)
-    # Sorted by modulus: the first decides (NaN, from a Jacobian that is not finite, fails).
-    return mults, not mults.size or bool(abs(mults[0]) < 1.0)
+    mults = floquet_multipliers(np.ascontiguousarray(jacobian), active)
+    return mults, bool(stable_multipliers(mults))
 
 
 @njit(cache=True)
-def _multipliers(J, act):
-    # Compiled: LAPACK without numpy's per-call overhead (one call per sweep point).
+def stable_multipliers(mults):
+    """The one stability rule: every multiplier inside the unit circle (sorted by modulus:
+    the first decides; NaN, from a Jacobian that is not finite, fails)."""
+    return mults.shape[0] == 0 or abs(mults[0]) < 1.0
+
+
+@njit(cache=True)
+def not_isolated(mults, far, reach):
+    """Whether a converged fixed point is no isolated orbit: ``(at_one, beyond)``, a
+    multiplier at +1 (within :data:`~pwsys.core.options.UNIT_MULTIPLIER`), and a start
+    ``|x| = far`` more than :data:`~pwsys.core.options.FAR_BEYOND` times beyond the
+    ``reach`` of the motion (a resonance's "fixed point")."""
+    at_one = False
+    for q in range(mults.shape[0]):
+        if abs(mults[q] - 1.0) <= UNIT_MULTIPLIER:
+            at_one = True
+    return at_one, far > FAR_BEYOND * (1.0 + reach)
+
+
+@njit(cache=True)
+def floquet_multipliers(J, act):
+    """Eigenvalues of the active block of ``J``, largest modulus first (compiled: LAPACK
+    without numpy's per-call overhead, once per sweep point)."""
     idx = np.flatnonzero(act)
     k = idx.shape[0]
     A = np.empty((k, k), dtype=np.complex128)

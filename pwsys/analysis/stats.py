@@ -10,7 +10,7 @@ depends on a sampling grid:
 * **max and min** are located like events: an interior extremum of ``y`` is a
   sign change of ``y'``, found by the event search's own flag rule on
   ``y', y'', y'''`` at the step ends and its polynomial crossing on the Taylor
-  series of the flow (:func:`pwsys.core.kernel.search.poly_crossing`). Segment
+  series of the flow (:func:`pwsys.core.kernel.search.poly_roots`). Segment
   ends (left and right limits at events) and the step samples are candidates
   too. A flagged step is refined only if its best sample plus a curvature bound
   (the gap between samples and ``|y''|``) could beat the best sample of the
@@ -43,7 +43,7 @@ from ..core.kernel.linalg import (
     sign_or,
     taylor,
 )
-from ..core.kernel.search import flagged, poly_crossing
+from ..core.kernel.search import flagged, poly_roots
 from ..core.numeric import AFFINE, GENERAL, QUADRATIC, NumericModel
 
 NODES = 7  # Gauss-Legendre nodes per search step
@@ -424,6 +424,8 @@ def _refine(pm, kind, ptr, ta, tb, tc, step_z, step_t, step_len, step_mode, flag
     p = np.empty(K)
     c = np.empty((3, K - 1))
     zr = np.empty(N)
+    roots = np.empty(4)  # a step's zeros of y' (at most one per monotone piece)
+    dirs = np.empty(4)
     first = np.full((n_sig, 2), -1, dtype=np.int64)
     for jj in range(S):
         m = step_mode[jj]
@@ -457,10 +459,8 @@ def _refine(pm, kind, ptr, ta, tb, tc, step_z, step_t, step_len, step_mode, flag
                 lo_t, hi_t = ptr[m, i], ptr[m, i + 1]
                 _series(lo_t, hi_t, ta, tb, tc, n, V, p)
                 touch = _slopes(p, L, c)
-                for side in range(2):
-                    if want[side]:
-                        _extremum(pm, ta, tb, tc, lo_t, hi_t, n, V, L, step_t[jj],
-                                  lad_end[jj, i], side, i, out, c, touch, zr)
+                _extrema(pm, ta, tb, tc, lo_t, hi_t, n, V, L, step_t[jj], lad_end[jj, i], want,
+                         i, out, c, touch, zr, roots, dirs)
 
 
 @njit(cache=True)
@@ -486,31 +486,25 @@ def _slopes(p, L, c):
 
 
 @njit(cache=True)
-def _extremum(pm, ta, tb, tc, lo_t, hi_t, n, V, L, t_a, lad_end, side, i, out, c, touch,
-              zr):
-    """Signal ``i``'s interior maxima (``side`` 0) or minima (1) on one step into ``out``:
-    the zeros of its derivative (series ``c`` from :func:`_slopes`, exact values
-    ``lad_end`` at the step end) by the polynomial crossing, then the signal there on
-    the step's state series ``V``."""
+def _extrema(pm, ta, tb, tc, lo_t, hi_t, n, V, L, t_a, lad_end, want, i, out, c, touch, zr,
+             roots, dirs):
+    """Signal ``i``'s interior maxima (``want[0]``) and minima (``want[1]``) on one step
+    into ``out``: the zeros of its derivative (series ``c`` from :func:`_slopes`, exact
+    values ``lad_end`` at the step end) by the polynomial search, then the signal there
+    on the step's state series ``V``."""
     OMEGAS = pm[16]
     s_start = sign_or(c[0, 0], sign(c[1, 0]))
-    lo = 0.0
-    for _ in range(4):
-        # A maximum: y' crosses zero downwards (side 0); a minimum: upwards.
-        tau, dr = poly_crossing(c, L, lad_end, 0.0, lo, s_start, side == 1, side == 0, touch)
-        if dr == 0.0:
-            break
-        horner_vec(V, tau, zr)
-        generator_state(OMEGAS, t_a + tau, zr, n)
+    # A maximum: y' crosses zero downwards; a minimum: upwards.
+    found = poly_roots(c, L, lad_end, 0.0, 0.0, s_start, want[1], want[0], touch, roots,
+                       dirs)
+    for q in range(found):
+        horner_vec(V, roots[q], zr)
+        generator_state(OMEGAS, t_a + roots[q], zr, n)
         y = _value(lo_t, hi_t, ta, tb, tc, zr)
-        if side == 0:
+        if dirs[q] < 0.0:
             out[0, i] = max(out[0, i], y)
         else:
             out[1, i] = min(out[1, i], y)
-        if tau >= L:
-            break
-        lo = tau
-        s_start = dr
 
 
 @njit(cache=True)
@@ -558,14 +552,23 @@ def segment_stats(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray,
         table = orbit_stats(pm, signal_data(model), float(t0), float(t1),
                             np.ascontiguousarray(seg_t), np.ascontiguousarray(seg_mode),
                             np.ascontiguousarray(seg_z), len(seg_mode))
-        squares = _never_negative(model, table.tolist())
-        if squares:
-            table[1:3, squares] = np.maximum(table[1:3, squares], 0.0)
     general = list(st.general_signals)
     if general:
         sampled = _sampled_general(model, seg_t, seg_mode, seg_z, t0, t1)
         table[:, general] = sampled[:, general]
-    return dict(zip(st.signal_names, map(OutputStats._make, zip(*table.tolist(), strict=True)),
+    return signal_stats(model, table.tolist())
+
+
+def signal_stats(model: NumericModel, table: list[list[float]], k: int = 0
+                 ) -> dict[str, OutputStats]:
+    """The statistics of every signal by name from :func:`orbit_stats`' table of set ``k``
+    as lists (rows max, min, mean, rms; modified in place): a form that is never negative
+    has its minimum and mean below zero by rounding set to zero."""
+    for i in _never_negative(model, table, k):
+        table[1][i] = max(table[1][i], 0.0)
+        table[2][i] = max(table[2][i], 0.0)
+    return dict(zip(model.structure.signal_names,
+                    map(OutputStats._make, zip(*table, strict=True)),
                     strict=True))
 
 
@@ -617,7 +620,7 @@ def _semidefinite(ta: np.ndarray, tb: np.ndarray, tc: np.ndarray, N: int) -> boo
     return bool(w.min() >= -1e-12 * max(1.0, float(np.abs(w).max())))
 
 
-def _never_negative(model: NumericModel, table: list[list[float]]) -> list[int]:
+def _never_negative(model: NumericModel, table: list[list[float]], k: int = 0) -> list[int]:
     """The signals with a negative minimum in ``table`` (its rows max, min, ... as lists)
     whose form is positive semidefinite in every mode (``c2*(v2 - v1)**2``: never
     negative, the minimum below zero is rounding). Checked only where a minimum is
@@ -637,7 +640,7 @@ def _never_negative(model: NumericModel, table: list[list[float]]) -> list[int]:
                 small.append(i)
     if not small:
         return small
-    kind, ptr, ta, tb, tc = signal_data(model)[:5]
+    kind, ptr, ta, tb, tc = signal_data(model, k)[:5]
     n_modes = kind.shape[0]
     N = model.N
     out = []
@@ -711,14 +714,23 @@ def sampled_stats(t: np.ndarray, Y: np.ndarray) -> np.ndarray:
 
 def mode_fractions(model: NumericModel, seg_t: np.ndarray, seg_mode: np.ndarray, t0: float,
                    t1: float) -> dict[str, float]:
-    """Fraction of ``[t0, t1]`` spent in each mode (on plain floats: an orbit has a few
-    segments, fewer than numpy's calls would cost)."""
-    t0, t1 = float(t0), float(t1)
-    share = [0.0] * model.structure.n_modes
-    for (a, b), m in zip(seg_t.tolist(), seg_mode.tolist(), strict=True):
-        share[m] += min(max(b, t0), t1) - min(max(a, t0), t1)
+    """Fraction of ``[t0, t1]`` spent in each mode."""
+    shares = mode_shares(np.ascontiguousarray(seg_t), np.ascontiguousarray(seg_mode),
+                         float(t0), float(t1), model.structure.n_modes)
+    return dict(zip(model.mode_names, shares.tolist(), strict=True))
+
+
+@njit(cache=True)
+def mode_shares(seg_t, seg_mode, t0, t1, n_modes):
+    """Fraction of ``[t0, t1]`` the segments spend in each mode, shape (n_modes,)."""
+    share = np.zeros(n_modes)
+    for k in range(seg_mode.shape[0]):
+        share[seg_mode[k]] += min(max(seg_t[k, 1], t0), t1) - min(max(seg_t[k, 0], t0), t1)
     span = t1 - t0
-    return dict(zip(model.mode_names, [x / span for x in share], strict=True))
+    for m in range(n_modes):
+        share[m] /= span
+    return share
 
 
-__all__ = ["OutputStats", "guard_extrema", "mode_fractions", "sampled_stats", "segment_stats"]
+__all__ = ["OutputStats", "guard_extrema", "mode_fractions", "mode_shares", "orbit_stats",
+           "sampled_stats", "segment_stats", "signal_stats"]

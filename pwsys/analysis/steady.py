@@ -29,7 +29,6 @@ from ..core.options import (
     STEADY_MAX_WALL,
     TOL,
     TOL_FLOOR,
-    UNIT_MULTIPLIER,
     WARMUP_PERIODS,
     SimOptions,
 )
@@ -43,6 +42,7 @@ from .shooting import (
     SmoothMap,
     floquet,
     newton,
+    not_isolated,
     residual,
 )
 from .stats import SAMPLES, OutputStats, mode_fractions, sampled_stats, segment_stats
@@ -379,9 +379,9 @@ def _accept(model: NumericModel, pmap: PeriodMap, x: np.ndarray, m: int, n: int,
     point; the statistics are then of one period from the search's start.
     """
     orbit = build_orbit(model, pmap, x, m, n, image, method, iterations, integrated, res, tol)
-    at_one = any(abs(mu - 1.0) <= UNIT_MULTIPLIER for mu in orbit.floquet_multipliers.tolist())
     far = size(np.asarray(x), model.structure.acyclic)
-    beyond = far > FAR_BEYOND * (1.0 + reach)
+    at_one, beyond = not_isolated(np.asarray(orbit.floquet_multipliers, dtype=complex), far,
+                                  reach)
     if not (at_one or beyond):
         return orbit
     if beyond:

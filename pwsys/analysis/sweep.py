@@ -3,7 +3,8 @@
 Every point's numeric model is made in one vectorised pass
 (``model.pack``); the points are cut into chunks of consecutive values, and
 within a chunk each point continues from the orbits before it
-(:func:`predict`). The chunks are the same whatever runs them -- this process,
+(:func:`predict`), and runs of plain points go in one compiled call
+(:mod:`.chain`). The chunks are the same whatever runs them -- this process,
 local processes (``workers``) or a Dask cluster (any
 ``concurrent.futures.Executor``, e.g. ``Client.get_executor()``) -- so a sweep
 gives identical results everywhere, and resumed from a checkpoint. Workers get
@@ -37,6 +38,7 @@ from ..core.options import (
     SimOptions,
 )
 from ..errors import ParameterError, PwsysError
+from .chain import PlainRun, Seed, next_start
 from .checkpoint import Checkpoint
 from .orbit import OrbitGuess, PeriodicOrbit
 from .shooting import PeriodMap, moving_states
@@ -194,28 +196,20 @@ class SweepResult:
                 + f", fixed={self.fixed!r})")
 
 
-def predict(last: PeriodicOrbit | None, before: PeriodicOrbit | None, values: Sequence[float],
-            i: int) -> PeriodicOrbit | OrbitGuess | None:
+def predict(last: Seed | None, before: Seed | None, values: Sequence[float], i: int,
+            mode_names: Sequence[str]) -> OrbitGuess | None:
     """Newton's start at ``values[i]`` from the orbits at ``values[i-1]`` (``last``) and
-    ``values[i-2]`` (``before``; None where there is none).
-
-    After two orbits of the same structure (start mode, period, and the same
-    transitions in the same order, at least one), their secant extrapolation in
-    the swept value; else the last orbit as it is. An orbit without transitions
-    is not extrapolated: a state its mode holds (a locked damper's position) is
-    not unique, and moving it would move the sweep onto another orbit.
-    """
+    ``values[i-2]`` (``before``; None where there is none): the one predictor,
+    :func:`~.chain.next_start` (a secant after two orbits of the same structure)."""
     if last is None:
         return None
-    if before is None or not len(last.sequence) or before.mode0 != last.mode0 \
-            or before.periods != last.periods or before.sequence != last.sequence:
-        return last
-    dv = float(values[i - 1]) - float(values[i - 2])
-    if dv == 0.0:
-        return last
-    r = (float(values[i]) - float(values[i - 1])) / dv
-    return OrbitGuess(x0=last.x0 + r * (last.x0 - before.x0), mode0=last.mode0,
-                      periods=last.periods or 1)
+    x = np.empty_like(last.x0)
+    other = before if before is not None else last
+    mode = next_start(last.x0, last.mode, last.periods, last.rules, True, other.x0,
+                      other.mode, other.periods, other.rules, before is not None,
+                      float(values[i]), float(values[i - 1]),
+                      float(values[i - 2]) if i >= 2 else float("nan"), x)
+    return OrbitGuess(x0=x, mode0=mode_names[mode], periods=last.periods)
 
 
 def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str | None],
@@ -228,25 +222,24 @@ def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str
     from ``starts`` other starts looks for a coexisting stable orbit, which the next
     points continue).
 
+    Runs of plain points (Newton converges from the prediction to a stable isolated
+    period-1 orbit) go in one compiled call (:class:`~.chain.PlainRun`); every other
+    point is searched by :func:`~.steady.find_orbit` from the same start.
+
     ``model`` holds one parameter set per value (row ``k`` for ``values[k]``);
     ``errors[k]`` says why a set is unusable. A top-level function, so that process
     pools and Dask workers can run it.
     """
     options = SimOptions(max_events=max_events)
-    failures = (PwsysError, ArithmeticError, ValueError, np.linalg.LinAlgError)
-    # Derived once for the chunk's rows, each in one batched call: spectral radii, steps
-    # and guard ladders, forcing periods, moving states, the signals' terms. (If the rows
-    # cannot be derived together, each point derives its own, and fails alone.)
-    with contextlib.suppress(*failures):
-        kernel.steps_of(model, options.h_max)
-        model.forcing_periods()
-        moving_states(model)
-        signal_terms(model)
+    plain = None
+    if derive(model, options) and not model.smooth and not model.structure.general_signals:
+        plain = PlainRun(model, options, values, [e is None for e in errors], tol)
+    names = model.mode_names
     out: list[SweepPoint] = []
-    orbits: list[PeriodicOrbit | None] = []
+    orbits: list[Seed | None] = []
     pmap: PeriodMap | None = None
 
-    def solve(i: int, guess: PeriodicOrbit | OrbitGuess | None, max_periods: int,
+    def solve(i: int, guess: OrbitGuess | None, max_periods: int,
               others: int) -> PeriodicOrbit | str:
         nonlocal pmap
         try:
@@ -254,22 +247,33 @@ def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str
             pmap = period_map(nm, options, like=pmap)
             return find_orbit(pmap, nm, n_max=n_max, tol=tol, attracting=True, guess=guess,
                               max_periods=max_periods, starts=others, max_wall=max_wall)
-        except failures as exc:
+        except FAILURES as exc:
             # A failure at one point must not end a long sweep; the chain restarts.
             return str(exc) if isinstance(exc, PwsysError) else f"{type(exc).__name__}: {exc}"
 
-    for i, v in enumerate(values):
+    i = 0
+    while i < len(values):
         if progress:
             progress(i)
+        if plain is not None and errors[i] is None:
+            stop = plain.run(i, _at(orbits, i - 1), _at(orbits, i - 2))
+            for k, (orbit, seed) in enumerate(plain.orbits(i, stop), start=i):
+                out.append(SweepPoint.from_orbit(values[k], orbit))
+                orbits.append(seed)
+            i = stop
+            if i == len(values):
+                break
+        v = values[i]
         found = errors[i] if errors[i] is not None else solve(
-            i, predict(_at(orbits, i - 1), _at(orbits, i - 2), values, i), MAX_PERIODS,
-            starts)
+            i, predict(_at(orbits, i - 1), _at(orbits, i - 2), values, i, names),
+            MAX_PERIODS, starts)
         if isinstance(found, str):
             out.append(SweepPoint.failed(v, found))
             orbits.append(None)
-            continue
-        out.append(SweepPoint.from_orbit(v, found))
-        orbits.append(found if found.converged else None)
+        else:
+            out.append(SweepPoint.from_orbit(v, found))
+            orbits.append(Seed.of(found, model) if found.converged else None)
+        i += 1
     # A branch the forward pass could not enter (coexisting attractors: the motion from
     # the left does not settle) may be reached from the right: a point that found no orbit
     # next to one that did is tried again, continuing backwards.
@@ -278,16 +282,35 @@ def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str
                 or orbits[i + 1] is None:
             continue
         back = [values[min(i + 2, len(values) - 1)], values[i + 1], values[i]]
-        found = solve(i, predict(orbits[i + 1], _at(orbits, i + 2), back, 2), RETRY_PERIODS, 0)
+        found = solve(i, predict(orbits[i + 1], _at(orbits, i + 2), back, 2, names),
+                      RETRY_PERIODS, 0)
         if not isinstance(found, str) and found.converged:
             out[i] = SweepPoint.from_orbit(values[i], found)
-            orbits[i] = found
+            orbits[i] = Seed.of(found, model)
     if progress:
         progress(len(values))
     return out
 
 
-def _at(orbits: list[PeriodicOrbit | None], i: int) -> PeriodicOrbit | None:
+FAILURES = (PwsysError, ArithmeticError, ValueError, np.linalg.LinAlgError)
+
+
+def derive(model: NumericModel, options: SimOptions) -> bool:
+    """Derive what every point needs for all the model's rows at once, each in one batched
+    call, kept with the model and its subsets: spectral radii, steps and guard ladders,
+    forcing periods, moving states, the signals' terms. False if the rows cannot be
+    derived together (then each point derives its own, and fails alone)."""
+    try:
+        kernel.steps_of(model, options.h_max)
+        model.forcing_periods()
+        moving_states(model)
+        signal_terms(model)
+    except FAILURES:
+        return False
+    return True
+
+
+def _at(orbits: list[Seed | None], i: int) -> Seed | None:
     return orbits[i] if 0 <= i < len(orbits) else None
 
 
@@ -386,6 +409,7 @@ def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
 
     todo = [k for k in range(len(parts)) if k not in results]
     if executor is None and workers <= 1:
+        derive(numeric, SimOptions(max_events=max_events))  # once for every chunk
         for k in todo:
             base = done
             tick = (lambda i, b=base: progress(b + i, total)) if progress else None

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ParameterError, Unexplored
+from ..errors import Unexplored
 from . import kernel
 from .kernel.run import cond_ok
 from .numeric import DIRECTION_NAMES, NumericModel
@@ -171,16 +171,13 @@ class Runner:
                              "non-linear (see pwsys.core.smooth)")
         self.model = model
         self.options = options or SimOptions()
-        st = model.structure
-        N, n = st.N, st.n
         self.pm = kernel.pack_of(model, 0, self.options.h_max)
         self.capacity = int(capacity)
         self.counts = np.zeros(2, dtype=np.int64)
-        self.zeno_window = self.options.zeno_window or zeno_window(model)
+        self.zeno_window = float(zeno_windows(model, self.options)[0])
         # A bound shared by many runs (a steady-state search): (monotonic time, message).
         self.deadline: tuple[float, str] | None = None
-        self.state = kernel.new_state(N, n, max(1, model.guards.shape[2]),
-                                      max(self.options.zeno_events, 12))
+        self.state = run_state(model, self.options)
 
     def use(self, model: NumericModel) -> None:
         """Run another parameter set of the same model from now on (the run state stays)."""
@@ -189,7 +186,7 @@ class Runner:
             raise ValueError("a runner serves the parameter sets of one model")
         self.pm = kernel.pack_of(model, 0, self.options.h_max, like=self.model)
         self.model = model
-        self.zeno_window = self.options.zeno_window or zeno_window(model)
+        self.zeno_window = float(zeno_windows(model, self.options)[0])
 
     def run(self, t0: float, t_end: float, x0: np.ndarray, mode: int, *,
             sensitivity: bool = False, listener: Listener | None = None,
@@ -276,14 +273,22 @@ def buffers(cap: int, N: int) -> tuple[np.ndarray, ...]:
             np.empty(cap, dtype=np.int64))
 
 
-def zeno_window(model: NumericModel) -> float:
-    """The default Zeno window of a model: ``ZENO_WINDOW`` times its time scale (the
-    forcing period, at least 1 s), so that it belongs to the dynamics, not to a run."""
-    try:
-        scale = model.forcing_period()
-    except ParameterError:  # no (commensurate) harmonic input: the scale is seconds
-        scale = 1.0
-    return ZENO_WINDOW * max(1.0, scale)
+def zeno_windows(model: NumericModel, options: SimOptions | None = None) -> np.ndarray:
+    """The Zeno window of every parameter set: the options' ``zeno_window`` if set, else
+    ``ZENO_WINDOW`` times the model's time scale (the forcing period, at least 1 s; 1 s
+    without a period), so that it belongs to the dynamics, not to a run."""
+    if options is not None and options.zeno_window:
+        return np.full(len(model), float(options.zeno_window))
+    T = model.forcing_periods()
+    return ZENO_WINDOW * np.maximum(1.0, np.where(np.isfinite(T), T, 1.0))
+
+
+def run_state(model: NumericModel, options: SimOptions) -> tuple:
+    """A kernel run state for the model's runs under ``options`` (one serves run after
+    run: :func:`pwsys.core.kernel.start` resets it)."""
+    st = model.structure
+    return kernel.new_state(st.N, st.n, max(1, model.guards.shape[2]),
+                            max(options.zeno_events, 12))
 
 
 def _verdict(rec: RunRecord, status: int, timed_out: bool, rs: tuple, opts: SimOptions,

@@ -9,14 +9,15 @@
   crossing only if ``g``, ``g'`` or ``g''`` changes sign on it (the step, at
   most half a radian of the fastest mode, leaves no room for a second sign
   change of ``g''``); such a step is flagged (:func:`flagged`) and examined.
-* :func:`poly_crossing`: inside a step the guard is its Taylor polynomial
-  (exact to rounding there); it is split at the zeros of ``g''`` and ``g'``
-  into monotone pieces, and the first sign change in a wanted direction is
-  refined with Brent's method (:func:`brent`, scipy's ``brentq`` step for
-  step). A touch within rounding of zero is a graze, not two crossings.
+* :func:`poly_roots`: inside a step the guard is its Taylor polynomial (exact
+  to rounding there); it is split at the zeros of ``g''`` and ``g'`` into
+  monotone pieces, and each sign change in a wanted direction is refined with
+  Brent's method (:func:`brent`, scipy's ``brentq`` step for step). A touch
+  within rounding of zero is a graze, not two crossings. The search takes the
+  first (:func:`poly_crossing`).
 
-The same polynomial search locates the extrema of outputs (the zeros of
-``y'``, see :mod:`pwsys.analysis.stats`).
+The same polynomial search locates the extrema of outputs (every zero of
+``y'`` on a step, see :mod:`pwsys.analysis.stats`).
 """
 
 from __future__ import annotations
@@ -88,17 +89,30 @@ def brent(c, d, a, b, h, v_end, offset, xtol, rtol):
 
 @njit(cache=True)
 def poly_crossing(c, h, v_end, offset, lo, s_start, want_up, want_down, touch):
-    """First sign change of ``c[0] - offset`` on ``[lo, h]`` in a wanted direction.
+    """First sign change of ``c[0] - offset`` on ``[lo, h]`` in a wanted direction:
+    ``(tau, direction)``, or ``(-1, 0)`` (:func:`poly_roots`' first)."""
+    roots = np.empty(1)
+    dirs = np.empty(1)
+    if poly_roots(c, h, v_end, offset, lo, s_start, want_up, want_down, touch, roots, dirs):
+        return roots[0], dirs[0]
+    return -1.0, 0.0
+
+
+@njit(cache=True)
+def poly_roots(c, h, v_end, offset, lo, s_start, want_up, want_down, touch, roots, dirs):
+    """Sign changes of ``c[0] - offset`` on ``[lo, h]`` in the wanted directions, in
+    order, into ``roots`` and ``dirs`` (as many as they hold); returns their count.
 
     ``c[1]``, ``c[2]`` are the coefficients of its first two derivatives and
     ``v_end`` the three exact values at ``h``; ``s_start`` is its effective sign
-    at ``lo``. Returns ``(tau, direction)``, with ``tau`` on the post-crossing
-    side of the polynomial, or ``(-1, 0)``. An extremum within ``touch`` of zero
-    is a touch (grazing), not two crossings.
+    at ``lo``. A root is on the post-crossing side of the polynomial. An extremum
+    within ``touch`` of zero is a touch (grazing), not two crossings.
     """
     # The derivative orders as typed integers, not literals: numba would compile
     # brent and poly_value once per literal value.
     D0, D1, D2 = np.int64(0), np.int64(1), np.int64(2)
+    most = roots.shape[0]
+    found = 0
     ends = np.empty(3)
     ends[0] = lo
     n_ends = 1
@@ -107,8 +121,10 @@ def poly_crossing(c, h, v_end, offset, lo, s_start, want_up, want_down, touch):
         n_ends += 1
     ends[n_ends] = h
     n_ends += 1
-    cuts = np.empty(4)
-    is_ext = np.zeros(4, dtype=np.bool_)
+    # Monotone pieces: split at the zeros of the first derivative (at most one on each
+    # side of the second's zero).
+    cuts = np.empty(5)
+    is_ext = np.zeros(5, dtype=np.bool_)
     cuts[0] = lo
     n_cuts = 1
     for p in range(n_ends - 1):
@@ -147,11 +163,15 @@ def poly_crossing(c, h, v_end, offset, lo, s_start, want_up, want_down, touch):
             else:
                 root = a
             if (sb > 0 and want_up) or (sb < 0 and want_down):
-                return root, sb
+                roots[found] = root
+                dirs[found] = sb
+                found += 1
+                if found == most:
+                    return found
         if sb != 0.0:
             cs = sb
         ga = gb
-    return -1.0, 0.0
+    return found
 
 
 @njit(cache=True)
