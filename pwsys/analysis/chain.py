@@ -314,15 +314,14 @@ class PlainRun:
                    self.periods[part].tolist(), strict=True)
         out = []
         for k, mode, it, res, n_mult, table, frac, n_rules, T in rows:
-            rules = o_rules[k, :n_rules].copy()
-            x0 = o_x[k].copy()
+            # (views of the rows: a point's row is written once, by the run that passed it)
+            rules = o_rules[k, :n_rules]
+            x0 = o_x[k]
             fractions = dict(zip(names, frac, strict=True))
             orbit = PlainOrbit(
-                x0=x0, mode0=names[mode], t0=st.t0, period=1 * T,
-                floquet_multipliers=o_mult[k, :n_mult].copy(), iterations=it, residual=res,
-                outputs=signal_stats(model, table, k), mode_fraction=fractions,
-                sequence=rule_names(st, rules), entries=entries(st, rules, fractions, 1),
-                transitions_per_period=n_rules / 1)
+                x0, names[mode], st.t0, 1 * T, o_mult[k, :n_mult], it, res,
+                signal_stats(model, table, k), fractions, rule_names(st, rules),
+                entries(st, rules, fractions, 1), n_rules / 1)
             out.append((orbit, Seed(x0, mode, 1, rules)))
         return out
 
