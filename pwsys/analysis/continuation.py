@@ -198,7 +198,9 @@ class _Shooting:
     def reported(self, lam: float) -> tuple[NumericModel, KernelMap]:
         """The complete numeric model at ``lam`` and a period map on it (for results)."""
         nm = self.numeric(lam, signals=True)
-        pm = period_map(nm, self.options)
+        pm = period_map(nm, self.options, like=self._pmap)  # (the one map, re-pointed)
+        if isinstance(pm, KernelMap):
+            self._pmap = pm
         if self.t0 is not None:
             pm.t0 = self.t0
         return nm, pm
