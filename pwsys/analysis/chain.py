@@ -136,8 +136,9 @@ def plain_points(sets, shared, sig, moving, cyclic, acyclic, t0, periods, zeno_w
                                max_newton, max_events, max_iterations, zeno_events,
                                zeno_windows[k], step_budget, rec, counts, nxt, history, act,
                                info)
-        if verdict != CONVERGED or rs[4][MODE] != mode:
+        if verdict != CONVERGED:
             return k
+        mode = int(info[2])  # (the orbit's phase may lie in another mode: a restart)
         mults = floquet_multipliers(np.ascontiguousarray(rs[1][:nn, :nn]), act)
         if not stable_multipliers(mults):
             return k  # the search follows the motion on to the attracting orbit
