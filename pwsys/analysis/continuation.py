@@ -32,14 +32,14 @@ from typing import Any
 
 import numpy as np
 
-from ..core.numeric import FALLING, RISING, ModelLike, NumericModel, explores
+from ..core.numeric import FALLING, RISING, ModelLike, NumericModel, batch, explores
 from ..core.options import MAX_EVENTS, N_MAX, TOL, SimOptions
 from ..errors import ParameterError, SimulationError
 from .orbit import PeriodicOrbit
 from .shooting import KernelMap, PeriodImage, floquet, residual
 from .stats import guard_extrema, segment_states
 from .steady import build_orbit, period_map, steady_state
-from .sweep import SweepPoint
+from .sweep import SweepPoint, derive
 
 STEP = 0.02  # default arclength step (the parameter range is 1)
 MAX_STEP = 0.1
@@ -175,6 +175,7 @@ class _Shooting:
         self.model, self.parameter, self.fixed = model, parameter, dict(fixed)
         self.n, self.tol, self.options = n, tol, options
         self._models: dict[float, NumericModel] = {}
+        self._reports: dict[float, NumericModel] = {}  # complete models, packed together
         self._base: NumericModel | None = None
         self._pmap: KernelMap | None = None
         self.t0: float | None = None  # the section (None: the model's initial time)
@@ -182,6 +183,9 @@ class _Shooting:
     def numeric(self, lam: float, signals: bool = False) -> NumericModel:
         """The numeric model at ``lam``: for period maps only (its outputs NaN, not made)
         unless ``signals``, as the statistics of a reported orbit need."""
+        nm = self._reports.get(lam)  # (a complete model serves period maps too)
+        if nm is not None:
+            return nm
         key = (lam, signals)
         nm = self._models.get(key)
         if nm is None:
@@ -194,6 +198,19 @@ class _Shooting:
             if self._base is None:
                 self._base = nm
         return nm
+
+    def prepare_reports(self, lams: Sequence[float]) -> None:
+        """Pack the complete numeric models at ``lams`` (the orbits a branch reports) in one
+        vectorised call, with what runs and statistics derive from them: each costs a
+        fraction of a model made on its own."""
+        todo = sorted({float(v) for v in lams} - set(self._reports))
+        if not todo:
+            return
+        sets, errors = batch(self.model, [{**self.fixed, self.parameter: v} for v in todo])
+        derive(sets, self.options)
+        for k, lam in enumerate(todo):
+            if errors[k] is None:
+                self._reports[lam] = sets[k]
 
     def reported(self, lam: float) -> tuple[NumericModel, KernelMap]:
         """The complete numeric model at ``lam`` and a period map on it (for results)."""
@@ -369,6 +386,7 @@ def _follow(tracer: _Tracer, first: _Point, ways: tuple, result: ContinuationRes
     ends = [f"{w}: {h[3]}" for w, h in zip(words, halves, strict=True)]
     bid = len(result.branches)
     branch = Branch(id=bid, periods=prob.n, message="; ".join(([born] if born else []) + ends))
+    prob.prepare_reports([p.lam for p in ordered] + [s[3].lam for s in specials])
     branch.points = [tracer.sweep_point(p) for p in ordered]
     result.branches.append(branch)
     for index, kind, detail, p in sorted(specials, key=lambda s: s[3].lam):
