@@ -55,6 +55,7 @@ TURN = 0.8  # least cosine between consecutive tangents of an accepted step
 REACH = 0.5  # farthest a corrected point may lie from its predictor, in steps
 SECTION_GAP = 0.02  # nearest a transition may come to the section (fraction of a period)
 SWITCH_STEP = 1e-3  # first step onto a doubled branch (scaled arclength)
+REPORT_BLOCK = 256  # reported orbits whose complete models are packed together
 SMOOTH_MULTIPLIER = 1e-3  # a located fold / doubling / torus has its multiplier this close
 
 SPECIAL_TYPES = ("fold", "period_doubling", "torus", "grazing", "vanishing_segment")
@@ -202,8 +203,9 @@ class _Shooting:
     def prepare_reports(self, lams: Sequence[float]) -> None:
         """Pack the complete numeric models at ``lams`` (the orbits a branch reports) in one
         vectorised call, with what runs and statistics derive from them: each costs a
-        fraction of a model made on its own."""
-        todo = sorted({float(v) for v in lams} - set(self._reports))
+        fraction of a model made on its own. They replace those of the call before."""
+        todo = sorted({float(v) for v in lams})
+        self._reports.clear()  # (the models of the block before)
         if not todo:
             return
         sets, errors = batch(self.model, [{**self.fixed, self.parameter: v} for v in todo])
@@ -386,8 +388,14 @@ def _follow(tracer: _Tracer, first: _Point, ways: tuple, result: ContinuationRes
     ends = [f"{w}: {h[3]}" for w, h in zip(words, halves, strict=True)]
     bid = len(result.branches)
     branch = Branch(id=bid, periods=prob.n, message="; ".join(([born] if born else []) + ends))
-    prob.prepare_reports([p.lam for p in ordered] + [s[3].lam for s in specials])
-    branch.points = [tracer.sweep_point(p) for p in ordered]
+    # The reported orbits' complete models, packed a block at a time (a block's arrays
+    # are a few MB; a whole long branch's would be GB).
+    for lo in range(0, len(ordered), REPORT_BLOCK):
+        block = ordered[lo:lo + REPORT_BLOCK]
+        prob.prepare_reports([p.lam for p in block])
+        branch.points.extend(tracer.sweep_point(p) for p in block)
+        prob.prepare_reports([])
+    prob.prepare_reports([p.lam for *_, p in specials])
     result.branches.append(branch)
     for index, kind, detail, p in sorted(specials, key=lambda s: s[3].lam):
         orb = tracer.orbit(p)
