@@ -224,3 +224,18 @@ def test_resume_needs_a_checkpoint(model, tmp_path) -> None:
     path.write_text("not a checkpoint\n")
     Checkpoint(str(path), header(model), resume=False).close()
     assert json.loads(path.read_text().splitlines()[0])["model_sha256"] == model.fingerprint
+
+
+def test_a_sweep_longer_than_a_pack_is_its_parts_swept_apart(model) -> None:
+    """A long sweep packs its parameter sets a block of whole chunks at a time (the
+    memory of a block, not of the whole sweep); the blocks change nothing: the sweep is
+    its two parts swept on their own, point for point."""
+    from pwsys.core.options import SWEEP_PACK
+
+    values = np.linspace(0.5, 1.9, SWEEP_PACK + 3 * CHUNK + 1)  # (sticking: quick points)
+    whole = pwsys.sweep(model, "F", values, params=FIXED, chunk=CHUNK)
+    parts = [pwsys.sweep(model, "F", values[:SWEEP_PACK], params=FIXED, chunk=CHUNK),
+             pwsys.sweep(model, "F", values[SWEEP_PACK:], params=FIXED, chunk=CHUNK)]
+    assert len(whole.points) == len(values) and all(p.converged for p in whole.points)
+    assert [p.as_dict() for p in whole.points] == \
+        [p.as_dict() for part in parts for p in part.points]

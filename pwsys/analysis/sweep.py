@@ -34,6 +34,7 @@ from ..core.options import (
     POINT_MAX_WALL,
     RETRY_PERIODS,
     SWEEP_CHUNK,
+    SWEEP_PACK,
     TOL,
     SimOptions,
 )
@@ -293,6 +294,8 @@ def run_chunk(model: NumericModel, values: Sequence[float], errors: Sequence[str
 
 
 FAILURES = (PwsysError, ArithmeticError, ValueError, np.linalg.LinAlgError)
+AHEAD = 2  # chunks submitted per worker ahead of those running
+CLUSTER_WORKERS = 32  # workers assumed of an executor given (a Dask cluster)
 
 
 def derive(model: NumericModel, options: SimOptions) -> bool:
@@ -377,9 +380,9 @@ def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
     vals = np.asarray(values, dtype=float).ravel()
     if not np.all(np.isfinite(vals)):
         raise ParameterError(f"the values of '{parameter}' must be finite")
-    numeric, errors = batch(model, [{**fixed, parameter: float(v)} for v in vals])
-    if method:
-        numeric = numeric.with_solver(method=method)
+    local = executor is None and workers <= 1
+    packs = _Packs(model, [{**fixed, parameter: float(v)} for v in vals], chunk, method,
+                   SimOptions(max_events=max_events) if local else None)
     parts = [(i, min(i + chunk, len(vals))) for i in range(0, len(vals), chunk)]
     results: dict[int, list[SweepPoint]] = {}
     if checkpoint is not None:
@@ -404,23 +407,57 @@ def sweep(model: ModelLike, parameter: str, values: Sequence[float], *,
 
     def task(k: int) -> tuple:
         lo, hi = parts[k]
-        return (numeric[lo:hi], vals[lo:hi].tolist(), errors[lo:hi], n_max, tol, max_wall,
-                max_events, starts)
+        sets, errors = packs.chunk(lo, hi)
+        return (sets, vals[lo:hi].tolist(), errors, n_max, tol, max_wall, max_events, starts)
 
     todo = [k for k in range(len(parts)) if k not in results]
-    if executor is None and workers <= 1:
-        derive(numeric, SimOptions(max_events=max_events))  # once for every chunk
+    if local:
         for k in todo:
             base = done
             tick = (lambda i, b=base: progress(b + i, total)) if progress else None
             finish(k, run_chunk(*task(k), progress=tick))
     else:
         _run_parallel(task, parts, vals, todo, workers, executor, finish)
-    out = SweepResult(numeric.name, parameter, fixed, units=dict(numeric.structure.units),
-                      state_names=numeric.structure.state_names)
+    st = packs.structure()
+    out = SweepResult(st.name, parameter, fixed, units=dict(st.units),
+                      state_names=st.state_names)
     for k in range(len(parts)):
         out.points.extend(results[k])
     return out
+
+
+class _Packs:
+    """A sweep's parameter sets packed a block of whole chunks at a time (a block's
+    arrays are tens of MB; a long sweep's all at once would be GB), the block in use kept.
+
+    ``derived``: the options of the period maps when the chunks run in this process:
+    what every point needs is then derived once per block (:func:`derive`)."""
+
+    def __init__(self, model: ModelLike, overrides: list[dict[str, Any]], chunk: int,
+                 method: str | None, derived: SimOptions | None):
+        self.model, self.overrides, self.method, self.derived = model, overrides, method, \
+            derived
+        self.size = max(1, SWEEP_PACK // chunk) * chunk  # whole chunks per block
+        self.block: tuple[int, NumericModel, list[str | None]] | None = None
+
+    def chunk(self, lo: int, hi: int) -> tuple[NumericModel, list[str | None]]:
+        """The sets ``lo:hi`` (one chunk: within one block) and their errors."""
+        start = lo - lo % self.size
+        if self.block is None or self.block[0] != start:
+            sets, errors = batch(self.model, self.overrides[start:start + self.size])
+            if self.method:
+                sets = sets.with_solver(method=self.method)
+            if self.derived is not None:
+                derive(sets, self.derived)
+            self.block = (start, sets, errors)
+        start, sets, errors = self.block
+        return sets[lo - start:hi - start], errors[lo - start:hi - start]
+
+    def structure(self) -> Any:
+        """The model's structure (names and units of the results)."""
+        if self.block is None:
+            return batch(self.model, self.overrides[:1])[0].structure
+        return self.block[1].structure
 
 
 def _run_parallel(task: Callable[[int], tuple], parts: list[tuple[int, int]], vals: np.ndarray,
@@ -433,17 +470,33 @@ def _run_parallel(task: Callable[[int], tuple], parts: list[tuple[int, int]], va
     ex = executor
     if ex is None:
         own = ex = worker_pool(min(workers, len(todo)))  # no more processes than chunks
+    # Chunks are submitted as others finish, a few per worker ahead (a submitted chunk
+    # holds its arrays until it runs: all at once would hold the whole sweep's).
+    ahead = AHEAD * (workers if executor is None else CLUSTER_WORKERS)
     left = list(todo)
+    pending = list(todo)
+    running: dict[cf.Future, int] = {}
     try:
-        futures = {ex.submit(run_chunk, *task(k)): k for k in todo}
-        for fut in cf.as_completed(futures):
-            k = futures[fut]
-            try:
-                pts = fut.result()
-            except cf.process.BrokenProcessPool:
-                continue
-            finish(k, pts)
-            left.remove(k)
+        while pending or running:
+            while pending and len(running) < ahead:
+                try:
+                    running[ex.submit(run_chunk, *task(pending[0]))] = pending[0]
+                except cf.process.BrokenProcessPool:
+                    pending = []  # (what is left is run again below)
+                    break
+                pending.pop(0)
+            if not running:
+                break
+            finished, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+            for fut in finished:
+                k = running.pop(fut)
+                try:
+                    pts = fut.result()
+                except cf.process.BrokenProcessPool:
+                    pending = []
+                    continue
+                finish(k, pts)
+                left.remove(k)
     except KeyboardInterrupt:
         if own is not None:
             own.shutdown(wait=False, cancel_futures=True)

@@ -25,6 +25,7 @@ NEWTON_GAP = 3e-2  # plain integration: Newton is tried on period-n returns this
 UNIT_MULTIPLIER = 1e-8  # |mu - 1| of a Floquet multiplier taken as +1 (no isolated orbit)
 FAR_BEYOND = 1e6  # a fixed point this many times beyond the motion's reach is not an orbit
 SWEEP_CHUNK = 32  # points per chunk: fixed, so results do not depend on the worker count
+SWEEP_PACK = 1024  # parameter sets of a sweep packed together (whole chunks: ~30 MB)
 MAX_SWEEP_POINTS = 1_000_000  # steady states one sweep command may ask for
 OTHER_STARTS = 32  # Newton starts tried when the motion from the start does not settle
 START_SPREAD = 1.5  # their box: the one the motion visited, widened this many times
