@@ -1,15 +1,17 @@
 """A sweep chunk's consecutive plain points in one compiled call.
 
 Most points of a sweep are *plain*: Newton on the period-1 map converges from
-the predicted start (:func:`next_start`), and the orbit is stable, isolated (no
-Floquet multiplier at +1) and within the motion's reach. :func:`plain_points`
-runs such points one after another without leaving compiled code -- the same
-Newton (:func:`~.shooting.exact_newton`), multipliers, statistics and
-predictor the Python search uses, on the same arrays -- and stops at the first
-point that is not plain (no start, another period, no convergence, unstable,
-a multiplier at +1, an unusable parameter set), which the Python search
-(:func:`~.steady.find_orbit`) then takes from the same start. A point's result
-is the same either way: the compiled run only skips Python's per-point work.
+the predicted start (:func:`next_start`; without an orbit before, the initial
+state after the warm-up periods), and the orbit is stable, isolated (no Floquet
+multiplier at +1) and within the motion's reach. :func:`plain_points` runs such
+points one after another without leaving compiled code -- the same Newton
+(:func:`~.shooting.exact_newton`), multipliers, statistics and predictor the
+Python search uses, on the same arrays -- and stops at the first point that is
+not plain (another period, no convergence, unstable, a multiplier at +1, a map
+the kernel does not complete in one call, an unusable parameter set), which the
+Python search (:func:`~.steady.find_orbit`) then takes from the same start. A
+point's result is the same either way: the compiled run only skips Python's
+per-point work.
 """
 
 from __future__ import annotations
