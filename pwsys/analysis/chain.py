@@ -24,6 +24,7 @@ from numba import njit
 
 from ..core import kernel
 from ..core.engine import buffers, run_state, zeno_windows
+from ..core.kernel.flow import pack_set
 from ..core.kernel.run import COMPLETED, MODE, run
 from ..core.numeric import NumericModel
 from ..core.options import (
@@ -82,11 +83,9 @@ def plain_points(sets, shared, sig, moving, cyclic, acyclic, t0, periods, zeno_w
     """The points ``first, first + 1, ...`` of a chunk while they are plain; returns the
     first point that is not (to be searched from Python), or the chunk's length.
 
-    ``sets`` holds the chunk's per-set arrays ``(M, H, L, n_terms, resets, cond_rows,
-    guards, omegas)``, ``shared`` the structure's ``(n_guards, rule_ptr, rule_guard,
-    rule_direction, rule_target, cond_ptr, cond_strict, want, n, required, stubs)``:
-    point ``k``'s kernel tuple is made from them as :func:`~pwsys.core.kernel.pack_of`
-    makes it, with new work arrays. ``sig`` are the signals' terms of every set
+    ``sets`` and ``shared`` are the chunk's arrays (:func:`~pwsys.core.kernel.set_arrays`):
+    point ``k``'s kernel tuple is made from them (:func:`~pwsys.core.kernel.flow.pack_set`,
+    as :func:`~pwsys.core.kernel.pack_of` makes it). ``sig`` are the signals' terms of every set
     (:func:`~.stats.signal_terms`). ``seeds`` = ``(x, mode, periods, rules, count, ok)``,
     row 0 the orbit before the point, row 1 the one before that, is advanced in place;
     without an orbit before, the search starts from the set's initial state ``x0s[k]``
@@ -94,13 +93,10 @@ def plain_points(sets, shared, sig, moving, cyclic, acyclic, t0, periods, zeno_w
     ``out`` = ``(x0, mode0, iterations, residual, multipliers, n_multipliers, stats,
     fractions, rules, n_rules)``, a row per point.
     """
-    M, H, L, n_terms, resets, cond_rows, guards, omegas = sets
-    (n_guards, rule_ptr, rule_guard, rule_direction, rule_target, cond_ptr, cond_strict,
-     want, n, required, stubs) = shared
     kind, ptr, ta, tb, tc, nodes, ready = sig
     sx, smode, speriods, srules, scount, sok = seeds
     o_x, o_mode, o_it, o_res, o_mult, o_nmult, o_stats, o_frac, o_rules, o_nrules = out
-    nm, N = M.shape[1], M.shape[2]
+    nm = sets[0].shape[1]
     nn = sx.shape[1]
     x = np.empty(nn)
     nxt = np.empty(nn)
@@ -116,10 +112,7 @@ def plain_points(sets, shared, sig, moving, cyclic, acyclic, t0, periods, zeno_w
         mode = next_start(sx[0], smode[0], speriods[0], srules[0, :c1], sok[0], sx[1],
                           smode[1], speriods[1], srules[1, :c2], sok[1], values[k],
                           values[k - 1], values[k - 2] if k >= 2 else np.nan, x)
-        pm = (M[k], H[k], np.empty((nm, N, N)), np.empty((nm, n_terms[k], N, N)), L[k],
-              n_guards, rule_ptr, rule_guard, rule_direction, rule_target, resets[k],
-              cond_ptr, cond_rows[k], cond_strict, want, guards[k], omegas[k], n,
-              np.zeros(nm, dtype=np.bool_), required, stubs)
+        pm = pack_set(sets, shared, k)
         if mode < 0:
             # No orbit before: the model's initial state after the warm-up periods.
             status = run(pm, rs, yes, t0, x0s[k], initial_mode, t0 + warmup * periods[k],
@@ -252,13 +245,8 @@ class PlainRun:
                  usable: Sequence[bool], tol: float):
         st = model.structure
         c = np.ascontiguousarray
-        L, H, n_terms = kernel.steps_of(model, options.h_max)
         self.model = model
-        self.sets = (c(model.M), H, L, n_terms, c(model.resets), c(model.cond_rows),
-                     c(model.guards), c(model.omegas))
-        self.shared = (st.n_guards, st.rule_ptr, st.rule_guard, st.rule_direction,
-                       st.rule_target, st.cond_ptr, st.cond_strict, st.want, st.n,
-                       st.required, st.stubs)
+        self.sets, self.shared = kernel.set_arrays(model, options.h_max)
         self.sig = (st.signal_kind, *signal_terms(model))
         self.moving = moving_states(model, None)
         self.periods = c(model.forcing_periods(), dtype=float)

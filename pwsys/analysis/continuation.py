@@ -394,7 +394,6 @@ def _follow(tracer: _Tracer, first: _Point, ways: tuple, result: ContinuationRes
         block = ordered[lo:lo + REPORT_BLOCK]
         prob.prepare_reports([p.lam for p in block])
         branch.points.extend(tracer.sweep_point(p) for p in block)
-        prob.prepare_reports([])
     prob.prepare_reports([p.lam for *_, p in specials])
     result.branches.append(branch)
     for index, kind, detail, p in sorted(specials, key=lambda s: s[3].lam):

@@ -83,7 +83,8 @@ class _CompileNotice(_event.Listener):
 
 _event.register("numba:compile", _CompileNotice())
 
-from .flow import steps as _steps  # noqa: E402 - after the notice is listening
+from .flow import pack_set as _pack_set  # noqa: E402 - after the notice is listening
+from .flow import steps as _steps  # noqa: E402
 from .run import (  # noqa: E402
     COMPLETED,
     DIVERGED,
@@ -107,8 +108,8 @@ from .samples import sample_states, signal_values  # noqa: E402
 
 __all__ = ["COMPLETED", "DIVERGED", "ESCAPE", "ESCAPED", "INCONSISTENT", "MAX_EVENTS", "MODE",
            "PAUSED", "STUCK", "TIME", "UNEXPLORED", "ZENO", "ZENO_COUNT", "ZENO_LIMIT",
-           "new_state", "pack_of", "run", "sample_states", "signal_values", "spectral_radii",
-           "start", "steps_of"]
+           "new_state", "pack_of", "run", "sample_states", "set_arrays", "signal_values",
+           "spectral_radii", "start", "steps_of"]
 
 
 def spectral_radii(model: NumericModel, like: NumericModel | None = None) -> np.ndarray:
@@ -170,20 +171,23 @@ def pack_of(model: NumericModel, k: int = 0, h_max: float | None = None,
     key = ("pack", k, h_max)
     pm = model.cache.get(key)
     if pm is None:
-        st = model.structure
         if like is not None:
             spectral_radii(model, like)
-        L, H, n_terms = steps_of(model, h_max)
-        c = np.ascontiguousarray
-        nm, N = st.n_modes, st.N
-        pm = (c(model.M[k]), H[k], np.empty((nm, N, N)),
-              np.empty((nm, int(n_terms[k]), N, N)), L[k], st.n_guards, st.rule_ptr,
-              st.rule_guard, st.rule_direction, st.rule_target, c(model.resets[k]),
-              st.cond_ptr, c(model.cond_rows[k]), st.cond_strict, st.want,
-              c(model.guards[k]), c(model.omegas[k]), st.n, np.zeros(nm, dtype=np.bool_),
-              st.required, st.stubs)
-        model.cache[key] = pm
+        pm = model.cache[key] = _pack_set(*set_arrays(model, h_max), k)
     return pm
+
+
+def set_arrays(model: NumericModel, h_max: float | None = None) -> tuple[tuple, tuple]:
+    """``(sets, shared)``: the arrays of every parameter set and of the structure that a
+    set's kernel tuple is made of (:func:`~.flow.pack_set`; steps and ladders from
+    :func:`steps_of`)."""
+    st = model.structure
+    L, H, n_terms = steps_of(model, h_max)
+    c = np.ascontiguousarray
+    return ((c(model.M), H, L, n_terms, c(model.resets), c(model.cond_rows), c(model.guards),
+             c(model.omegas)),
+            (st.n_guards, st.rule_ptr, st.rule_guard, st.rule_direction, st.rule_target,
+             st.cond_ptr, st.cond_strict, st.want, st.n, st.required, st.stubs))
 
 
 def steps_of(model: NumericModel, h_max: float | None = None) -> tuple:

@@ -99,6 +99,23 @@ def steps(M, G, n_guards, omegas, rho, h_max):
 
 
 @njit(cache=True)
+def pack_set(sets, shared, k):
+    """Parameter set ``k``'s kernel tuple (:func:`pwsys.core.kernel.pack_of`) from the
+    arrays of every set, ``sets`` = ``(M, H, L, n_terms, resets, cond_rows, guards,
+    omegas)``, and the structure's, ``shared`` = ``(n_guards, rule_ptr, rule_guard,
+    rule_direction, rule_target, cond_ptr, cond_strict, want, n, required, stubs)``
+    (:func:`pwsys.core.kernel.set_arrays`), with new work arrays."""
+    M, H, L, n_terms, resets, cond_rows, guards, omegas = sets
+    (n_guards, rule_ptr, rule_guard, rule_direction, rule_target, cond_ptr, cond_strict,
+     want, n, required, stubs) = shared
+    nm, N = M.shape[1], M.shape[2]
+    return (M[k], H[k], np.empty((nm, N, N)), np.empty((nm, n_terms[k], N, N)), L[k],
+            n_guards, rule_ptr, rule_guard, rule_direction, rule_target, resets[k], cond_ptr,
+            cond_rows[k], cond_strict, want, guards[k], omegas[k], n,
+            np.zeros(nm, dtype=np.bool_), required, stubs)
+
+
+@njit(cache=True)
 def prepare_mode(pm, m):
     """Mode ``m``'s series ``T_k = M^k / k!`` and step propagator ``PHI = expm(M h)``."""
     M, H, PHI, T, READY = pm[0], pm[1], pm[2], pm[3], pm[18]

@@ -14,7 +14,7 @@
   monotone pieces, and each sign change in a wanted direction is refined with
   Brent's method (:func:`brent`, scipy's ``brentq`` step for step). A touch
   within rounding of zero is a graze, not two crossings. The search takes the
-  first (:func:`poly_crossing`).
+  first.
 
 The same polynomial search locates the extrema of outputs (every zero of
 ``y'`` on a step, see :mod:`pwsys.analysis.stats`).
@@ -85,17 +85,6 @@ def brent(c, d, a, b, h, v_end, offset, xtol, rtol):
             xcur += delta if sbis > 0 else -delta
         fcur = poly_value(c, d, xcur, h, v_end, offset)
     return xcur
-
-
-@njit(cache=True)
-def poly_crossing(c, h, v_end, offset, lo, s_start, want_up, want_down, touch):
-    """First sign change of ``c[0] - offset`` on ``[lo, h]`` in a wanted direction:
-    ``(tau, direction)``, or ``(-1, 0)`` (:func:`poly_roots`' first)."""
-    roots = np.empty(1)
-    dirs = np.empty(1)
-    if poly_roots(c, h, v_end, offset, lo, s_start, want_up, want_down, touch, roots, dirs):
-        return roots[0], dirs[0]
-    return -1.0, 0.0
 
 
 @njit(cache=True)
@@ -176,7 +165,7 @@ def poly_roots(c, h, v_end, offset, lo, s_start, want_up, want_down, touch, root
 
 @njit(cache=True)
 def first_crossing(L, ng, i, z, M, h, s_start, want_up, want_down, offset, slope, z_end,
-                   V, c, out_z):
+                   V, c, out_z, root1, dir1):
     """First crossing of guard ``i`` minus ``offset + slope tau`` on ``[0, h]`` from ``z``:
     ``(tau, direction)`` or ``(-1, 0)``; ``out_z`` receives the state there, already past
     the guard."""
@@ -198,9 +187,10 @@ def first_crossing(L, ng, i, z, M, h, s_start, want_up, want_down, offset, slope
     for j in range(N):
         absrow += abs(L[i, j]) * abs(z[j])
     touch = 64 * EPS * absrow + abs(offset) * 4 * EPS
-    root, sb = poly_crossing(c, h, v_end, offset, 0.0, s_start, want_up, want_down, touch)
-    if sb == 0.0:
+    if not poly_roots(c, h, v_end, offset, 0.0, s_start, want_up, want_down, touch, root1,
+                      dir1):
         return -1.0, 0.0
+    root, sb = root1[0], dir1[0]
     # The state returned must be past the guard itself, not only the polynomial.
     step = XTOL
     for _ in range(60):
@@ -309,7 +299,8 @@ def flagged(prev, g0, g1, d0, d1, e0, e1, h):
 def workspace(N, GM, K):
     """Work arrays of the search, made once per run (not per mode visit)."""
     return (np.empty(GM), np.empty(GM), np.empty(N), np.empty(N), np.empty(N),
-            np.empty((K, N)), np.empty((3, K)), np.empty(3 * GM), np.empty(3 * GM))
+            np.empty((K, N)), np.empty((3, K)), np.empty(3 * GM), np.empty(3 * GM),
+            np.empty(1), np.empty(1))
 
 
 @njit(cache=True)
@@ -328,7 +319,7 @@ def search(M, PHI, T, L, ng, h, t_a, z_a, t_end, signs, want, offsets, slopes, s
     :data:`DIVERGED` if the state stops being finite.
     """
     N = z_a.shape[0]
-    cur, prev, z_b, z_n, zc, Vt, coef, v_b, v_n = ws
+    cur, prev, z_b, z_n, zc, Vt, coef, v_b, v_n, root1, dir1 = ws
     if ng == 0:
         # No guard: nothing to find; the flow is still stepped (budget, divergence).
         for q in range(N):
@@ -397,7 +388,7 @@ def search(M, PHI, T, L, ng, h, t_a, z_a, t_end, signs, want, offsets, slopes, s
                 continue
             tau, dr = first_crossing(L, ng, i, z_b, M, hj, s_start, want[i, 0], want[i, 1],
                                      offsets[i] + slopes[i] * (t_b - t_a), slopes[i], z_n,
-                                     Vt, coef, zc)
+                                     Vt, coef, zc, root1, dir1)
             if dr != 0.0:
                 f_guard[count] = i
                 f_t[count] = t_b + tau
