@@ -170,6 +170,7 @@ class _ModeData:
 
 
 _GROWING = threading.RLock()
+_OVERRIDDEN = "overridden"  # a numeric model's cache: the names its numbers were given for
 
 
 @dataclass
@@ -269,9 +270,15 @@ class CompiledModel:
             vec[self.parameter_names.index(name)] = v
         return {k: values[k] for k in self.parameter_names}
 
-    def parameter_table(self, overrides: Sequence[Mapping[str, float | str]]
+    def parameter_table(self, overrides: Sequence[Mapping[str, float | str]], *,
+                        like: NumericModel | None = None
                         ) -> tuple[np.ndarray, list[str | None]]:
         """Parameter values of many override sets at once (a sweep's points).
+
+        ``like``, a numeric model of one set made by :meth:`numeric` from numbers for the
+        same names as the one set of ``overrides``, is where the values that read no
+        changed number are taken from (a continuation step: only the parameter and what
+        depends on it are evaluated again).
 
         Returns
         -------
@@ -280,11 +287,12 @@ class CompiledModel:
         errors : list of str or None
             Why each set is invalid (the message :meth:`parameters` would raise), or None.
         """
-        P, errors = self._parameter_table(overrides)
+        P, errors = self._parameter_table(overrides, like)
         self._check_initial_modes(P, errors)
         return P, errors
 
-    def _parameter_table(self, overrides: Sequence[Mapping[str, float | str]]
+    def _parameter_table(self, overrides: Sequence[Mapping[str, float | str]],
+                         like: NumericModel | None = None
                          ) -> tuple[np.ndarray, list[str | None]]:
         K = len(overrides)
         names = self.parameter_names
@@ -306,23 +314,29 @@ class CompiledModel:
                     errors[k] = str(exc)
             return P, errors
         one = K == 1  # (then the closures read plain floats, kept in step with P)
+        order = self._param_order
+        if one and like is not None and like.structure is self.structure and len(like) == 1 \
+                and like.cache.get(_OVERRIDDEN) == frozenset(keys):
+            base = like.parameters[0]
+            P[:, 0] = base
+            order = self._readers(frozenset(keys), frozenset(
+                k for k in keys if float(overrides[0][k]) != base[self._param_index[k]]))
         env = P[:, 0].tolist() if one else P
+        index = self._param_index
         with np.errstate(all="ignore"):
-            for name in self._param_order:  # numbers break no dependency: the order holds
-                i = names.index(name)
+            for name in order:  # numbers break no dependency: the order holds
+                i = index[name]
                 if name in keys:
                     P[i] = [float(o[name]) for o in overrides]
                 else:
-                    fn = self._param_fns.get(name)
-                    if fn is None:
-                        order = {symbol(n): j for j, n in enumerate(names)}
-                        fn = self._param_fns[name] = numeric(self._param_exprs[name], order)
-                    P[i] = fn(env)  # (a number or one value per set)
+                    P[i] = self._param_fn(name)(env)  # (a number or one value per set)
                 if one:
                     env[i] = float(P[i, 0])
-        lo, hi, positive = self._bounds()
-        with np.errstate(invalid="ignore"):
-            fine = np.isfinite(P) & (P >= lo) & (P <= hi) & ((P > 0) | ~positive)
+            # (the values taken from ``like`` were checked when it was made)
+            rows = slice(None) if order is self._param_order else [index[n] for n in order]
+            lo, hi, positive = (b[rows] for b in self._bounds())
+            Q = P[rows]
+            fine = np.isfinite(Q) & (Q >= lo) & (Q <= hi) & ((Q > 0) | ~positive)
         if fine.all():  # (the usual case: no set breaks a bound; else say which and why)
             return P, errors
         for i, name in enumerate(names):
@@ -343,6 +357,39 @@ class CompiledModel:
                         errors[k] = f"parameter {name} = {v[k]:g} {what}"
         P[:, [k for k in range(K) if errors[k] is not None]] = np.nan
         return P, errors
+
+    def _param_fn(self, name: str) -> Program:
+        """Parameter ``name``'s expression as a program of the parameter vector."""
+        fn = self._param_fns.get(name)
+        if fn is None:
+            order = {symbol(n): j for j, n in enumerate(self.parameter_names)}
+            fn = self._param_fns[name] = numeric(self._param_exprs[name], order)
+        return fn
+
+    @cached_property
+    def _param_index(self) -> dict[str, int]:
+        return {n: i for i, n in enumerate(self.parameter_names)}
+
+    def _readers(self, keys: frozenset[str], moved: frozenset[str]) -> list[str]:
+        """The parameters to evaluate when the numbers for ``moved`` (of the override
+        names ``keys``) change: those and every other parameter that reads one of them,
+        directly or through another, in dependency order."""
+        key = ("readers", keys, moved)
+        out = self._plans.get(key)
+        if out is None:
+            index = self._param_index
+            reads = {index[k] for k in moved}
+            out = []
+            for name in self._param_order:
+                if name in moved:
+                    out.append(name)
+                elif name not in keys and self._param_fn(name).variables & reads:
+                    out.append(name)
+                    reads.add(index[name])
+            if len(self._plans) > 64:
+                self._plans.clear()
+            self._plans[key] = out
+        return out
 
     def _bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per parameter (a column each): its minimum, maximum and whether it must be
@@ -479,8 +526,9 @@ class CompiledModel:
         """
         if like is None:
             self.parameters(overrides)  # names, expressions and bounds, with their lines
+        overrides = dict(overrides or {})
         with _GROWING:  # not while another thread grows the model
-            P, errors = self.parameter_table([dict(overrides or {})])
+            P, errors = self.parameter_table([overrides], like=like)
             if errors[0] is None:
                 changed = None
                 if like is not None and like.structure is self.structure and len(like) == 1:
@@ -490,6 +538,8 @@ class CompiledModel:
                                          signals=signals or changed is None)
         if errors[0] is not None:
             raise ParameterError(errors[0])
+        if all(isinstance(v, int | float) for v in overrides.values()):
+            model.cache[_OVERRIDDEN] = frozenset(overrides)  # (what a later ``like`` reads)
         return model
 
     def _pack_table(self, P: np.ndarray, errors: list[str | None],
@@ -559,9 +609,9 @@ class CompiledModel:
         sets whose flow or initial state is not finite get their error."""
         st = self.structure
         M, x0 = arrays[0], arrays[-1]
-        bad_flow = ~np.isfinite(M).all(axis=(2, 3))
-        bad_x0 = ~np.isfinite(x0).all(axis=1)
-        if bad_flow.any() or bad_x0.any():
+        if not (np.isfinite(M).all() and np.isfinite(x0).all()):
+            bad_flow = ~np.isfinite(M).all(axis=(2, 3))
+            bad_x0 = ~np.isfinite(x0).all(axis=1)
             for k in np.flatnonzero(bad_flow.any(axis=1) | bad_x0).tolist():
                 if errors[k] is not None:
                     continue
@@ -602,8 +652,7 @@ class CompiledModel:
                 for mi, k, q in plan["quads"]:
                     quads[:, mi, n + k] = q.evaluate_batch(P, N)
             else:
-                rows = np.full_like(base.signal_rows, np.nan)
-                quads = np.full_like(base.signal_quads, np.nan)
+                rows, quads, _ = self._unmade(base)
             resets = base.resets.copy()
             for r_i, i, rr in plan["resets"]:
                 resets[:, r_i, i] = rr.evaluate_batch(P, N)
@@ -615,11 +664,24 @@ class CompiledModel:
                 for i, r in plan["inputs"]:
                     inputs[:, i] = r.evaluate_batch(P, N)
             else:
-                inputs = np.full_like(base.input_rows, np.nan)
+                inputs = self._unmade(base)[2]
             x0 = base.x0.copy()
             for i, fn in plan["x0"]:
                 x0[:, i] = np.broadcast_to(np.asarray(fn(_env(P)), dtype=float), K)
         return self._finish(P, errors, M, G, resets, conds, rows, quads, inputs, om, x0)
+
+    def _unmade(self, base: NumericModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """NaN signal rows, quadratic forms and input rows shaped like ``base``'s: what a
+        model for period maps only holds (one copy, shared by such models: nothing writes
+        a model's arrays, and a read-only flag would give compiled code another type)."""
+        key = ("unmade", base.signal_rows.shape, base.signal_quads.shape,
+               base.input_rows.shape)
+        out = self._plans.get(key)
+        if out is None:
+            out = self._plans[key] = tuple(
+                np.full_like(a, np.nan) for a in
+                (base.signal_rows, base.signal_quads, base.input_rows))
+        return out
 
     def _plan(self, changed: frozenset[int], base: NumericModel) -> dict[str, list]:
         """Where the forms that read a parameter in ``changed`` go in the arrays: the
