@@ -33,3 +33,43 @@ def run_cli(capsys, *argv: object) -> tuple[int, str, str]:
         rc = exc.code if isinstance(exc.code, int) else 1
     out, err = capsys.readouterr()
     return rc, out, err
+
+
+def unreported_bifurcations(result) -> list[tuple[str, int, float]]:
+    """What a continuation result's points show and its special points do not name:
+    ``(type, branch, value)`` for each period doubling (the product of ``1 + mu`` over
+    the Floquet multipliers changing sign between consecutive points of one transition
+    sequence) and each fold (the parameter turning back at a point between two of the
+    same sequence) without a special point of that type on the branch within the
+    points' span. Read from the reported points alone, not from how they were found."""
+    import numpy as np
+
+    missing = []
+    for branch in result.branches:
+        pts = branch.points
+        named = {t: [s.value for s in result.special_points
+                     if s.branch == branch.id and s.type == t]
+                 for t in ("period_doubling", "fold")}
+
+        def named_within(kind, lo, hi, named=named):
+            return any(lo - 1e-9 <= v <= hi + 1e-9 for v in named[kind])
+
+        def pd_test(p):
+            mu = np.array([complex(*m) for m in p.floquet_multipliers])
+            return float(np.prod(1.0 + mu).real) if mu.size else None
+
+        for a, b in zip(pts, pts[1:], strict=False):
+            fa, fb = pd_test(a), pd_test(b)
+            if a.sequence == b.sequence and fa is not None and fb is not None \
+                    and fa * fb < 0:
+                lo, hi = sorted((a.value, b.value))
+                if not named_within("period_doubling", lo, hi):
+                    missing.append(("period_doubling", branch.id, 0.5 * (lo + hi)))
+        for a, b, c in zip(pts, pts[1:], pts[2:], strict=False):
+            if a.sequence == b.sequence == c.sequence \
+                    and (b.value - a.value) * (c.value - b.value) < 0:
+                lo, hi = min(a.value, b.value, c.value), max(a.value, b.value, c.value)
+                span = hi - lo
+                if not named_within("fold", lo - span, hi + span):
+                    missing.append(("fold", branch.id, b.value))
+    return missing

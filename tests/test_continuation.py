@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import unreported_bifurcations
 from scipy.optimize import minimize_scalar
 
 import pwsys
@@ -76,6 +77,15 @@ def test_fold_period_doubling_and_grazing_of_the_impacting_branch(above):
     assert kinds["grazing"].value < kinds["fold"].value
     pts = above.branches[0].points
     assert any(p.stable for p in pts) and any(p.stable is False for p in pts)
+
+
+def test_every_doubling_and_fold_the_points_show_is_reported(below, above):
+    """Where the reported points themselves show a multiplier crossing -1 or the
+    branch turning back, a period doubling or a fold is named there (the arclength
+    of the locating search and the corrector's are one: a doubling between points
+    found at a fixed parameter value was once lost to the mismatch)."""
+    assert unreported_bifurcations(below) == []
+    assert unreported_bifurcations(above) == []
 
 
 def test_branch_switching_at_the_period_doubling(impact, above):
@@ -215,3 +225,25 @@ def test_updates_from_bases_that_differ_elsewhere_are_each_right():
         full, updated = model.numeric(new), model.numeric(new, like=base)
         for array in ("M", "input_rows", "signal_quads", "x0"):
             assert getattr(full, array).tobytes() == getattr(updated, array).tobytes(), (tp, array)
+
+
+def test_a_parameter_that_reads_the_moved_one_is_evaluated_again():
+    """From ``like`` only the parameters that read a moved number are evaluated again
+    (here ``d`` reads ``omega``, ``c`` reads ``k``): each set equals the one made from
+    scratch, a derived value that breaks its bound is refused as from scratch, and a
+    base given numbers for other names does not lend them."""
+    text = (MODELS / "impact.yaml").read_text()
+    text = text.replace("d:     {value: 1.0,", "d:     {value: 1.5 - omega,").replace(
+        "c:     {value: 0.1,", "c:     {value: 0.1*sqrt(k),")
+    model = pwsys.loads(text)
+    base = model.numeric({"omega": 0.5})
+    for w in (0.6, 0.9, 1.2):
+        full, updated = model.numeric({"omega": w}), model.numeric({"omega": w}, like=base)
+        assert updated.parameter_values()["d"] == 1.5 - w
+        for array in ("parameters", "M", "guards", "resets", "x0", "signal_rows"):
+            assert getattr(full, array).tobytes() == getattr(updated, array).tobytes(), array
+    with pytest.raises(pwsys.ParameterError, match="parameter d = -0.1 must be > 0"):
+        model.numeric({"omega": 1.6}, like=base)
+    stiff = model.numeric({"omega": 0.5, "k": 4.0})
+    moved = model.numeric({"omega": 0.6}, like=stiff)
+    assert moved.parameter_values()["k"] == 1.0 and moved.parameter_values()["c"] == 0.1

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import unreported_bifurcations
 
 import pwsys
 
@@ -120,6 +121,20 @@ def test_one_branch_bends_over_through_both_folds(result, folds, parts):
                                                                             _x_max(b))
     # No contact on the back flank anywhere: single-sided impacts.
     assert min(p.outputs["x"]["min"] for p in pts) > -1.0
+
+
+def test_every_doubling_and_fold_the_points_show_is_reported(model, result):
+    """Where the reported points show a multiplier crossing -1 or the branch turning
+    back, a period doubling or a fold is named. The default clearance model's period-2
+    branch doubles again near omega = 0.9367 between two points found at a fixed
+    parameter value; the search that locates it once measured its steps along the
+    tangent, not as the corrector takes them, and lost it."""
+    assert unreported_bifurcations(result) == []
+    default = pwsys.continuation(model, "omega", 0.5, 1.5, max_points=250)
+    assert unreported_bifurcations(default) == []
+    doublings = [s.value for s in default.special_points
+                 if s.type == "period_doubling" and s.branch == 1]
+    assert any(abs(v - 0.93667069) < 1e-6 for v in doublings), doublings
 
 
 def test_each_fold_has_a_multiplier_at_plus_one(folds):

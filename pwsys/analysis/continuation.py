@@ -9,6 +9,16 @@ the parameter by the range). ``P``'s Jacobian in ``x`` is exact (the kernel's
 saltation product); in ``lam`` it is a forward difference. So the branch goes
 through folds, where a sweep jumps.
 
+Away from folds (no Floquet multiplier within :data:`NATURAL_GAP` of +1) the
+orbit is isolated at fixed ``lam``, and the corrector holds ``lam`` at the
+predictor's value instead of the arclength condition: Newton on ``x`` alone
+(:func:`~.shooting.newton`, compiled), on one model, with no derivative in
+``lam``. There the tangent is the derivative of the quadratic through the last
+three points (a second-order estimate: a predictor needs no more), so a step
+costs the maps of its Newton iterations and nothing else; near a fold, at a
+change of the transition sequence or of the section, the tangent is the null
+vector of the Jacobian, as the fold test and the arclength corrector need.
+
 Between two points of the branch the test functions are watched, and a sign
 change is located by bisection with secant steps in the arclength (each trial
 point is a corrected orbit):
@@ -36,13 +46,13 @@ from ..core.numeric import FALLING, RISING, ModelLike, NumericModel, batch, expl
 from ..core.options import MAX_EVENTS, N_MAX, TOL, SimOptions
 from ..errors import ParameterError, SimulationError
 from .orbit import PeriodicOrbit
-from .shooting import KernelMap, PeriodImage, floquet, residual
+from .shooting import KernelMap, PeriodImage, floquet, newton, residual
 from .stats import guard_extrema, segment_states
 from .steady import build_orbit, period_map, steady_state
 from .sweep import SweepPoint, derive
 
 STEP = 0.02  # default arclength step (the parameter range is 1)
-MAX_STEP = 0.1
+MAX_STEP = 0.05  # (a branch drawn from points at most this far apart looks smooth)
 MIN_STEP = 1e-7
 MAX_CORRECTOR = 12  # Newton iterations of one corrector
 LOCATE_TOL = 1e-12  # special points are located to this fraction of a step
@@ -52,10 +62,12 @@ GRAZING_MARGIN = 1e-12  # a grazing point reached by extrapolation: this far fro
 TOUCH_SAMPLES = 2000  # per forcing period: where an orbit nears a guard it also crosses
 FD_STEP = 1e-7  # relative step of the parameter derivative
 TURN = 0.8  # least cosine between consecutive tangents of an accepted step
+GROW_TURN = 0.995  # least cosine between them for a longer next step (6 degrees)
 REACH = 0.5  # farthest a corrected point may lie from its predictor, in steps
 SECTION_GAP = 0.02  # nearest a transition may come to the section (fraction of a period)
 SWITCH_STEP = 1e-3  # first step onto a doubled branch (scaled arclength)
 REPORT_BLOCK = 256  # reported orbits whose complete models are packed together
+NATURAL_GAP = 0.2  # nearest a multiplier may be to +1 for a corrector at fixed parameter
 SMOOTH_MULTIPLIER = 1e-3  # a located fold / doubling / torus has its multiplier this close
 
 SPECIAL_TYPES = ("fold", "period_doubling", "torus", "grazing", "vanishing_segment")
@@ -162,6 +174,8 @@ class _Point:
     mults: np.ndarray | None = None
     t0: float = 0.0  # the section: the forcing phase (time) where x is the state
     orbit: PeriodicOrbit | None = None  # as reported (made once, by _Tracer.orbit)
+    estimated: bool = False  # tau from the points before (_Tracer._tangent_along)
+    seq: tuple[str, ...] | None = None  # the transition sequence (made once, by sequence)
 
     @property
     def u(self) -> np.ndarray:
@@ -433,20 +447,15 @@ class _Tracer:
 
     # ---------------------------------------------------------------- one point
     def correct_at(self, x: np.ndarray, mode: int, lam: float) -> _Point:
-        """Newton at a fixed parameter value (the start, a switch of the phase mode)."""
+        """Newton at a fixed parameter value (:func:`~.shooting.newton`): the start, a
+        switch of the phase mode, and the steps away from folds (:meth:`correct`)."""
         prob = self.prob
-        x = np.array(x, dtype=float)
-        for it in range(1, MAX_CORRECTOR + 1):
-            img = prob.image(x, mode, lam)
-            if img.mode != mode:
-                x, mode = img.x.copy(), img.mode
-                continue
-            if residual(x, img) <= prob.tol:
-                return self._finish(_Point(x, lam, mode, img, it, t0=img.record.t0))
-            A = prob.system(x, img, np.zeros_like(x))[:, :-1]
-            r = np.where(img.active, img.x - x, 0.0)
-            x = x - np.linalg.lstsq(A, r, rcond=None)[0]
-        raise SimulationError(f"no periodic orbit converged at {prob.parameter}={lam:g}")
+        pm = prob.pmap(lam)
+        r = newton(pm, x, mode, prob.n, prob.tol, MAX_CORRECTOR, pm.cyclic)
+        if not r.converged or r.image is None:
+            raise SimulationError(f"no periodic orbit converged at {prob.parameter}={lam:g}")
+        return self._finish(_Point(r.x, lam, r.mode, r.image, r.iterations,
+                                   t0=r.image.record.t0))
 
     def correct(self, base: _Point, s: float) -> _Point | None:
         """The orbit at arclength ``s`` from ``base`` along its tangent (None: Newton
@@ -457,6 +466,17 @@ class _Tracer:
         W, tau = self.W, base.tau
         u = base.u + s * tau / W
         x, lam, mode = u[:-1].copy(), float(u[-1]), base.mode
+        if self._natural(base):
+            # Far from a fold the orbit at the predictor's parameter value is isolated:
+            # Newton there needs no parameter derivative, and its model serves every
+            # iteration.
+            try:
+                p = self.correct_at(x, mode, lam)
+            except (SimulationError, ParameterError):
+                return None
+            if float(np.linalg.norm((p.u - u) * W)) > REACH * abs(s):
+                return None
+            return p
         f_lam = None  # dP/dlam at the predictor, a chord for the whole corrector
         history: list[float] = []
         for it in range(1, MAX_CORRECTOR + 1):
@@ -527,6 +547,45 @@ class _Tracer:
         t /= np.linalg.norm(t)
         return t if float(np.dot(t, previous)) >= 0 else -t
 
+    def _tangent_along(self, pts: list[_Point], p: _Point) -> np.ndarray:
+        """The tangent at ``p``, the point after ``pts``: away from folds, where the last
+        two points and ``p`` were all corrected at a fixed parameter value (no multiplier
+        near +1) on one section, the derivative of the quadratic through the three (in
+        the chord length; its error is second order in the steps, as a predictor needs);
+        else :meth:`tangent`, which costs a map at another parameter value."""
+        a, b = pts[-2:] if len(pts) >= 2 else (None, pts[-1])
+        if a is None or not all(self._natural(q) for q in (a, b, p)) \
+                or not a.t0 == b.t0 == p.t0 or not a.mode == b.mode == p.mode \
+                or not self.sequence(a) == self.sequence(b) == self.sequence(p):
+            return self.tangent(p, b.tau)  # (a fold near, or a corner of the branch)
+        W = self.W
+        u0, u1, u2 = a.u * W, b.u * W, p.u * W
+        h1, h2 = float(np.linalg.norm(u1 - u0)), float(np.linalg.norm(u2 - u1))
+        if not (h1 > 0 and h2 > 0):
+            return self.tangent(p, b.tau)
+        t = (u2 * (2 * h2 + h1) / (h2 * (h1 + h2)) - u1 * (h1 + h2) / (h1 * h2)
+             + u0 * h2 / (h1 * (h1 + h2)))
+        t /= np.linalg.norm(t)
+        p.estimated = True
+        return t if float(np.dot(t, b.tau)) >= 0 else -t
+
+    def _arclength(self, a: _Point, b: _Point) -> float:
+        """The step ``s`` from ``a`` at which :meth:`correct` gives ``b``'s orbit: in
+        the parameter where the corrector holds it at the predictor's value, else along
+        ``a``'s tangent (the arclength condition)."""
+        tau, W = a.tau, self.W
+        if self._natural(a) and tau[-1] != 0.0:
+            return float((b.lam - a.lam) * W[-1] / tau[-1])
+        return float(np.dot(tau, (b.u - a.u) * W))
+
+    @staticmethod
+    def _natural(p: _Point) -> bool:
+        """Whether ``p``'s orbit is isolated at its parameter value with room: no Floquet
+        multiplier within :data:`NATURAL_GAP` of +1 (no fold near)."""
+        mu = p.mults
+        return mu is not None and bool(mu.size) and \
+            min(abs(m - 1.0) for m in mu.tolist()) >= NATURAL_GAP
+
     # ---------------------------------------------------------------- the branch
     def trace(self, first: _Point, orient: np.ndarray
               ) -> tuple[list[_Point], list[tuple[int, str, str, _Point]], str]:
@@ -542,6 +601,15 @@ class _Tracer:
         why = f"{self.max_points} points (max_points)"
         while len(pts) < self.max_points:
             nxt = self.correct(cur, h)
+            if nxt is None and cur.estimated:
+                # A step failed along the quadratic's tangent: not shorter, along the
+                # tangent itself first.
+                cur.estimated = False
+                try:
+                    cur.tau = self.tangent(cur, cur.tau)
+                except SimulationError:
+                    pass
+                continue
             if nxt is None:
                 h /= 2
                 if h < MIN_STEP:
@@ -559,7 +627,7 @@ class _Tracer:
                     break
                 continue
             try:
-                nxt.tau = self.tangent(nxt, cur.tau)
+                nxt.tau = self._tangent_along(pts, nxt)
             except SimulationError:
                 h /= 2
                 continue
@@ -574,6 +642,7 @@ class _Tracer:
                 why = f"the end of the range at {prob.parameter}={pts[-1].lam:.10g}"
                 break
             specials.extend((len(pts), t, d, p) for t, d, p in self.watch(cur, nxt))
+            prev_tau = cur.tau
             nxt = self._reseat(nxt)
             pts.append(nxt)
             cur = nxt
@@ -588,8 +657,11 @@ class _Tracer:
             if self.progress:  # the share of the range the branch has covered
                 self.seen = (min(self.seen[0], cur.lam), max(self.seen[1], cur.lam))
                 self.progress((self.seen[1] - self.seen[0]) / (self.hi - self.lo))
-            h = min(self.max_step, h * (1.5 if nxt.iterations <= 3 else
-                                         1.0 if nxt.iterations <= 6 else 0.5))
+            # Longer steps where Newton converged quickly and the branch is nearly straight
+            # (a step that turns the tangent further would draw the branch as a polygon).
+            grow = 1.5 if float(np.dot(nxt.tau, prev_tau)) >= GROW_TURN else 1.0
+            h = min(self.max_step, h * (grow if nxt.iterations <= 3 else
+                                        1.0 if nxt.iterations <= 6 else 0.5))
         return pts, specials, why
 
     def _rescale(self, p: _Point) -> None:
@@ -694,10 +766,13 @@ class _Tracer:
             near = np.abs(np.abs(mu[np.abs(mu.imag) > 0]) - 1.0)
         return bool(near.size) and float(near.min()) <= SMOOTH_MULTIPLIER
 
-    def sequence(self, p: _Point) -> tuple[str, ...]:
-        rec = p.image.record
-        names = rec.model.structure.rule_name
-        return canonical(tuple(names[r] for r in rec.tr_rule.tolist()))
+    @staticmethod
+    def sequence(p: _Point) -> tuple[str, ...]:
+        if p.seq is None:
+            rec = p.image.record
+            names = rec.model.structure.rule_name
+            p.seq = canonical(tuple(names[r] for r in rec.tr_rule.tolist()))
+        return p.seq
 
     @staticmethod
     def _fold_test(p: _Point) -> float:
@@ -725,7 +800,7 @@ class _Tracer:
     def _locate(self, a: _Point, b: _Point, test, fa: float) -> _Point | None:
         """Where ``test`` changes sign between ``a`` and ``b``: the Illinois variant of
         regula falsi in the arclength from ``a`` (each trial a corrected orbit)."""
-        s_b = float(np.dot(a.tau, (b.u - a.u) * self.W))
+        s_b = self._arclength(a, b)
         s0, f0, s1, f1 = 0.0, fa, s_b, test(b)
         best, best_f = b, abs(f1)
         for _ in range(60):
@@ -754,7 +829,7 @@ class _Tracer:
         ``b``: bisection in arclength between the last orbit with ``a``'s sequence and
         the first that has not (another sequence, or no orbit)."""
         seq_a = self.sequence(a)
-        s_b = float(np.dot(a.tau, (b.u - a.u) * self.W))
+        s_b = self._arclength(a, b)
         lo_s, hi_s = 0.0, s_b
         last_a, first_b = a, b
         for _ in range(80):
@@ -978,7 +1053,7 @@ class _Tracer:
         if not -NEAR_GRAZING <= psi1 <= 0 or len(pts) < 2:
             return None
         prev = pts[-2]
-        s0 = -float(np.dot(cur.tau, (cur.u - prev.u) * self.W))
+        s0 = self._arclength(cur, prev)
         psi0 = self.closest_guard(prev)[0]
         s1, best = 0.0, cur
         beyond = np.inf  # the least s known to be past the grazing point
