@@ -178,20 +178,30 @@ def test_continuation_refuses_what_it_cannot_do(impact):
         pwsys.continuation(impact, "omega", 0.4, 1.0, params={"omega": 0.5})
 
 
-def test_a_model_packed_for_period_maps_only_has_no_usable_outputs(impact):
-    """The continuation packs most parameter values without outputs: such a model runs
-    exactly like the complete one, and its outputs and inputs are NaN, never numbers."""
+def test_a_model_packed_for_period_maps_only_has_no_wrong_outputs(impact):
+    """The continuation packs most parameter values for period maps only: such a model
+    runs exactly like the complete one, and its outputs and inputs are either the
+    complete model's (none reads the moved parameter: they cost nothing, so they are
+    there) or NaN, never other numbers."""
     base = impact.numeric({"omega": 1.0})
-    full = impact.numeric({"omega": 1.1})
-    maps_only = impact.numeric({"omega": 1.1}, like=base, signals=False)
-    for name in ("M", "guards", "resets", "cond_rows", "omegas", "x0"):
-        assert np.array_equal(getattr(full, name), getattr(maps_only, name))
-    assert np.isnan(maps_only.signal_rows).all() and np.isnan(maps_only.signal_quads).all()
-    assert np.isnan(maps_only.input_rows).all()
-    a = pwsys.simulate(full, 20.0)
-    b = pwsys.simulate(maps_only, 20.0)
-    assert [t.t for t in a.transitions] == [t.t for t in b.transitions]
-    assert np.isnan(b["gap"]).all()
+    for moved in ({"omega": 1.1}, {"omega": 1.0, "d": 0.9}):  # (the gap d - x reads d)
+        full = impact.numeric(moved)
+        maps_only = impact.numeric(moved, like=base, signals=False)
+        for name in ("M", "guards", "resets", "cond_rows", "omegas", "x0"):
+            assert np.array_equal(getattr(full, name), getattr(maps_only, name))
+        a = pwsys.simulate(full, 20.0)
+        b = pwsys.simulate(maps_only, 20.0)
+        assert [t.t for t in a.transitions] == [t.t for t in b.transitions]
+        outputs = ("signal_rows", "signal_quads", "input_rows")
+        if "d" in moved:
+            assert not maps_only.signals_made
+            assert all(np.isnan(getattr(maps_only, name)).all() for name in outputs)
+            assert np.isnan(b["gap"]).all()
+        else:
+            assert maps_only.signals_made
+            for name in outputs:
+                assert getattr(full, name).tobytes() == getattr(maps_only, name).tobytes()
+            assert np.array_equal(a["gap"], b["gap"])
 
 
 @pytest.mark.parametrize(("name", "base", "new"), [

@@ -196,35 +196,44 @@ class _Shooting:
         self.t0: float | None = None  # the section (None: the model's initial time)
 
     def numeric(self, lam: float, signals: bool = False) -> NumericModel:
-        """The numeric model at ``lam``: for period maps only (its outputs NaN, not made)
-        unless ``signals``, as the statistics of a reported orbit need."""
+        """The numeric model at ``lam``: for period maps only (its outputs NaN, not made,
+        unless they cost nothing: see CompiledModel.numeric) unless ``signals``, as the
+        statistics of a reported orbit need."""
         nm = self._reports.get(lam)  # (a complete model serves period maps too)
         if nm is not None:
             return nm
-        key = (lam, signals)
-        nm = self._models.get(key)
-        if nm is None:
+        nm = self._models.get(lam)
+        if nm is None or signals and not nm.signals_made:
             if len(self._models) > 8:
                 self._models.clear()
             # Only what reads the parameter is evaluated again (see CompiledModel.numeric).
-            nm = self._models[key] = self.model.numeric(
+            nm = self._models[lam] = self.model.numeric(
                 {**self.fixed, self.parameter: lam}, like=self._base,
                 signals=signals or self._base is None)
             if self._base is None:
                 self._base = nm
         return nm
 
-    def prepare_reports(self, lams: Sequence[float]) -> None:
-        """Pack the complete numeric models at ``lams`` (the orbits a branch reports) in one
-        vectorised call, with what runs and statistics derive from them: each costs a
-        fraction of a model made on its own. They replace those of the call before."""
-        todo = sorted({float(v) for v in lams})
+    def prepare_reports(self, points: Sequence[_Point]) -> None:
+        """The complete numeric models of ``points`` (the orbits a branch reports): a
+        point's own where its outputs were made with it, the others packed in one
+        vectorised call with what runs and statistics derive from them (each costs a
+        fraction of a model made on its own). They replace those of the call before."""
         self._reports.clear()  # (the models of the block before)
+        todo = set()
+        for p in points:
+            own = p.image.record.model if p.image.record is not None else None
+            if own is not None and own.signals_made and own.structure is self.model.structure:
+                self._reports[p.lam] = own
+            else:
+                todo.add(float(p.lam))
+        todo -= set(self._reports)
         if not todo:
             return
-        sets, errors = batch(self.model, [{**self.fixed, self.parameter: v} for v in todo])
+        lams = sorted(todo)
+        sets, errors = batch(self.model, [{**self.fixed, self.parameter: v} for v in lams])
         derive(sets, self.options)
-        for k, lam in enumerate(todo):
+        for k, lam in enumerate(lams):
             if errors[k] is None:
                 self._reports[lam] = sets[k]
 
@@ -406,9 +415,9 @@ def _follow(tracer: _Tracer, first: _Point, ways: tuple, result: ContinuationRes
     # are a few MB; a whole long branch's would be GB).
     for lo in range(0, len(ordered), REPORT_BLOCK):
         block = ordered[lo:lo + REPORT_BLOCK]
-        prob.prepare_reports([p.lam for p in block])
+        prob.prepare_reports(block)
         branch.points.extend(tracer.sweep_point(p) for p in block)
-    prob.prepare_reports([p.lam for *_, p in specials])
+    prob.prepare_reports([p for *_, p in specials])
     result.branches.append(branch)
     for index, kind, detail, p in sorted(specials, key=lambda s: s[3].lam):
         orb = tracer.orbit(p)

@@ -32,6 +32,7 @@ from ..errors import ParameterError, SimulationError, Unexplored
 from .program import Bound, Program
 
 PER_SET = "per set"  # cache keys (PER_SET, name): derived per parameter set, axis 0
+SIGNALS_MADE = "signals made"  # cache key: whether the outputs hold numbers
 
 RISING, FALLING, EITHER = 1, -1, 0
 DIRECTION_NAMES = {RISING: "rising", FALLING: "falling", EITHER: "either"}
@@ -235,6 +236,16 @@ class NumericModel:
 
     def __len__(self) -> int:
         return self.M.shape[0]
+
+    @property
+    def signals_made(self) -> bool:
+        """Whether the outputs' rows and forms hold numbers: a model made for period maps
+        only (``CompiledModel.numeric(..., signals=False)``) may hold NaN there, and its
+        statistics could not pass for numbers."""
+        made = self.cache.get(SIGNALS_MADE)
+        if made is None:
+            made = self.cache[SIGNALS_MADE] = not np.isnan(self.signal_rows).any()
+        return made
 
     def __getitem__(self, index: int | slice | Sequence[int] | np.ndarray) -> NumericModel:
         """The model of parameter set ``index`` (keeps the leading axis: ``K = 1``)."""

@@ -552,7 +552,7 @@ class CompiledModel:
         With ``base`` (one set of this model), only the forms that read a parameter in
         ``changed`` are evaluated; the rest is copied from it (:meth:`_update`; a base
         without outputs serves only a model without them)."""
-        if base is not None and not (signals and np.isnan(base.signal_rows).any()):
+        if base is not None and not (signals and not base.signals_made):
             return self._update(P, errors, base, changed, signals)
         st = self.structure
         K = P.shape[1]
@@ -626,48 +626,54 @@ class CompiledModel:
     def _update(self, P: np.ndarray, errors: list[str | None], base: NumericModel,
                 changed: frozenset[int], signals: bool) -> NumericModel:
         """:meth:`_pack_table` from ``base``: its arrays, with only the entries that read a
-        parameter in ``changed`` evaluated again (:meth:`_plan`)."""
+        parameter in ``changed`` evaluated again (:meth:`_plan`). An array none of whose
+        entries reads one is ``base``'s own (nothing writes a model's arrays). Without
+        ``signals`` the outputs and inputs are NaN, unless they are ``base``'s as they
+        are: then they cost nothing, and the model is complete."""
         plan = self._plan(changed, base)
         st = self.structure
         n, N = st.n, st.N
         K = P.shape[1]
+
+        def own(array: np.ndarray, *entries: list) -> np.ndarray:
+            return array.copy() if any(entries) else array
+
         with np.errstate(all="ignore"):
-            om = base.omegas.copy()
+            om = own(base.omegas, plan["omegas"])
             for j, fn in plan["omegas"]:
                 om[:, j] = fn(_env(P))
-            M = base.M.copy()
+            M = own(base.M, plan["flow"], plan["omegas"])
             for mi, i, r in plan["flow"]:
                 M[:, mi, i] = r.evaluate_batch(P, N)
             for j, _ in plan["omegas"]:
                 s_, c_ = n + 1 + 2 * j, n + 2 + 2 * j
                 M[:, :, s_, c_] = om[:, j, None]
                 M[:, :, c_, s_] = -om[:, j, None]
-            G = base.guards.copy()
+            G = own(base.guards, plan["guards"])
             for mi, j, r in plan["guards"]:
                 G[:, mi, j] = r.evaluate_batch(P, N)
-            if signals:
-                rows, quads = base.signal_rows.copy(), base.signal_quads.copy()
-                for mi, k, o in plan["rows"]:
-                    rows[:, mi, n + k] = o.evaluate_batch(P, N)
-                for mi, k, q in plan["quads"]:
-                    quads[:, mi, n + k] = q.evaluate_batch(P, N)
-            else:
-                rows, quads, _ = self._unmade(base)
-            resets = base.resets.copy()
+            resets = own(base.resets, plan["resets"])
             for r_i, i, rr in plan["resets"]:
                 resets[:, r_i, i] = rr.evaluate_batch(P, N)
-            conds = base.cond_rows.copy()
+            conds = own(base.cond_rows, plan["conds"])
             for c_i, f in plan["conds"]:
                 conds[:, c_i] = f.evaluate_batch(P, N)
-            if signals:
-                inputs = base.input_rows.copy()
+            x0 = own(base.x0, plan["x0"])
+            for i, fn in plan["x0"]:
+                x0[:, i] = np.broadcast_to(np.asarray(fn(_env(P)), dtype=float), K)
+            if signals or not (plan["rows"] or plan["quads"] or plan["inputs"]) \
+                    and base.signals_made:
+                rows = own(base.signal_rows, plan["rows"])
+                for mi, k, o in plan["rows"]:
+                    rows[:, mi, n + k] = o.evaluate_batch(P, N)
+                quads = own(base.signal_quads, plan["quads"])
+                for mi, k, q in plan["quads"]:
+                    quads[:, mi, n + k] = q.evaluate_batch(P, N)
+                inputs = own(base.input_rows, plan["inputs"])
                 for i, r in plan["inputs"]:
                     inputs[:, i] = r.evaluate_batch(P, N)
             else:
-                inputs = self._unmade(base)[2]
-            x0 = base.x0.copy()
-            for i, fn in plan["x0"]:
-                x0[:, i] = np.broadcast_to(np.asarray(fn(_env(P)), dtype=float), K)
+                rows, quads, inputs = self._unmade(base)
         return self._finish(P, errors, M, G, resets, conds, rows, quads, inputs, om, x0)
 
     def _unmade(self, base: NumericModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
