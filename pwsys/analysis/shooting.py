@@ -244,22 +244,41 @@ class KernelMap:
         self.model = model
         self.t0 = t0
         self.T = T
-        self.runner = Runner(model, options)
-        self.moving = moving_states(model)
+        self._runner = Runner(model, options)
+        self.options = self._runner.options
+        self._moving: np.ndarray | None = moving_states(model)
         self.cyclic = model.structure.cyclic
         # Work arrays of the compiled Newton (exact_newton), reused point after point.
         self.rec = buffers(NEWTON_CAPACITY, model.structure.N)
         self.info = np.zeros(4)
 
+    @property
+    def runner(self) -> Runner:
+        """The runner of the set mapped now (re-pointed when first needed after
+        :meth:`use`: a map re-pointed only for its period runs nothing)."""
+        r = self._runner
+        if r.model is not self.model:
+            r.use(self.model)
+        return r
+
+    @property
+    def moving(self) -> np.ndarray:
+        """Per mode, the states its flow changes (:func:`moving_states`)."""
+        if self._moving is None:
+            self._moving = moving_states(self.model)
+        return self._moving
+
     def bound(self, deadline: tuple[float, str] | None) -> None:
-        self.runner.deadline = deadline
+        self._runner.deadline = deadline
 
     def use(self, model: NumericModel, t0: float, T: float) -> None:
         """Map another parameter set of the same model from now on."""
-        self.runner.use(model)
-        self.model = model
+        if model.structure is not self.model.structure:
+            raise ValueError("a period map serves the parameter sets of one model")
+        if model is not self.model:
+            self.model = model
+            self._moving = None
         self.t0, self.T = t0, T
-        self.moving = moving_states(model)
 
     def __call__(self, x: np.ndarray, mode: int, n: int, sensitivity: bool = True
                  ) -> PeriodImage:

@@ -61,7 +61,7 @@ def period_map(model: NumericModel, options: SimOptions | None = None,
     t0 = model.structure.t0
     if model.smooth:
         return SmoothMap(model, t0, T)
-    if isinstance(like, KernelMap) and (options is None or like.runner.options is options):
+    if isinstance(like, KernelMap) and (options is None or like.options is options):
         like.use(model, t0, T)
         return like
     return KernelMap(model, t0, T, options)
