@@ -38,6 +38,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -46,7 +47,7 @@ from ..core.numeric import FALLING, RISING, ModelLike, NumericModel, batch, expl
 from ..core.options import MAX_EVENTS, N_MAX, TOL, SimOptions
 from ..errors import ParameterError, SimulationError
 from .orbit import PeriodicOrbit
-from .shooting import KernelMap, PeriodImage, floquet, newton, residual
+from .shooting import KernelMap, PeriodImage, newton, residual
 from .stats import guard_extrema, segment_states
 from .steady import build_orbit, period_map, steady_state
 from .sweep import SweepPoint, derive
@@ -177,9 +178,12 @@ class _Point:
     estimated: bool = False  # tau from the points before (_Tracer._tangent_along)
     seq: tuple[str, ...] | None = None  # the transition sequence (made once, by sequence)
 
-    @property
+    @cached_property
     def u(self) -> np.ndarray:
-        return np.append(self.x, self.lam)
+        """The unknowns ``(x..., lam)`` (read only: a point is not moved)."""
+        u = np.append(self.x, self.lam)
+        u.flags.writeable = False
+        return u
 
 
 class _Shooting:
@@ -535,7 +539,7 @@ class _Tracer:
 
     def _finish(self, p: _Point) -> _Point:
         """The tangent and the multipliers of a corrected point."""
-        mults, _ = floquet(p.image.jacobian, p.image.active)
+        mults, _ = p.image.stability
         p.mults = mults
         return p
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
@@ -52,6 +53,12 @@ class PeriodImage:
     @property
     def ok(self) -> bool:
         return not self.message
+
+    @cached_property
+    def stability(self) -> tuple[np.ndarray, bool | None]:
+        """:func:`floquet` of this map's Jacobian (made once: the corrector and the
+        reported orbit read the same map)."""
+        return floquet(self.jacobian, self.active)
 
 
 class PeriodMap(Protocol):

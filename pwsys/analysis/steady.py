@@ -40,7 +40,6 @@ from .shooting import (
     PeriodImage,
     PeriodMap,
     SmoothMap,
-    floquet,
     newton,
     not_isolated,
     residual,
@@ -470,7 +469,7 @@ def build_orbit(model: NumericModel, pmap: PeriodMap, x: np.ndarray, m: int, n: 
         stats = _smooth_stats(model, x, m, t0, span, n or 1, pmap)
         fractions = {name: float(i == m) for i, name in enumerate(st.mode_names)}
     converged = method != "none"
-    mults, stable = floquet(image.jacobian, image.active) if converged else (
+    mults, stable = image.stability if converged else (
         np.zeros(0, dtype=complex), None)
     return PeriodicOrbit(
         model=st.name, parameters=model.parameter_values(), converged=converged,

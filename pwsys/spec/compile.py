@@ -313,7 +313,7 @@ class CompiledModel:
                 except ParameterError as exc:
                     errors[k] = str(exc)
             return P, errors
-        one = K == 1  # (then the closures read plain floats, kept in step with P)
+        one = K == 1  # (then the closures and the bounds read plain floats)
         order = self._param_order
         if one and like is not None and like.structure is self.structure and len(like) == 1 \
                 and like.cache.get(_OVERRIDDEN) == frozenset(keys):
@@ -321,23 +321,26 @@ class CompiledModel:
             P[:, 0] = base
             order = self._readers(frozenset(keys), frozenset(
                 k for k in keys if float(overrides[0][k]) != base[self._param_index[k]]))
-        env = P[:, 0].tolist() if one else P
         index = self._param_index
         with np.errstate(all="ignore"):
-            for name in order:  # numbers break no dependency: the order holds
-                i = index[name]
-                if name in keys:
-                    P[i] = [float(o[name]) for o in overrides]
-                else:
-                    P[i] = self._param_fn(name)(env)  # (a number or one value per set)
-                if one:
-                    env[i] = float(P[i, 0])
-            # (the values taken from ``like`` were checked when it was made)
-            rows = slice(None) if order is self._param_order else [index[n] for n in order]
-            lo, hi, positive = (b[rows] for b in self._bounds())
-            Q = P[rows]
-            fine = np.isfinite(Q) & (Q >= lo) & (Q <= hi) & ((Q > 0) | ~positive)
-        if fine.all():  # (the usual case: no set breaks a bound; else say which and why)
+            if one:
+                env, given = P[:, 0].tolist(), overrides[0]
+                for name in order:  # numbers break no dependency: the order holds
+                    env[index[name]] = float(given[name]) if name in keys else \
+                        float(self._param_fn(name)(env))
+                P[:, 0] = env
+                # (the values taken from ``like`` were checked when it was made)
+                lo, hi, positive = self._bounds(lists=True)
+                fine = all(math.isfinite(v) and lo[i] <= v <= hi[i] and (v > 0 or not positive[i])
+                           for i, v in ((index[n], env[index[n]]) for n in order))
+            else:
+                for name in order:
+                    i = index[name]
+                    P[i] = [float(o[name]) for o in overrides] if name in keys else \
+                        self._param_fn(name)(P)  # (a number or one value per set)
+                lo, hi, positive = self._bounds()
+                fine = (np.isfinite(P) & (P >= lo) & (P <= hi) & ((P > 0) | ~positive)).all()
+        if fine:  # (the usual case: no set breaks a bound; else say which and why)
             return P, errors
         for i, name in enumerate(names):
             spec = self.spec.parameters[name]
@@ -391,9 +394,15 @@ class CompiledModel:
             self._plans[key] = out
         return out
 
-    def _bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _bounds(self, lists: bool = False) -> tuple[Any, Any, Any]:
         """Per parameter (a column each): its minimum, maximum and whether it must be
-        positive (-inf, inf and False where none is declared)."""
+        positive (-inf, inf and False where none is declared); as lists of plain values
+        if ``lists`` (one set's check)."""
+        if lists:
+            b = self._plans.get("bounds lists")
+            if b is None:
+                b = self._plans["bounds lists"] = tuple(a.ravel().tolist() for a in self._bounds())
+            return b
         b = self._plans.get("bounds")
         if b is None:
             specs = [self.spec.parameters[n] for n in self.parameter_names]
