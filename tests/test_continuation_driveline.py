@@ -10,7 +10,12 @@ sequences, each the branch's.
 
 from pathlib import Path
 
+import numpy as np
 import pytest
+import reference as ref
+from helpers import unreported_bifurcations
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 import pwsys
 
@@ -89,3 +94,30 @@ def test_no_jump_to_another_part_of_the_branch(model):
     values = [p.value for p in result.branches[0].points]
     assert all(b > a for a, b in zip(values, values[1:], strict=False))
     assert values[-1] == pytest.approx(40.0)
+
+
+@pytest.mark.slow
+@settings(max_examples=8)
+@given(f0=st.floats(2.0, 30.0), Tp=st.floats(150.0, 400.0), Tm=st.floats(50.0, 150.0),
+       C=st.floats(0.5, 3.0), I2=st.floats(0.01, 0.04))
+def test_branch_points_on_random_drivelines_are_the_reference_orbits(model, f0, Tp, Tm, C,
+                                                                     I2):
+    """On random drivelines near Table 1, every point of a branch is a periodic orbit of
+    the paper's equations integrated by scipy (``reference.driveline``, written without
+    pwsys) over one period from the point's start, and every doubling or fold its points
+    show is reported: the corrector at a fixed parameter value and the tangent from the
+    points before give orbits as exact as the arclength corrector's."""
+    params = {"Tp": Tp, "Tm": Tm, "C": C, "I2": I2}
+    result = pwsys.continuation(model, "f", f0, f0 + 1.5, params=params, max_points=25)
+    assert unreported_bifurcations(result) == []
+    pts = result.branches[0].points
+    for q in (pts[0], pts[len(pts) // 2], pts[-1]):
+        p = model.numeric({**params, "f": q.value}).parameter_values()
+        run = ref.driveline(p).run(q.t0, q.t0 + q.period, q.x0, q.mode0)
+        assume(run.min_guard_margin() > 1e-6)  # (the reference cannot start at a graze)
+        x0 = np.array(q.x0)
+        scale = np.array([1.0, 1.0, p["Tp"] / p["K"], 10.0]) + np.abs(x0)
+        periodic = ~model.structure.cyclic  # (delta1, the clutch's slip angle, may drift)
+        assert run.final_mode == q.mode0
+        gap = np.abs(run.final_state - x0)[periodic]
+        assert np.all(gap <= 1e-7 * scale[periodic]), (q.value, run.final_state, x0)

@@ -795,14 +795,17 @@ class _Tracer:
     def _pd_test(p: _Point) -> float | None:
         if p.mults is None or not p.mults.size:
             return None
-        return float(np.prod(1.0 + p.mults).real)
+        prod = 1.0 + 0.0j
+        for m in p.mults.tolist():  # (a few numbers: plain complex arithmetic)
+            prod *= 1.0 + m
+        return prod.real
 
     @staticmethod
     def _torus_test(p: _Point) -> float | None:
         if p.mults is None:
             return None
-        cplx = p.mults[np.abs(p.mults.imag) > 1e-9 * np.maximum(1.0, np.abs(p.mults))]
-        return None if not cplx.size else float(np.abs(cplx).max() - 1.0)
+        cplx = [abs(m) for m in p.mults.tolist() if abs(m.imag) > 1e-9 * max(1.0, abs(m))]
+        return None if not cplx else max(cplx) - 1.0
 
     def _at(self, a: _Point, s: float, tangent: bool = True) -> _Point | None:
         p = self.correct(a, s)
