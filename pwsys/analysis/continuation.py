@@ -973,15 +973,14 @@ class _Tracer:
         amp = np.abs(rec.seg_z).max(axis=0)
         if len(rec.tr_zb):
             amp = np.maximum(amp, np.abs(rec.tr_zb).max(axis=0))
-        slow, slow_rate = "", np.inf
-        for r, zb in zip(rec.tr_rule.tolist(), rec.tr_zb, strict=True):
-            src, g = int(st.rule_source[r]), int(st.rule_guard[r])
-            row = G[src, g]
-            rate = abs(float(row @ (M[src] @ zb))) / (
-                omega * float(np.abs(row) @ amp) + 1e-300)
-            if rate < slow_rate:
-                slow, slow_rate = f"{st.mode_names[src]}: {st.guard_text[src][g]}", rate
-        return slow_rate, slow
+        if not len(rec.tr_rule):
+            return np.inf, ""
+        src, g = st.rule_source[rec.tr_rule], st.rule_guard[rec.tr_rule]
+        rows = G[src, g]  # each transition's guard row, and its rate there:
+        rates = np.abs(np.einsum("ij,ijk,ik->i", rows, M[src], rec.tr_zb)) / (
+            omega * (np.abs(rows) @ amp) + 1e-300)
+        k = int(np.argmin(rates))
+        return float(rates[k]), f"{st.mode_names[src[k]]}: {st.guard_text[src[k]][g[k]]}"
 
     def _grazing_approach(self, pts: list[_Point]) -> tuple[str, _Point] | None:
         """If the branch runs into a grazing point from the side where a transition is
