@@ -102,22 +102,47 @@ def test_no_jump_to_another_part_of_the_branch(model):
        C=st.floats(0.5, 3.0), I2=st.floats(0.01, 0.04))
 def test_branch_points_on_random_drivelines_are_the_reference_orbits(model, f0, Tp, Tm, C,
                                                                      I2):
-    """On random drivelines near Table 1, every point of a branch is a periodic orbit of
-    the paper's equations integrated by scipy (``reference.driveline``, written without
-    pwsys) over one period from the point's start, and every doubling or fold its points
-    show is reported: the corrector at a fixed parameter value and the tangent from the
-    points before give orbits as exact as the arclength corrector's."""
+    """On random drivelines near Table 1, the points of a branch (its start, middle and
+    end) are periodic orbits of the paper's equations integrated by scipy
+    (``reference.driveline``, written without pwsys) over one period from the start,
+    phase and mode each reports, and every doubling or fold its points show is
+    reported."""
     params = {"Tp": Tp, "Tm": Tm, "C": C, "I2": I2}
     result = pwsys.continuation(model, "f", f0, f0 + 1.5, params=params, max_points=25)
     assert unreported_bifurcations(result) == []
     pts = result.branches[0].points
+    checked = 0
     for q in (pts[0], pts[len(pts) // 2], pts[-1]):
         p = model.numeric({**params, "f": q.value}).parameter_values()
         run = ref.driveline(p).run(q.t0, q.t0 + q.period, q.x0, q.mode0)
-        assume(run.min_guard_margin() > 1e-6)  # (the reference cannot start at a graze)
+        if not run.min_guard_margin() > 1e-6:
+            continue  # (the reference cannot follow an orbit that grazes a guard)
+        checked += 1
         x0 = np.array(q.x0)
         scale = np.array([1.0, 1.0, p["Tp"] / p["K"], 10.0]) + np.abs(x0)
         periodic = ~model.structure.cyclic  # (delta1, the clutch's slip angle, may drift)
         assert run.final_mode == q.mode0
         gap = np.abs(run.final_state - x0)[periodic]
         assert np.all(gap <= 1e-7 * scale[periodic]), (q.value, run.final_state, x0)
+    assume(checked)
+
+
+def test_two_changes_of_sequence_within_one_step_are_both_located():
+    """Between f = 2.6381 and 2.6397 the backlash driveline's orbit has four transitions
+    (the clutch stays stuck), six on either side (a slip; a second contact). One step of
+    the branch over 2.5-2.8 Hz crosses the whole stretch: both changes are located, and
+    steady states found on their own between and beyond them have the three sequences."""
+    model = pwsys.load(DRIVELINE.parent / "driveline_backlash.yaml")
+    result = pwsys.continuation(model, "f", 2.5, 2.8)
+    changes = sorted(s.value for s in _changes(result) if 2.63 < s.value < 2.645)
+    assert len(changes) == 2, [(s.type, s.value) for s in _changes(result)]
+    pts = result.branches[0].points
+    sequences = []
+    for v in (changes[0] - 2e-4, sum(changes) / 2, changes[1] + 2e-4):
+        q = min(pts, key=lambda p: abs(p.value - v))
+        orbit = pwsys.steady_state(model, params={"f": v}, n_max=1, guess=pwsys.OrbitGuess(
+            x0=np.array(q.x0), mode0=q.mode0, periods=q.periods))
+        assert orbit.converged and orbit.stable
+        sequences.append(_sequence(orbit))
+    assert [len(s) for s in sequences] == [6, 4, 6]
+    assert sequences[0] != sequences[2]

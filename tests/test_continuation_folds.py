@@ -130,8 +130,10 @@ def test_every_doubling_and_fold_the_points_show_is_reported(model, result):
     parameter value; the search that locates it once measured its steps along the
     tangent, not as the corrector takes them, and lost it."""
     assert unreported_bifurcations(result) == []
-    default = pwsys.continuation(model, "omega", 0.5, 1.5, max_points=250)
+    default = pwsys.continuation(model, "omega", 0.5, 1.5, max_points=300)
     assert unreported_bifurcations(default) == []
+    # (the step control decides how far 300 points go: the doubling must be within them)
+    assert max(p.value for p in default.branches[1].points) > 0.94
     doublings = [s.value for s in default.special_points
                  if s.type == "period_doubling" and s.branch == 1]
     assert any(abs(v - 0.93667069) < 1e-6 for v in doublings), doublings

@@ -68,6 +68,8 @@ REACH = 0.5  # farthest a corrected point may lie from its predictor, in steps
 SECTION_GAP = 0.02  # nearest a transition may come to the section (fraction of a period)
 SWITCH_STEP = 1e-3  # first step onto a doubled branch (scaled arclength)
 REPORT_BLOCK = 256  # reported orbits whose complete models are packed together
+MAX_CHANGES = 8  # changes of the transition sequence located within one step
+SAME_CHANGE = 1e-9  # closer than this fraction of the step, two changes are one
 NATURAL_GAP = 0.2  # nearest a multiplier may be to +1 for a corrector at fixed parameter
 SMOOTH_MULTIPLIER = 1e-3  # a located fold / doubling / torus has its multiplier this close
 
@@ -177,6 +179,7 @@ class _Point:
     orbit: PeriodicOrbit | None = None  # as reported (made once, by _Tracer.orbit)
     estimated: bool = False  # tau from the points before (_Tracer._tangent_along)
     seq: tuple[str, ...] | None = None  # the transition sequence (made once, by sequence)
+    natural: bool = False  # corrected at the predictor's parameter value (_Tracer.correct)
 
     @cached_property
     def u(self) -> np.ndarray:
@@ -225,9 +228,11 @@ class _Shooting:
         fraction of a model made on its own). They replace those of the call before."""
         self._reports.clear()  # (the models of the block before)
         todo = set()
+        at = self.model.parameter_names.index(self.parameter)
         for p in points:
             own = p.image.record.model if p.image.record is not None else None
-            if own is not None and own.signals_made and own.structure is self.model.structure:
+            if own is not None and own.signals_made and \
+                    own.structure is self.model.structure and own.parameters[0, at] == p.lam:
                 self._reports[p.lam] = own
             else:
                 todo.add(float(p.lam))
@@ -470,16 +475,24 @@ class _Tracer:
         return self._finish(_Point(r.x, lam, r.mode, r.image, r.iterations,
                                    t0=r.image.record.t0))
 
-    def correct(self, base: _Point, s: float) -> _Point | None:
+    def correct(self, base: _Point, s: float, natural: bool | None = None
+                ) -> _Point | None:
         """The orbit at arclength ``s`` from ``base`` along its tangent (None: Newton
         did not converge, or the phase point changed mode and the orbit there is
-        reached at fixed parameter instead)."""
+        reached at fixed parameter instead): corrected at the predictor's parameter
+        value if ``natural`` (by default where :meth:`_natural` says ``base`` is far
+        from a fold), else on the arclength condition's hyperplane."""
         prob = self.prob
         prob.t0 = base.t0
         W, tau = self.W, base.tau
         u = base.u + s * tau / W
         x, lam, mode = u[:-1].copy(), float(u[-1]), base.mode
-        if self._natural(base):
+
+        def far(x: np.ndarray, lam: float, steps: float) -> bool:
+            """Whether ``(x, lam)`` lies more than ``steps`` steps from the predictor."""
+            return not float(np.linalg.norm((np.append(x, lam) - u) * W)) <= steps * abs(s)
+
+        if self._natural(base) if natural is None else natural:
             # Far from a fold the orbit at the predictor's parameter value is isolated:
             # Newton there needs no parameter derivative, and its model serves every
             # iteration.
@@ -487,13 +500,14 @@ class _Tracer:
                 p = self.correct_at(x, mode, lam)
             except (SimulationError, ParameterError):
                 return None
-            if float(np.linalg.norm((p.u - u) * W)) > REACH * abs(s):
+            if far(p.x, p.lam, REACH):
                 return None
+            p.natural = True
             return p
         f_lam = None  # dP/dlam at the predictor, a chord for the whole corrector
         history: list[float] = []
         for it in range(1, MAX_CORRECTOR + 1):
-            if not float(np.linalg.norm((np.append(x, lam) - u) * W)) <= 10.0 * REACH * abs(s):
+            if far(x, lam, 10.0 * REACH):
                 return None  # Newton is running away from the step
             try:
                 img = prob.image(x, mode, lam)
@@ -510,7 +524,7 @@ class _Tracer:
             if res <= prob.tol:
                 # Newton may land on another part of the branch, far along the hyperplane
                 # of the arclength condition: not a step, the step is shortened instead.
-                if float(np.linalg.norm((np.append(x, lam) - u) * W)) > REACH * abs(s):
+                if far(x, lam, REACH):
                     return None
                 return self._finish(_Point(x, lam, mode, img, it, t0=base.t0))
             history.append(res)
@@ -538,7 +552,7 @@ class _Tracer:
         return None
 
     def _finish(self, p: _Point) -> _Point:
-        """The tangent and the multipliers of a corrected point."""
+        """A corrected point with its Floquet multipliers."""
         mults, _ = p.image.stability
         p.mults = mults
         return p
@@ -582,12 +596,12 @@ class _Tracer:
         p.estimated = True
         return t if float(np.dot(t, b.tau)) >= 0 else -t
 
-    def _arclength(self, a: _Point, b: _Point) -> float:
+    def _arclength(self, a: _Point, b: _Point, natural: bool) -> float:
         """The step ``s`` from ``a`` at which :meth:`correct` gives ``b``'s orbit: in
-        the parameter where the corrector holds it at the predictor's value, else along
-        ``a``'s tangent (the arclength condition)."""
+        the parameter if the corrector holds it at the predictor's value (``natural``),
+        else along ``a``'s tangent (the arclength condition)."""
         tau, W = a.tau, self.W
-        if self._natural(a) and tau[-1] != 0.0:
+        if natural and tau[-1] != 0.0:
             return float((b.lam - a.lam) * W[-1] / tau[-1])
         return float(np.dot(tau, (b.u - a.u) * W))
 
@@ -620,9 +634,14 @@ class _Tracer:
                 cur.estimated = False
                 try:
                     cur.tau = self.tangent(cur, cur.tau)
-                except SimulationError:
+                except (SimulationError, ParameterError):
                     pass
                 continue
+            if nxt is None and self._natural(cur):
+                # No orbit at the predictor's parameter value: the branch may turn back at
+                # a corner (a non-smooth fold has no multiplier near +1), which the
+                # arclength condition goes round.
+                nxt = self.correct(cur, h, natural=False)
             if nxt is None:
                 h /= 2
                 if h < MIN_STEP:
@@ -641,7 +660,7 @@ class _Tracer:
                 continue
             try:
                 nxt.tau = self._tangent_along(pts, nxt)
-            except SimulationError:
+            except (SimulationError, ParameterError):
                 h /= 2
                 continue
             if float(np.dot(nxt.tau, cur.tau)) < TURN and h > 100 * MIN_STEP:
@@ -750,8 +769,24 @@ class _Tracer:
     # ---------------------------------------------------------------- special points
     def watch(self, a: _Point, b: _Point) -> list[tuple[str, str, _Point]]:
         """The special points between consecutive points ``a`` and ``b``."""
-        seq_a, seq_b = self.sequence(a), self.sequence(b)
-        found = [self._sequence_change(a, b)] if seq_a != seq_b else []
+        found = []
+        start, natural = a, b.natural
+        for _ in range(MAX_CHANGES):  # (a step may cross several changes of sequence)
+            if self.sequence(start) == self.sequence(b):
+                break
+            kind, detail, last, first = self._sequence_change(start, b, natural)
+            # (changes that coincide to the locating accuracy, as two symmetric stops
+            # appearing at once do up to rounding, are one special point)
+            if not found or abs(last.lam - found[-1][2].lam) > SAME_CHANGE * abs(b.lam - a.lam):
+                found.append((kind, detail, last))
+            if first is b or self.sequence(first) == self.sequence(b):
+                break
+            # The first orbit of the new sequence is not yet ``b``'s: go on from it.
+            try:
+                first.tau = self.tangent(first, start.tau)
+            except (SimulationError, ParameterError):
+                break
+            start, natural = first, self._natural(first)
         # (A fold can share a step with a change of sequence: the smooth tests run too, and
         # what they locate counts only with its multiplier there.)
         for kind, test in (("fold", self._fold_test), ("period_doubling", self._pd_test),
@@ -759,7 +794,7 @@ class _Tracer:
             fa, fb = test(a), test(b)
             if fa is None or fb is None or not fa * fb < 0:
                 continue
-            p = self._locate(a, b, test, fa)
+            p = self._locate(a, b, test, fa, b.natural)
             if p is not None and self._smooth_bifurcation(kind, p):
                 found.append((kind, "", p))
         return found
@@ -807,23 +842,26 @@ class _Tracer:
         cplx = [abs(m) for m in p.mults.tolist() if abs(m.imag) > 1e-9 * max(1.0, abs(m))]
         return None if not cplx else max(cplx) - 1.0
 
-    def _at(self, a: _Point, s: float, tangent: bool = True) -> _Point | None:
-        p = self.correct(a, s)
+    def _at(self, a: _Point, s: float, tangent: bool = True, natural: bool | None = None
+            ) -> _Point | None:
+        p = self.correct(a, s, natural)
         if p is not None and tangent:
             p.tau = self.tangent(p, a.tau)
         return p
 
-    def _locate(self, a: _Point, b: _Point, test, fa: float) -> _Point | None:
+    def _locate(self, a: _Point, b: _Point, test, fa: float, natural: bool
+                ) -> _Point | None:
         """Where ``test`` changes sign between ``a`` and ``b``: the Illinois variant of
-        regula falsi in the arclength from ``a`` (each trial a corrected orbit)."""
-        s_b = self._arclength(a, b)
+        regula falsi in the arclength from ``a`` (each trial a corrected orbit, by the
+        corrector that made ``b``: ``natural``, at a fixed parameter value)."""
+        s_b = self._arclength(a, b, natural)
         s0, f0, s1, f1 = 0.0, fa, s_b, test(b)
         best, best_f = b, abs(f1)
         for _ in range(60):
             s = s1 - f1 * (s1 - s0) / (f1 - f0) if f1 != f0 else 0.5 * (s0 + s1)
             if not min(s0, s1) < s < max(s0, s1):
                 s = 0.5 * (s0 + s1)
-            p = self._at(a, s)
+            p = self._at(a, s, natural=natural)
             f = None if p is None else test(p)
             if f is None:
                 return best
@@ -840,19 +878,23 @@ class _Tracer:
                 break
         return best
 
-    def _sequence_change(self, a: _Point, b: _Point) -> tuple[str, str, _Point]:
+    def _sequence_change(self, a: _Point, b: _Point, natural: bool
+                         ) -> tuple[str, str, _Point, _Point]:
         """Locate and classify the change of the transition sequence between ``a`` and
-        ``b``: bisection in arclength between the last orbit with ``a``'s sequence and
-        the first that has not (another sequence, or no orbit)."""
+        ``b``: bisection in arclength (trials by the corrector ``natural`` says, as in
+        :meth:`_locate`) between the last orbit with ``a``'s sequence and the first that
+        has not (another sequence, or no orbit). Returns the kind, its detail, the last
+        orbit of ``a``'s sequence (the special point) and the first of another (``b`` if
+        no trial had one)."""
         seq_a = self.sequence(a)
-        s_b = self._arclength(a, b)
+        s_b = self._arclength(a, b, natural)
         lo_s, hi_s = 0.0, s_b
         last_a, first_b = a, b
         for _ in range(80):
             if abs(hi_s - lo_s) <= LOCATE_TOL * abs(s_b):
                 break
             s = 0.5 * (lo_s + hi_s)
-            p = self._at(a, s, tangent=False)
+            p = self._at(a, s, tangent=False, natural=natural)
             if p is not None and self.sequence(p) == seq_a:
                 lo_s, last_a = s, p
             else:
@@ -860,7 +902,7 @@ class _Tracer:
                 if p is not None:
                     first_b = p
         kind, detail = self._classify(last_a, first_b)
-        return kind, detail, last_a
+        return kind, detail, last_a, first_b
 
     def _classify(self, a: _Point, b: _Point) -> tuple[str, str]:
         """Grazing (a transition gained or lost crosses its guard at a rate near zero: a
@@ -1068,7 +1110,7 @@ class _Tracer:
         if not -NEAR_GRAZING <= psi1 <= 0 or len(pts) < 2:
             return None
         prev = pts[-2]
-        s0 = self._arclength(cur, prev)
+        s0 = self._arclength(cur, prev, self._natural(cur))
         psi0 = self.closest_guard(prev)[0]
         s1, best = 0.0, cur
         beyond = np.inf  # the least s known to be past the grazing point

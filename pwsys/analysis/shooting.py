@@ -279,7 +279,13 @@ class KernelMap:
         self._runner.deadline = deadline
 
     def use(self, model: NumericModel, t0: float, T: float) -> None:
-        """Map another parameter set of the same model from now on."""
+        """Map another parameter set of the same model from now on.
+
+        Raises
+        ------
+        ValueError
+            If ``model`` is a numeric model of another model (structure).
+        """
         if model.structure is not self.model.structure:
             raise ValueError("a period map serves the parameter sets of one model")
         if model is not self.model:

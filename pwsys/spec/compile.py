@@ -313,7 +313,7 @@ class CompiledModel:
                 except ParameterError as exc:
                     errors[k] = str(exc)
             return P, errors
-        one = K == 1  # (then the closures and the bounds read plain floats)
+        one = K == 1  # (then the closures read plain floats)
         order = self._param_order
         if one and like is not None and like.structure is self.structure and len(like) == 1 \
                 and like.cache.get(_OVERRIDDEN) == frozenset(keys):
@@ -322,24 +322,25 @@ class CompiledModel:
             order = self._readers(frozenset(keys), frozenset(
                 k for k in keys if float(overrides[0][k]) != base[self._param_index[k]]))
         index = self._param_index
+        env = P[:, 0].tolist() if one else P
         with np.errstate(all="ignore"):
+            for name in order:  # numbers break no dependency: the order holds
+                i = index[name]
+                if name in keys:
+                    value = [float(o[name]) for o in overrides]
+                else:
+                    value = self._param_fn(name)(env)  # (a number or one value per set)
+                if one:
+                    env[i] = float(value[0] if isinstance(value, list) else value)
+                else:
+                    P[i] = value
             if one:
-                env, given = P[:, 0].tolist(), overrides[0]
-                for name in order:  # numbers break no dependency: the order holds
-                    env[index[name]] = float(given[name]) if name in keys else \
-                        float(self._param_fn(name)(env))
                 P[:, 0] = env
-                # (the values taken from ``like`` were checked when it was made)
-                lo, hi, positive = self._bounds(lists=True)
-                fine = all(math.isfinite(v) and lo[i] <= v <= hi[i] and (v > 0 or not positive[i])
-                           for i, v in ((index[n], env[index[n]]) for n in order))
-            else:
-                for name in order:
-                    i = index[name]
-                    P[i] = [float(o[name]) for o in overrides] if name in keys else \
-                        self._param_fn(name)(P)  # (a number or one value per set)
-                lo, hi, positive = self._bounds()
-                fine = (np.isfinite(P) & (P >= lo) & (P <= hi) & ((P > 0) | ~positive)).all()
+            # (the values taken from ``like`` were checked when it was made)
+            rows = slice(None) if order is self._param_order else [index[n] for n in order]
+            lo, hi, positive = (b[rows] for b in self._bounds())
+            Q = P[rows]
+            fine = (np.isfinite(Q) & (Q >= lo) & (Q <= hi) & ((Q > 0) | ~positive)).all()
         if fine:  # (the usual case: no set breaks a bound; else say which and why)
             return P, errors
         for i, name in enumerate(names):
@@ -394,15 +395,9 @@ class CompiledModel:
             self._plans[key] = out
         return out
 
-    def _bounds(self, lists: bool = False) -> tuple[Any, Any, Any]:
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per parameter (a column each): its minimum, maximum and whether it must be
-        positive (-inf, inf and False where none is declared); as lists of plain values
-        if ``lists`` (one set's check)."""
-        if lists:
-            b = self._plans.get("bounds lists")
-            if b is None:
-                b = self._plans["bounds lists"] = tuple(a.ravel().tolist() for a in self._bounds())
-            return b
+        positive (-inf, inf and False where none is declared)."""
         b = self._plans.get("bounds")
         if b is None:
             specs = [self.spec.parameters[n] for n in self.parameter_names]
@@ -524,9 +519,10 @@ class CompiledModel:
         ``like``, a numeric model of this model, is where the entries that do not read
         a parameter whose value differs from ``like``'s are taken from (a continuation
         moves one parameter at a time: only what depends on it is evaluated again).
-        With ``signals=False`` (and ``like``) the outputs' and inputs' rows and forms are not
-        made and hold NaN: a model for period maps only (runs never read them), whose
-        statistics could not pass for numbers.
+        With ``signals=False`` (and ``like``) the outputs' and inputs' rows and forms are
+        ``like``'s where none reads a moved parameter (they cost nothing), and else not
+        made: they hold NaN, a model for period maps only (runs never read them), whose
+        statistics could not pass for numbers (:attr:`NumericModel.signals_made`).
 
         Raises
         ------
