@@ -152,12 +152,17 @@ def plot_branches(result: ContinuationResult, outputs: Sequence[str], path: str)
                     ax.plot(v[start:hi], y[start:hi], color="black", lw=1.2,
                             ls="-" if stable[start] else "--")
                     start = k
+        kinds: dict[str, str] = {}
         for sp in result.special_points:
             y_sp = sp.outputs.get(out, {}).get("max", np.nan)
             marker, label = _MARKS.get(sp.type, ("x", sp.type))
             ax.plot([sp.value], [y_sp], marker, mfc="white", mec="tab:red", ms=7, mew=1.4)
-            ax.annotate(label, (sp.value, y_sp), textcoords="offset points", xytext=(5, 5),
-                        fontsize=8, color="tab:red")
+            kinds.setdefault(label, marker)
+        _label_points(fig, ax, result.special_points, out)
+        for label, marker in kinds.items():  # (the legend names every marker's kind)
+            ax.plot([], [], marker, mfc="white", mec="tab:red", ms=7, mew=1.4, label=label)
+        if kinds:
+            ax.legend(fontsize=8, loc="best", framealpha=0.9)
         ax.set_ylabel(f"max {with_unit(out, units)}")
         ax.tick_params(direction="in", top=True, right=True)
         ax.grid(alpha=0.25)
@@ -166,6 +171,35 @@ def plot_branches(result: ContinuationResult, outputs: Sequence[str], path: str)
                       fontsize=10)
     fig.tight_layout()
     _save(fig, path)
+
+
+def _label_points(fig: Figure, ax: Any, points: Sequence[Any], out: str) -> None:
+    """Name each special point beside its marker where the text keeps clear of the
+    names already placed (special points crowd where branches meet: the legend names
+    the markers left without text)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.transforms import Bbox
+
+    renderer = FigureCanvasAgg(fig).get_renderer()  # (text extents, before saving)
+    ax.autoscale_view()  # (the axes' limits, as the data set them)
+    shown = [(sp, sp.outputs.get(out, {}).get("max", np.nan)) for sp in points]
+    shown = sorted(((sp, y) for sp, y in shown if np.isfinite(y)), key=lambda s: s[0].value)
+    r = 0.6 * renderer.points_to_pixels(7.0)  # (half a marker, and a little)
+    marks = [Bbox.from_bounds(x - r, y - r, 2 * r, 2 * r) for x, y in
+             (ax.transData.transform((sp.value, y)) for sp, y in shown)]
+    placed: list[Any] = []
+    for k, (sp, y) in enumerate(shown):
+        label = _MARKS.get(sp.type, ("x", sp.type))[1]
+        text = ax.annotate(label, (sp.value, y), textcoords="offset points", xytext=(5, 5),
+                           fontsize=8, color="tab:red")
+        box = text.get_window_extent(renderer).expanded(1.1, 1.3)
+        if any(box.overlaps(q) for q in placed) or \
+                any(box.overlaps(m) for j, m in enumerate(marks) if j != k):
+            text.remove()
+        else:
+            placed.append(box)
 
 
 def plot_curves(result: TrackResult, path: str) -> None:
