@@ -178,8 +178,6 @@ def _label_points(fig: Figure, ax: Any, points: Sequence[Any], out: str) -> None
     names already placed (special points crowd where branches meet: the legend names
     the markers left without text)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.transforms import Bbox
 
     renderer = FigureCanvasAgg(fig).get_renderer()  # (text extents, before saving)
