@@ -8,7 +8,9 @@ from typing import TYPE_CHECKING, Any
 
 import matplotlib as mpl
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.transforms import Bbox
 
 from .export import atomic_open, with_unit
 from .style import DPI, SHADE, figure, line, styled
@@ -177,9 +179,6 @@ def _label_points(fig: Figure, ax: Any, points: Sequence[Any], out: str) -> None
     """Name each special point beside its marker where the text keeps clear of the
     names already placed (special points crowd where branches meet: the legend names
     the markers left without text)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.transforms import Bbox
-
     renderer = FigureCanvasAgg(fig).get_renderer()  # (text extents, before saving)
     ax.autoscale_view()  # (the axes' limits, as the data set them)
     shown = [(sp, sp.outputs.get(out, {}).get("max", np.nan)) for sp in points]
