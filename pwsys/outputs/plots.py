@@ -160,6 +160,13 @@ def plot_branches(result: ContinuationResult, outputs: Sequence[str], path: str)
             marker, label = _MARKS.get(sp.type, ("x", sp.type))
             ax.plot([sp.value], [y_sp], marker, mfc="white", mec="tab:red", ms=7, mew=1.4)
             kinds.setdefault(label, marker)
+        lo, hi = ax.get_ylim()
+        if hi - lo <= 1e-6 * max(abs(lo), abs(hi)):
+            # (every orbit's max at one value, as an impacting orbit's at its stop: a
+            # range of rounding would be drawn as if it were the response's)
+            mid = 0.5 * (lo + hi)
+            ax.set_ylim(mid - 0.05 * abs(mid), mid + 0.05 * abs(mid))
+        ax.ticklabel_format(axis="y", useOffset=False)
         _label_points(fig, ax, result.special_points, out)
         for label, marker in kinds.items():  # (the legend names every marker's kind)
             ax.plot([], [], marker, mfc="white", mec="tab:red", ms=7, mew=1.4, label=label)
