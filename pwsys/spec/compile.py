@@ -336,11 +336,8 @@ class CompiledModel:
                     P[i] = value
             if one:
                 P[:, 0] = env
-            # (the values taken from ``like`` were checked when it was made)
-            rows = slice(None) if order is self._param_order else [index[n] for n in order]
-            lo, hi, positive = (b[rows] for b in self._bounds())
-            Q = P[rows]
-            fine = (np.isfinite(Q) & (Q >= lo) & (Q <= hi) & ((Q > 0) | ~positive)).all()
+            lo, hi, positive = self._bounds()
+            fine = (np.isfinite(P) & (P >= lo) & (P <= hi) & ((P > 0) | ~positive)).all()
         if fine:  # (the usual case: no set breaks a bound; else say which and why)
             return P, errors
         for i, name in enumerate(names):
