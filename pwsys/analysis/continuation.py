@@ -1009,14 +1009,12 @@ class _Tracer:
         guard is tangent to the orbit). The amplitudes, not the state at the crossing: a
         guard ``v`` is zero there with all its terms."""
         rec = p.image.record
+        if not len(rec.tr_rule):
+            return np.inf, ""
         st = rec.model.structure
         M, G = rec.model.M[0], rec.model.guards[0]
         omega = 2 * np.pi / rec.model.forcing_period()
-        amp = np.abs(rec.seg_z).max(axis=0)
-        if len(rec.tr_zb):
-            amp = np.maximum(amp, np.abs(rec.tr_zb).max(axis=0))
-        if not len(rec.tr_rule):
-            return np.inf, ""
+        amp = np.maximum(np.abs(rec.seg_z).max(axis=0), np.abs(rec.tr_zb).max(axis=0))
         src, g = st.rule_source[rec.tr_rule], st.rule_guard[rec.tr_rule]
         rows = G[src, g]  # each transition's guard row, and its rate there:
         rates = np.abs(np.einsum("ij,ijk,ik->i", rows, M[src], rec.tr_zb)) / (

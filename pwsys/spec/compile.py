@@ -313,7 +313,7 @@ class CompiledModel:
                 except ParameterError as exc:
                     errors[k] = str(exc)
             return P, errors
-        one = K == 1  # (then the closures read plain floats)
+        one = K == 1  # (then the closures read plain floats, kept in step with P)
         order = self._param_order
         if one and like is not None and like.structure is self.structure and len(like) == 1 \
                 and like.cache.get(_OVERRIDDEN) == frozenset(keys):
@@ -327,15 +327,11 @@ class CompiledModel:
             for name in order:  # numbers break no dependency: the order holds
                 i = index[name]
                 if name in keys:
-                    value = [float(o[name]) for o in overrides]
+                    P[i] = [float(o[name]) for o in overrides]
                 else:
-                    value = self._param_fn(name)(env)  # (a number or one value per set)
+                    P[i] = self._param_fn(name)(env)  # (a number or one value per set)
                 if one:
-                    env[i] = float(value[0] if isinstance(value, list) else value)
-                else:
-                    P[i] = value
-            if one:
-                P[:, 0] = env
+                    env[i] = float(P[i, 0])
             lo, hi, positive = self._bounds()
             fine = (np.isfinite(P) & (P >= lo) & (P <= hi) & ((P > 0) | ~positive)).all()
         if fine:  # (the usual case: no set breaks a bound; else say which and why)
